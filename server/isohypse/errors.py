@@ -1,0 +1,35 @@
+"""Exception types of Isohypse.
+
+Every error a user can cause is an :class:`IsohypseError`; its subclass says
+what went wrong, and ``api/errors.py`` maps each subclass to one HTTP status,
+the CLI maps them all to exit code 2. Anything else is a bug and may show a
+traceback.
+"""
+
+
+class IsohypseError(Exception):
+    """Base of all errors caused by input, configuration or requests."""
+
+
+class InputError(IsohypseError):
+    """A file cannot be read as a surface: malformed, truncated, unsupported."""
+
+
+class UnsupportedFormat(InputError):
+    """The file's name and content match no reader."""
+
+
+class LimitExceeded(IsohypseError):
+    """A request or file goes past a configured limit (size, count, memory)."""
+
+
+class NotFound(IsohypseError):
+    """A dataset, tile or other named thing does not exist."""
+
+
+class Conflict(IsohypseError):
+    """The request does not fit the current state (e.g. dataset not ready)."""
+
+
+class InvalidParameter(IsohypseError):
+    """A parameter (view state, size, option) is malformed or out of range."""
