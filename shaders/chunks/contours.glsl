@@ -1,0 +1,71 @@
+// Five contour tiers (shading.md 3-5): smoothed lines, gradient compensation,
+// visibility fading (paper or screen mode), density and level-of-detail fading.
+// Needs u_projectionMatrix, u_dataToView, u_exaggeration, u_valueSource declared
+// by the including stage.
+uniform float u_tierEnabled[5];
+uniform float u_tierInterval[5];
+uniform float u_tierOffset[5];
+uniform float u_tierHalfWidth[5];
+uniform vec3 u_tierColor[5];
+uniform float u_smoothing;
+uniform float u_gradientExponent;
+uniform int u_fadingMode;       // 0 paper, 1 screen
+uniform float u_fadeV0;
+uniform float u_fadeK;
+uniform vec3 u_density;         // (enabled, minPx, maxPx)
+uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
+uniform float u_tileError;
+uniform vec2 u_viewport;
+
+// Pixels on screen per unit of view-space length along w, at view-space point
+// p: the paper's projection of P and Q = P + L w to normalised device
+// coordinates, for orthographic and perspective alike. L is a small fraction
+// of the depth so that aQ - aP keeps float32 precision, and the result is
+// scaled back linearly (the band offsets are small against the depth).
+float isoPixelsPerUnit(vec3 p, vec3 w) {
+  float L = max(length(p), 1e-3) * 1e-3 / max(length(w), 1e-30);
+  vec4 sP = u_projectionMatrix * vec4(p, 1.0);
+  vec4 sQ = u_projectionMatrix * vec4(p + L * w, 1.0);
+  vec2 aP = sP.xy / sP.w;
+  vec2 aQ = sQ.xy / sQ.w;
+  return length((aQ - aP) * 0.5 * u_viewport) / L;
+}
+
+// Composes the tiers 5 -> 1 over a premultiplied colour. n: unit data-frame
+// normal (true slope); viewPos: view-space position. Must be called in
+// uniform control flow (it takes a derivative).
+vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
+  float fw = max(fwidth(value), 1e-30);
+  float nz = clamp(n.z, -1.0, 1.0);
+  float sin2 = max(1.0 - nz * nz, 0.0);
+  float sinT = max(sqrt(sin2), 1e-4);
+  // Uphill unit direction in the surface, across the lines: -(n x (n x z)).
+  vec3 across = sin2 > 1e-8 ? (vec3(0.0, 0.0, 1.0) - nz * n) / sqrt(sin2) : vec3(0.0, 1.0, 0.0);
+  vec3 w = u_dataToView * vec3(across.xy, across.z * u_exaggeration);
+  // Value change per pixel across the lines, from the smooth normal and the
+  // projection: continuous across triangles, unlike fwidth of a rough mesh.
+  // A field other than elevation has no smooth gradient here: fwidth it is.
+  float perPx = u_valueSource == 0 ? sinT / max(isoPixelsPerUnit(viewPos, w), 1e-30) : fw;
+  float measure = u_fadingMode == 0 ? perPx : fw;
+  float slopeTerm = u_valueSource == 0 ? pow(max(sin2, 1e-12), u_gradientExponent) : 1.0;
+  float toUnits = 2.0 / (u_viewport.y * u_fadeV0);  // pixels -> V
+  for (int i = 4; i >= 0; --i) {
+    if (u_tierEnabled[i] < 0.5) continue;
+    float D = u_tierInterval[i];
+    // A line is only as right as the tile under it.
+    float fade = 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, u_tileError);
+    if (u_density.x > 0.5) fade *= smoothstep(u_density.y, u_density.z, D / perPx);
+    if (fade <= 0.0) continue;
+    float dg = u_tierHalfWidth[i] * slopeTerm;               // gradient compensation
+    float V = dg / measure * toUnits;                        // |aQ - aP| / V0
+    float Vk = pow(max(V, 1e-12), u_fadeK);
+    float dEff = dg / Vk;
+    // Smoothing s, never under one pixel: anti-aliasing at any zoom.
+    float s = max(max(u_smoothing * dEff, measure), 1e-20);
+    float x = value - u_tierOffset[i];
+    float r = x - D * round(x / D);
+    float W = (1.0 - smoothstep(dEff - 0.5 * s, dEff + 0.5 * s, abs(r))) * min(1.0, Vk) * fade;
+    color = vec4(mix(color.rgb, u_tierColor[i], W), mix(color.a, 1.0, W));
+  }
+  return color;
+}

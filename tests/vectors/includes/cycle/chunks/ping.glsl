@@ -1,0 +1,2 @@
+float ping;
+#include <pong>

@@ -1,0 +1,2 @@
+float pong;
+#include <ping>

@@ -1,0 +1,1 @@
+const float COMMON = 1.0;

@@ -1,0 +1,2 @@
+#include <common>
+float right;

@@ -1,0 +1,4 @@
+#version 300 es
+#include <left>
+#include <right>
+void main() {}

@@ -1,0 +1,3 @@
+#version 300 es
+#include <present>
+void main() {}

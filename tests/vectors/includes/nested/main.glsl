@@ -1,0 +1,4 @@
+#version 300 es
+// top
+#include <a>
+void main() {}
