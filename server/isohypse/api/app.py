@@ -1,0 +1,80 @@
+"""The FastAPI application factory.
+
+``create_app(settings)`` returns an app that owns everything it uses (stores,
+job runner, caches) through its lifespan; nothing is module-level, so tests
+can run several apps side by side. Routes are the ``router`` objects listed
+in :data:`ROUTERS`, each included behind the one access check
+(:func:`isohypse.api.deps.authorize`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import inspect
+import logging
+from collections.abc import AsyncIterator
+
+from fastapi import Depends, FastAPI
+
+from .. import __version__
+from ..jobs import JobRunner
+from ..settings import Settings
+from ..store import open_stores
+from . import errors
+from .content import ContentCache
+from .deps import Services, authorize
+from .routes import datasets, events, health, tiles, web
+
+log = logging.getLogger("isohypse.api")
+
+#: Every router of the app, in matching order (the web app's catch-all last).
+ROUTERS = [
+    health.router,
+    datasets.router,
+    events.router,
+    tiles.router,
+    web.router,
+]
+
+
+def create_app(settings: Settings) -> FastAPI:
+    """The Isohypse service configured by ``settings``."""
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        stores = await asyncio.to_thread(open_stores, settings, run_migrations=True)
+        jobs = JobRunner(settings, stores)
+        services = Services(settings=settings, stores=stores, jobs=jobs,
+                            content=ContentCache(stores))
+        app.state.services = services
+        if settings.demo:
+            from ..demo import seed_demo
+
+            try:
+                ids = await asyncio.to_thread(seed_demo, stores, settings.data_dir / "tmp")
+                if ids:
+                    log.info("queued %d demo datasets", len(ids))
+            except Exception:  # a demo must never keep the service from starting
+                log.exception("could not prepare the demo datasets")
+        await jobs.start()
+        try:
+            yield
+        finally:
+            await jobs.stop()
+            for close in reversed(services.closers):
+                result = close()
+                if inspect.isawaitable(result):
+                    await result
+            stores.close()
+
+    app = FastAPI(
+        title="Isohypse",
+        version=__version__,
+        summary="Elevation and bathymetry meshes as 3D Tiles, drawn like a topographic map.",
+        lifespan=lifespan,
+    )
+    errors.install(app)
+    for router in ROUTERS:
+        app.include_router(router, dependencies=[Depends(authorize)])
+    return app

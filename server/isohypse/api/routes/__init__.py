@@ -1,0 +1,1 @@
+"""Thin routes; each module has a ``router`` listed in :data:`isohypse.api.app.ROUTERS`."""

@@ -1,0 +1,29 @@
+"""``/tiles/{id}/...``: the tileset of a ready dataset, cached hard.
+
+Content never changes under an id, so responses are ``immutable`` with a
+strong ETag of the bytes; JSON goes gzip-compressed when the client accepts
+it; ``If-None-Match`` is answered 304. Paths that try to leave the tileset
+(``..``, absolute, hidden files) are 404.
+"""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request, Response
+
+from ..content import IMMUTABLE, respond
+from ..deps import ServicesDep
+
+router = APIRouter(tags=["tiles"])
+
+
+@router.api_route(
+    "/tiles/{dataset_id}/{path:path}",
+    methods=["GET", "HEAD"],
+    responses={200: {"content": {"application/json": {}, "model/gltf-binary": {}}},
+               304: {"description": "Not modified"},
+               404: {"description": "No such dataset or file"},
+               409: {"description": "Dataset not ready"}},
+)
+async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep) -> Response:
+    entry = await services.content.tile(dataset_id, path)
+    return respond(request, entry, IMMUTABLE)

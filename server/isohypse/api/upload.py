@@ -1,0 +1,231 @@
+"""Streaming multipart upload: the body goes to the file store as it arrives.
+
+Starlette's form parsing would spool the whole file to a temporary file
+before the route sees it, and cannot stop at a size limit. Here the request
+stream is fed to python-multipart's push parser; the ``file`` part is written
+through a :class:`~isohypse.store.files.UploadWriter` in blocks of about
+1 MiB (off the event loop), so memory stays bounded whatever the file size,
+and the upload stops with 413 as soon as it passes the limit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import uuid
+from dataclasses import dataclass, field
+from typing import Any, cast
+
+from fastapi import Request
+from python_multipart.multipart import MultipartParser, parse_options_header
+
+from ..errors import InputError, InvalidParameter, LimitExceeded
+from ..store import Dataset, Stores
+from ..store.files import UploadWriter, safe_filename
+
+FIELD_LIMIT = 4096  # bytes of a text field (name, sea_level)
+FLUSH_BYTES = 1 << 20
+#: Bytes still read (and dropped) after the limit so the client sees the 413
+#: instead of a reset connection; beyond that the connection is dropped.
+DRAIN_BYTES = 16 << 20
+
+UPLOAD_OPENAPI: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "The surface (any format `isohypse build` reads; "
+                            "recognised by its name and content).",
+                        },
+                        "name": {"type": "string", "description": "Display name."},
+                        "sea_level": {
+                            "type": "number",
+                            "description": "Elevation (m) of the shoreline; default 0.",
+                        },
+                        "elevation_up": {
+                            "type": "boolean",
+                            "description": "Values are elevations, positive up (ADCIRC depths "
+                            "are positive down by default).",
+                        },
+                    },
+                }
+            }
+        },
+    }
+}
+
+
+@dataclass
+class _Part:
+    headers: dict[str, str] = field(default_factory=dict)
+    name: str = ""
+    filename: str | None = None
+    text: bytearray = field(default_factory=bytearray)
+
+
+class _Receiver:
+    """python-multipart callbacks collecting fields and streaming the file."""
+
+    def __init__(self, stores: Stores, dataset_id: str, limit: int) -> None:
+        self.stores = stores
+        self.dataset_id = dataset_id
+        self.limit = limit
+        self.part = _Part()
+        self.header_field = bytearray()
+        self.header_value = bytearray()
+        self.fields: dict[str, str] = {}
+        self.writer: UploadWriter | None = None
+        self.filename: str | None = None
+        self.file_done = False
+        self.pending = bytearray()
+        self.received = 0
+        self.error: Exception | None = None
+
+    def callbacks(self) -> dict[str, Any]:
+        return {
+            "on_part_begin": self.on_part_begin,
+            "on_header_field": lambda d, s, e: self.header_field.extend(d[s:e]),
+            "on_header_value": lambda d, s, e: self.header_value.extend(d[s:e]),
+            "on_header_end": self.on_header_end,
+            "on_headers_finished": self.on_headers_finished,
+            "on_part_data": self.on_part_data,
+            "on_part_end": self.on_part_end,
+        }
+
+    def on_part_begin(self) -> None:
+        self.part = _Part()
+
+    def on_header_end(self) -> None:
+        key = self.header_field.decode("latin-1").strip().lower()
+        self.part.headers[key] = self.header_value.decode("latin-1")
+        self.header_field.clear()
+        self.header_value.clear()
+
+    def on_headers_finished(self) -> None:
+        _, params = parse_options_header(self.part.headers.get("content-disposition", ""))
+        self.part.name = params.get(b"name", b"").decode("utf-8", "replace")
+        raw = params.get(b"filename")
+        self.part.filename = raw.decode("utf-8", "replace") if raw is not None else None
+        if self.part.name == "file" and self.writer is None and not self.file_done:
+            self.filename = safe_filename(self.part.filename or "upload")
+            self.writer = self.stores.files.open_upload(self.dataset_id, self.filename)
+
+    def _is_file_part(self) -> bool:
+        return self.part.name == "file" and self.writer is not None and not self.file_done
+
+    def on_part_data(self, data: bytes, start: int, end: int) -> None:
+        if self.error is not None:
+            return
+        if self._is_file_part():
+            self.received += end - start
+            if self.received > self.limit:
+                self.error = LimitExceeded(
+                    f"upload larger than the limit of {self.limit // (1024 * 1024)} MiB"
+                )
+                return
+            self.pending.extend(data[start:end])
+        else:
+            self.part.text.extend(data[start:end])
+            if len(self.part.text) > FIELD_LIMIT:
+                self.error = InvalidParameter(f"form field {self.part.name!r} is too long")
+
+    def on_part_end(self) -> None:
+        if self._is_file_part():
+            self.file_done = True
+        elif self.part.name and self.part.name != "file":
+            self.fields[self.part.name] = self.part.text.decode("utf-8", "replace").strip()
+
+
+def _options(fields: dict[str, str]) -> dict[str, Any]:
+    options: dict[str, Any] = {}
+    raw = fields.get("sea_level", "")
+    if raw:
+        try:
+            sea_level = float(raw)
+        except ValueError:
+            raise InvalidParameter(f"sea_level must be a number, got {raw[:40]!r}") from None
+        if not math.isfinite(sea_level):
+            raise InvalidParameter("sea_level must be finite")
+        options["sea_level"] = sea_level
+    up = fields.get("elevation_up", "").lower()
+    if up:
+        if up not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
+            raise InvalidParameter(f"elevation_up must be true or false, got {up[:40]!r}")
+        options["elevation_up"] = up in ("1", "true", "yes", "on")
+    return options
+
+
+async def receive_upload(request: Request, stores: Stores, limit: int) -> Dataset:
+    """Stream a ``multipart/form-data`` upload into a new queued dataset.
+
+    Raises
+    ------
+    LimitExceeded
+        The body is larger than ``limit`` bytes (answered 413).
+    InvalidParameter, InputError
+        Not multipart, no ``file`` field, empty file, malformed fields.
+    """
+    ctype, params = parse_options_header(request.headers.get("content-type", ""))
+    boundary = params.get(b"boundary")
+    if ctype != b"multipart/form-data" or not boundary:
+        raise InvalidParameter("expected a multipart/form-data body with the file in field 'file'")
+    declared = request.headers.get("content-length")
+    if declared and declared.isdigit() and int(declared) > limit + 64 * 1024:
+        raise LimitExceeded(f"upload larger than the limit of {limit // (1024 * 1024)} MiB")
+
+    dataset_id = uuid.uuid4().hex
+    rx = _Receiver(stores, dataset_id, limit)
+    parser = MultipartParser(boundary, cast(Any, rx.callbacks()))
+    drained = 0
+    try:
+        async for chunk in request.stream():
+            if rx.error is not None:
+                drained += len(chunk)
+                if drained > DRAIN_BYTES:
+                    break
+                continue
+            try:
+                parser.write(chunk)
+            except Exception as exc:  # python-multipart's FormParserError and friends
+                raise InvalidParameter(f"malformed multipart body: {exc}") from None
+            if rx.writer is not None and len(rx.pending) >= FLUSH_BYTES:
+                block = bytes(rx.pending)
+                rx.pending.clear()
+                await asyncio.to_thread(rx.writer.write, block)
+        if rx.error is not None:
+            raise rx.error
+        parser.finalize()
+        if rx.writer is None or not rx.file_done:
+            raise InvalidParameter("no file in form field 'file'")
+        if rx.pending:
+            await asyncio.to_thread(rx.writer.write, bytes(rx.pending))
+            rx.pending.clear()
+        if rx.writer.size == 0:
+            raise InputError("the uploaded file is empty")
+        options = _options(rx.fields)
+        size = await asyncio.to_thread(rx.writer.commit)
+    except BaseException:
+        if rx.writer is not None:
+            await asyncio.to_thread(rx.writer.abort)
+        raise
+    assert rx.filename is not None
+    name = rx.fields.get("name") or rx.filename.rsplit(".", 1)[0] or rx.filename
+    try:
+        return await asyncio.to_thread(
+            stores.datasets.create,
+            dataset_id,
+            name=name[:200],
+            filename=rx.filename,
+            size_bytes=size,
+            options=options,
+        )
+    except BaseException:
+        await asyncio.to_thread(stores.files.delete, dataset_id)
+        raise

@@ -1,0 +1,60 @@
+"""``isohypse serve``: the web app, the API and the tiles in one process."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.option("--host", default=None, help="Interface to listen on [ISOHYPSE_HOST, 127.0.0.1].")
+@click.option("--port", type=int, default=None, help="Port [ISOHYPSE_PORT, 8000].")
+@click.option("--data-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Uploads, tiles and the SQLite database [ISOHYPSE_DATA_DIR, ./data].")
+@click.option("--database-url", default=None,
+              help="SQLAlchemy URL, e.g. postgresql+psycopg://u:p@host/db "
+                   "[ISOHYPSE_DATABASE_URL, SQLite in the data dir].")
+@click.option("--max-upload-mb", type=int, default=None,
+              help="Largest upload in MiB [ISOHYPSE_MAX_UPLOAD_MB, 2048].")
+@click.option("--workers", type=int, default=None,
+              help="Conversion worker processes [ISOHYPSE_WORKERS, 1].")
+@click.option("--no-demo", "no_demo", is_flag=True, default=False,
+              help="Do not build the demo datasets at the first start [ISOHYPSE_DEMO=false].")
+def serve(
+    host: str | None,
+    port: int | None,
+    data_dir: Path | None,
+    database_url: str | None,
+    max_upload_mb: int | None,
+    workers: int | None,
+    no_demo: bool,
+) -> None:
+    """Serve the start page, the viewer, the API and the tiles."""
+    import logging
+
+    import uvicorn
+
+    from ..api import create_app
+    from ..settings import load_settings
+
+    settings = load_settings(
+        host=host,
+        port=port,
+        data_dir=data_dir,
+        database_url=database_url,
+        max_upload_mb=max_upload_mb,
+        workers=workers,
+        demo=False if no_demo else None,
+    )
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    click.echo(f"isohypse: serving http://{settings.host}:{settings.port}/ "
+               f"(data in {settings.data_dir})", err=True)
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level="info",
+        access_log=False,
+        timeout_graceful_shutdown=3,
+    )

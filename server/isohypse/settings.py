@@ -1,0 +1,95 @@
+"""Configuration of ``isohypse serve``: environment variables, then flags.
+
+Every setting is read from an ``ISOHYPSE_``-prefixed environment variable
+(``ISOHYPSE_PORT=9000``); ``isohypse serve`` flags override them by passing
+keyword arguments, which pydantic-settings ranks above the environment. One
+:class:`Settings` object is built per process and passed explicitly to
+whatever needs it (there is no module-level instance).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from .errors import InvalidParameter
+
+#: The built web app (``npm run build``) next to the Python package in a checkout.
+DEFAULT_WEB_DIR = Path(__file__).resolve().parents[2] / "web" / "dist"
+
+
+class Settings(BaseSettings):
+    """Settings of the service.
+
+    Attributes
+    ----------
+    host, port : str, int
+        Where the HTTP server listens.
+    data_dir : Path
+        Root of everything the service writes: uploads, tilesets, caches and
+        the SQLite database. Nothing is read or written outside it.
+    database_url : str or None
+        SQLAlchemy URL. ``None`` means SQLite at ``DATA_DIR/isohypse.db``;
+        ``postgresql+psycopg://user:pass@host/db`` uses PostgreSQL.
+    max_upload_mb : int
+        Largest accepted upload in MiB; larger requests are answered 413.
+    workers : int
+        Number of conversion worker processes.
+    demo : bool
+        Build the demo datasets at the first start of an empty data directory.
+    web_dir : Path
+        The built web app (``web/dist``) served at ``/``, ``/view/{id}`` and
+        ``/assets``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    data_dir: Path = Path("data")
+    database_url: str | None = None
+    max_upload_mb: int = Field(default=2048, ge=1)
+    workers: int = Field(default=1, ge=1, le=64)
+    demo: bool = True
+    web_dir: Path = DEFAULT_WEB_DIR
+
+    @field_validator("data_dir", "web_dir")
+    @classmethod
+    def _absolute(cls, value: Path) -> Path:
+        return value.expanduser().resolve()
+
+    @field_validator("database_url")
+    @classmethod
+    def _empty_is_default(cls, value: str | None) -> str | None:
+        return value or None
+
+    @property
+    def max_upload_bytes(self) -> int:
+        return self.max_upload_mb * 1024 * 1024
+
+    @property
+    def resolved_database_url(self) -> str:
+        """The SQLAlchemy URL in use (SQLite in the data directory by default)."""
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{self.data_dir / 'isohypse.db'}"
+
+
+def load_settings(**overrides: object) -> Settings:
+    """Settings from the environment, with ``overrides`` (flags) on top.
+
+    ``None`` values in ``overrides`` mean "flag not given" and are dropped, so
+    the environment or the default applies. Invalid values raise
+    :class:`InvalidParameter` with one line naming the setting.
+    """
+    from pydantic import ValidationError
+
+    given = {k: v for k, v in overrides.items() if v is not None}
+    try:
+        return Settings(**given)  # type: ignore[arg-type]
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first.get("loc", ())) or "settings"
+        raise InvalidParameter(f"invalid setting {where}: {first.get('msg')}") from None

@@ -1,0 +1,38 @@
+"""Persistence behind narrow interfaces: the dataset repository and the file store.
+
+:func:`open_stores` builds both from :class:`~isohypse.settings.Settings`;
+the server and each worker process call it for themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..settings import Settings
+from .datasets import Dataset, DatasetRepository
+from .db import make_engine, migrate
+from .files import FileStore, LocalFileStore
+
+__all__ = ["Dataset", "DatasetRepository", "FileStore", "LocalFileStore", "Stores", "open_stores"]
+
+
+@dataclass
+class Stores:
+    datasets: DatasetRepository
+    files: FileStore
+
+    def close(self) -> None:
+        self.datasets.engine.dispose()
+
+
+def open_stores(settings: Settings, *, run_migrations: bool = False, pool: bool = True) -> Stores:
+    """The repository and file store configured by ``settings``.
+
+    ``run_migrations`` upgrades the schema first (the server does this once
+    at start; worker processes do not).
+    """
+    files = LocalFileStore(settings.data_dir)
+    engine = make_engine(settings.resolved_database_url, pool=pool)
+    if run_migrations:
+        migrate(engine)
+    return Stores(datasets=DatasetRepository(engine), files=files)

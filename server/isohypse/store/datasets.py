@@ -1,0 +1,266 @@
+"""The dataset repository: every read and write of dataset rows goes through here.
+
+Status moves ``queued -> building -> ready | failed``. A build is identified
+by ``(id, attempt)``: claiming a job increments ``attempt``, and progress or
+results are written only where the attempt still matches, so a worker that
+lost its job (dataset deleted, job re-run after a restart) cannot write.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from typing import Any, cast
+
+from sqlalchemy import CursorResult, Engine, delete, select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from ..errors import NotFound
+from .models import DatasetRow, ServiceStateRow
+
+QUEUED, BUILDING, READY, FAILED = "queued", "building", "ready", "failed"
+STATUSES = (QUEUED, BUILDING, READY, FAILED)
+TERMINAL = (READY, FAILED)
+
+
+def _now() -> datetime:
+    return datetime.now(UTC)
+
+
+def _rowcount(result: Any) -> int:
+    return int(cast(CursorResult[Any], result).rowcount)
+
+
+def _iso(value: datetime | None) -> str | None:
+    if value is None:
+        return None
+    if value.tzinfo is None:  # SQLite hands back naive datetimes; they were UTC
+        value = value.replace(tzinfo=UTC)
+    return value.isoformat()
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A dataset row as plain values (detached from the session)."""
+
+    id: str
+    name: str
+    filename: str
+    size_bytes: int
+    status: str
+    progress: float
+    stage: str | None
+    error: str | None
+    summary: dict[str, Any] | None
+    options: dict[str, Any]
+    origin: str
+    attempt: int
+    created_at: str | None
+    updated_at: str | None
+    started_at: str | None
+    finished_at: str | None
+
+    @classmethod
+    def from_row(cls, row: DatasetRow) -> Dataset:
+        return cls(
+            id=row.id,
+            name=row.name,
+            filename=row.filename,
+            size_bytes=int(row.size_bytes),
+            status=row.status,
+            progress=float(row.progress),
+            stage=row.stage,
+            error=row.error,
+            summary=row.summary,
+            options=dict(row.options or {}),
+            origin=row.origin,
+            attempt=int(row.attempt),
+            created_at=_iso(row.created_at),
+            updated_at=_iso(row.updated_at),
+            started_at=_iso(row.started_at),
+            finished_at=_iso(row.finished_at),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class DatasetRepository:
+    """Dataset rows over a SQLAlchemy engine (SQLite or PostgreSQL)."""
+
+    def __init__(self, engine: Engine) -> None:
+        self.engine = engine
+        self._sessions = sessionmaker(engine, expire_on_commit=False)
+
+    def _session(self) -> Session:
+        return self._sessions()
+
+    # -- reading -------------------------------------------------------------
+
+    def get(self, dataset_id: str) -> Dataset | None:
+        with self._session() as s:
+            row = s.get(DatasetRow, dataset_id)
+            return Dataset.from_row(row) if row is not None else None
+
+    def require(self, dataset_id: str) -> Dataset:
+        found = self.get(dataset_id)
+        if found is None:
+            raise NotFound(f"no dataset {dataset_id!r}")
+        return found
+
+    def list_all(self) -> list[Dataset]:
+        with self._session() as s:
+            rows = s.scalars(select(DatasetRow).order_by(DatasetRow.created_at.desc()))
+            return [Dataset.from_row(r) for r in rows]
+
+    # -- writing -------------------------------------------------------------
+
+    def create(
+        self,
+        dataset_id: str,
+        *,
+        name: str,
+        filename: str,
+        size_bytes: int,
+        options: dict[str, Any] | None = None,
+        origin: str = "upload",
+    ) -> Dataset:
+        now = _now()
+        row = DatasetRow(
+            id=dataset_id,
+            name=name,
+            filename=filename,
+            size_bytes=size_bytes,
+            status=QUEUED,
+            progress=0.0,
+            stage=None,
+            error=None,
+            summary=None,
+            options=options or {},
+            origin=origin,
+            attempt=0,
+            created_at=now,
+            updated_at=now,
+        )
+        with self._session() as s, s.begin():
+            s.add(row)
+        return Dataset.from_row(row)
+
+    def claim_next(self) -> Dataset | None:
+        """Move the oldest queued dataset to ``building`` and return it.
+
+        The conditional update makes the claim safe when several servers share
+        one database: only one of them sees its update hit the row.
+        """
+        with self._session() as s:
+            for _ in range(5):
+                with s.begin():
+                    candidate = s.scalars(
+                        select(DatasetRow.id)
+                        .where(DatasetRow.status == QUEUED)
+                        .order_by(DatasetRow.created_at)
+                        .limit(1)
+                    ).first()
+                    if candidate is None:
+                        return None
+                    now = _now()
+                    hit = _rowcount(s.execute(
+                        update(DatasetRow)
+                        .where(DatasetRow.id == candidate, DatasetRow.status == QUEUED)
+                        .values(
+                            status=BUILDING,
+                            attempt=DatasetRow.attempt + 1,
+                            progress=0.0,
+                            stage="starting",
+                            error=None,
+                            started_at=now,
+                            updated_at=now,
+                        )
+                    ))
+                if hit:
+                    row = s.get(DatasetRow, candidate, populate_existing=True)
+                    return Dataset.from_row(row) if row is not None else None
+        return None
+
+    def _update_current(self, dataset_id: str, attempt: int, **values: Any) -> bool:
+        values["updated_at"] = _now()
+        with self._session() as s, s.begin():
+            hit = _rowcount(s.execute(
+                update(DatasetRow)
+                .where(
+                    DatasetRow.id == dataset_id,
+                    DatasetRow.attempt == attempt,
+                    DatasetRow.status == BUILDING,
+                )
+                .values(**values)
+            ))
+        return bool(hit)
+
+    def report_progress(self, dataset_id: str, attempt: int, fraction: float, stage: str) -> bool:
+        """Store progress; False when this attempt is no longer current (stop building)."""
+        fraction = min(1.0, max(0.0, float(fraction)))
+        return self._update_current(dataset_id, attempt, progress=fraction, stage=stage[:80])
+
+    def mark_ready(self, dataset_id: str, attempt: int, summary: dict[str, Any]) -> bool:
+        return self._update_current(
+            dataset_id, attempt, status=READY, progress=1.0, stage="done", summary=summary,
+            error=None, finished_at=_now(),
+        )
+
+    def mark_failed(self, dataset_id: str, attempt: int, error: str) -> bool:
+        return self._update_current(
+            dataset_id, attempt, status=FAILED, stage="failed", error=error[:2000],
+            finished_at=_now(),
+        )
+
+    def requeue(self, dataset_id: str, attempt: int, *, count_attempt: bool) -> bool:
+        """Put a building dataset back in the queue (server shutting down)."""
+        values: dict[str, Any] = {"status": QUEUED, "progress": 0.0, "stage": "queued again"}
+        if not count_attempt:
+            values["attempt"] = attempt - 1
+        return self._update_current(dataset_id, attempt, **values)
+
+    def recover_interrupted(self, max_attempts: int) -> tuple[list[str], list[str]]:
+        """Handle datasets left ``building`` by a server that died.
+
+        Each is queued again while it has had fewer than ``max_attempts``
+        tries, else marked failed with the reason. Call once at start, before
+        any job of this server runs. Returns the (requeued, failed) ids.
+        """
+        requeued: list[str] = []
+        failed: list[str] = []
+        with self._session() as s, s.begin():
+            rows = s.scalars(select(DatasetRow).where(DatasetRow.status == BUILDING)).all()
+            now = _now()
+            for row in rows:
+                if row.attempt < max_attempts:
+                    row.status, row.progress, row.stage = QUEUED, 0.0, "queued again after restart"
+                    requeued.append(row.id)
+                else:
+                    row.status, row.stage, row.finished_at = FAILED, "failed", now
+                    row.error = (
+                        f"the build was interrupted {row.attempt} times (server stopped "
+                        "during the build); giving up"
+                    )
+                    failed.append(row.id)
+                row.updated_at = now
+        return requeued, failed
+
+    def delete(self, dataset_id: str) -> bool:
+        with self._session() as s, s.begin():
+            return bool(_rowcount(s.execute(delete(DatasetRow).where(DatasetRow.id == dataset_id))))
+
+    # -- service facts -------------------------------------------------------
+
+    def get_state(self, key: str) -> str | None:
+        with self._session() as s:
+            row = s.get(ServiceStateRow, key)
+            return row.value if row is not None else None
+
+    def set_state(self, key: str, value: str) -> None:
+        with self._session() as s, s.begin():
+            row = s.get(ServiceStateRow, key)
+            if row is None:
+                s.add(ServiceStateRow(key=key, value=value))
+            else:
+                row.value = value
