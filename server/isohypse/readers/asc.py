@@ -1,0 +1,80 @@
+"""ESRI ASCII grids (``.asc``): a keyword header, then rows from north to south."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..surface import Surface
+from ._base import check_count, default_name, file_size, finish, numbers
+from .grid import axis, check_grid_size, grid_mesh
+
+KEYS = {"ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize",
+        "dx", "dy", "nodata_value", "xllcentre", "yllcentre"}  # fmt: skip
+
+
+def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
+    """Read an ESRI ASCII grid.
+
+    Returns
+    -------
+    Surface
+        Vertices at cell centres (``xllcorner`` + half a cell, or
+        ``xllcenter``), NODATA cells left out; ``crs`` local (a ``.prj``
+        beside the file is not read: no other file is opened).
+    """
+    size = file_size(path)
+    with open(path, "rb") as fh:
+        data = fh.read()
+    header: dict[str, float] = {}
+    pos = 0
+    while True:
+        end = data.find(b"\n", pos)
+        line = data[pos : end if end >= 0 else len(data)]
+        parts = line.split()
+        if len(parts) != 2 or parts[0].decode("latin-1").lower() not in KEYS:
+            break
+        try:
+            header[parts[0].decode("latin-1").lower()] = float(parts[1])
+        except ValueError:
+            raise InputError(f"ASC header value {parts[1][:20]!r} is not a number") from None
+        if end < 0:
+            pos = len(data)
+            break
+        pos = end + 1
+    for key in ("ncols", "nrows"):
+        if key not in header:
+            raise InputError(f"ASC header lacks {key}")
+    cols, rows = int(header["ncols"]), int(header["nrows"])
+    check_grid_size(rows, cols)
+    check_count(rows * cols, 2, size - pos, "grid values")
+    dx = header.get("dx", header.get("cellsize"))
+    dy = header.get("dy", header.get("cellsize"))
+    if dx is None or dy is None or dx <= 0 or dy <= 0:
+        raise InputError("ASC header lacks a positive cellsize")
+    if "xllcorner" in header:
+        x0 = header["xllcorner"] + 0.5 * dx
+    else:
+        x0 = header.get("xllcenter", header.get("xllcentre", 0.0))
+    if "yllcorner" in header:
+        y0 = header["yllcorner"] + 0.5 * dy
+    else:
+        y0 = header.get("yllcenter", header.get("yllcentre", 0.0))
+    tokens = data[pos:].split()
+    if len(tokens) < rows * cols:
+        raise InputError(f"ASC truncated: {len(tokens)} values for {cols} x {rows} cells")
+    z = numbers(tokens[: rows * cols], np.float64, "ASC values").reshape(rows, cols)
+    valid = np.isfinite(z)
+    meta: dict[str, Any] = {"rows": rows, "cols": cols, "cellsize": [dx, dy]}
+    if "nodata_value" in header:
+        valid &= z != header["nodata_value"]
+        meta["nodata"] = header["nodata_value"]
+    meta["nodata_cells"] = int(valid.size - valid.sum())
+    x = axis(x0, dx, cols)
+    y = axis(y0 + (rows - 1) * dy, -dy, rows)  # first row is the northernmost
+    vertices, faces = grid_mesh(z, x, y, valid)
+    return finish(vertices, faces, name=name or default_name(path), fmt="asc", meta=meta,
+                  maybe_geographic=dx < 1.0 and dy < 1.0)  # fmt: skip
