@@ -1,0 +1,127 @@
+/**
+ * Contour tiers: the automatic base interval, the spec table's defaults,
+ * which tiers a tile of vertical error `e` can draw, and the finest tier in
+ * view (what refinement must serve). Python twin: `server/isohypse/shading/tiers.py`.
+ */
+import type { DatasetMeta, Params } from "./params";
+import { elevationRange, horizontalExtent, THICK_FRACTION, THIN_FRACTION, TIER_TABLE } from "./params";
+import { hexToRgb } from "./lut";
+
+/**
+ * Level-of-detail fading: a tier is at full weight while the tile's vertical
+ * error is below `LOD_FADE_START * D` and gone above `LOD_FADE_END * D`
+ * (lessons.md: a tile with 4 m error cannot place a 1 m line).
+ */
+export const LOD_FADE_START = 0.25;
+export const LOD_FADE_END = 0.5;
+
+/** Default half-thickness of a field's tiers, as a fraction of the tier interval. */
+export const FIELD_HALF_FRACTION = 0.02;
+
+/** A tier with every derived value filled in, as the shader receives it. */
+export interface ResolvedTier {
+  enabled: boolean;
+  interval: number;
+  offset: number;
+  color: [number, number, number];
+  halfThickness: number;
+}
+
+/** `10^e` computed the same way in both languages (exact for integer e). */
+function pow10(e: number): number {
+  return e >= 0 ? Math.pow(10, e) : 1 / Math.pow(10, -e);
+}
+
+/**
+ * Automatic base interval `B = 10^floor(log10(max - min))` (shading.md 3):
+ * 1 for the icosahedron (range 3.236), 10 for Barataria Pass (-22.4..8.2).
+ * An empty or invalid range gives 1.
+ */
+export function autoBaseInterval(min: number, max: number): number {
+  const range = max - min;
+  if (!(range > 0) || !Number.isFinite(range)) return 1;
+  let e = Math.floor(Math.log10(range));
+  // log10 may be off by one ulp around exact powers of ten.
+  if (pow10(e + 1) <= range) e += 1;
+  else if (pow10(e) > range) e -= 1;
+  return pow10(e);
+}
+
+/** The base interval in use: manual, else from the selected field's (or elevation's) range. */
+export function resolveBaseInterval(params: Params, meta: DatasetMeta): number {
+  if (params.baseInterval !== null && params.baseInterval > 0) return params.baseInterval;
+  const field = params.field === null ? undefined : meta.fields?.find((f) => f.name === params.field);
+  if (field) return autoBaseInterval(field.min, field.max);
+  const [lo, hi] = elevationRange(meta);
+  return autoBaseInterval(lo, hi);
+}
+
+/**
+ * The five tiers with derived values filled in: intervals and offsets from
+ * the spec table times `B`, half-thickness from the horizontal extent
+ * (elevation) or the interval (a field).
+ */
+export function resolveTiers(params: Params, meta: DatasetMeta): ResolvedTier[] {
+  const B = resolveBaseInterval(params, meta);
+  const extent = horizontalExtent(meta);
+  const isField = params.field !== null && !!meta.fields?.some((f) => f.name === params.field);
+  return params.tiers.map((tier, i) => {
+    const row = TIER_TABLE[i];
+    const interval = tier.interval ?? row.interval * B;
+    const half =
+      tier.halfThickness ??
+      (isField ? FIELD_HALF_FRACTION * interval : (row.thick ? THICK_FRACTION : THIN_FRACTION) * extent);
+    return {
+      enabled: tier.enabled && params.contours,
+      interval,
+      offset: tier.offset ?? row.offset * B,
+      color: hexToRgb(tier.color),
+      halfThickness: half,
+    };
+  });
+}
+
+/** Hermite smoothstep, as GLSL defines it. */
+export function smoothstep(e0: number, e1: number, x: number): number {
+  const t = Math.min(1, Math.max(0, (x - e0) / (e1 - e0)));
+  return t * t * (3 - 2 * t);
+}
+
+/** Weight 0..1 of a tier of interval `D` on a tile of vertical error `e` (the shader's LOD fade). */
+export function lodFade(e: number, D: number): number {
+  return 1 - smoothstep(LOD_FADE_START * D, LOD_FADE_END * D, e);
+}
+
+/** Indices of the enabled tiers that a tile of vertical error `e` draws at full weight. */
+export function drawableTiers(tiers: ResolvedTier[], e: number): number[] {
+  return tiers.flatMap((t, i) => (t.enabled && e <= LOD_FADE_START * t.interval ? [i] : []));
+}
+
+/** Indices of the enabled tiers that a tile of error `e` draws at all (weight > 0). */
+export function visibleTiers(tiers: ResolvedTier[], e: number): number[] {
+  return tiers.flatMap((t, i) => (t.enabled && lodFade(e, t.interval) > 0 ? [i] : []));
+}
+
+/**
+ * The finest interval among enabled tiers whose lines are not density-faded
+ * away: on a slope `slope` (rise over run) seen at `pxPerMetre` pixels per
+ * metre, lines of interval `D` lie `D / slope * pxPerMetre` pixels apart,
+ * and a tier shows while that is above `minPx`. `null` if none shows.
+ *
+ * @param density `params.density`; when disabled every enabled tier counts
+ */
+export function finestIntervalInView(
+  tiers: ResolvedTier[],
+  pxPerMetre: number,
+  slope: number,
+  density: Params["density"],
+): number | null {
+  let best: number | null = null;
+  for (const t of tiers) {
+    if (!t.enabled) continue;
+    const spacing = (t.interval / Math.max(slope, 1e-6)) * pxPerMetre;
+    if (density.enabled && spacing <= density.minPx) continue;
+    if (best === null || t.interval < best) best = t.interval;
+  }
+  return best;
+}

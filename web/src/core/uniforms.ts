@@ -1,0 +1,148 @@
+/**
+ * Params + tile record -> uniform values, per `shaders/terrain.uniforms.json`.
+ * Python twin: `server/isohypse/shading/uniforms.py`. Values are plain
+ * numbers or flat arrays (matrices column-major, arrays of vectors flattened).
+ *
+ * Frame scope: the same for every tile of a frame. Tile scope: from the tile
+ * record (`extras.isohypse` of the tile's node, contract 3), computed in
+ * float64 here so the shader never derives `h` from a float32 world matrix.
+ */
+import type { DatasetMeta, Params } from "./params";
+import { hexToRgb, LUT_SIZE, lutColors, makeMapping } from "./lut";
+import { LOD_FADE_END, LOD_FADE_START, resolveTiers } from "./tiers";
+
+/** A uniform's value: a number, or a flat array of numbers. */
+export type UniformValue = number | number[];
+/** Uniform name -> value. */
+export type UniformValues = Record<string, UniformValue>;
+
+/** The per-tile record of contract 3 (`extras.isohypse` of the node). */
+export interface TileRecord {
+  /** z_data = hScale * POSITION.y + hOffset (POSITION.y as the shader receives it). */
+  hScale: number;
+  hOffset: number;
+  /** Vertical error of the tile, data units. */
+  geometricError: number;
+  /** Affines of the fields: value_i = fields[i][0] * _Fi + fields[i][1]. */
+  fields?: [number, number][];
+}
+
+/** What the renderer knows about the frame. */
+export interface FrameInputs {
+  /** View -> clip, column-major 4x4. */
+  projectionMatrix: ArrayLike<number>;
+  /**
+   * World -> view, column-major 4x4, with world axes parallel to the data
+   * frame (x east, y north, z up; exaggeration, if any, a scale of world z).
+   * Only its rotation is used here.
+   */
+  viewMatrix: ArrayLike<number>;
+  /** Drawing-buffer size, pixels. */
+  viewport: [number, number];
+}
+
+const IDENTITY4 = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1];
+
+/** Upper-left 3x3 of a column-major 4x4, column-major. */
+export function rotationOf(m: ArrayLike<number>): number[] {
+  return [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
+}
+
+/** Unit vector towards the light, data frame: azimuth clockwise from north, elevation above the horizon. */
+export function lightVector(azimuthDeg: number, elevationDeg: number): [number, number, number] {
+  const az = (azimuthDeg * Math.PI) / 180;
+  const el = (elevationDeg * Math.PI) / 180;
+  return [Math.sin(az) * Math.cos(el), Math.cos(az) * Math.cos(el), Math.sin(el)];
+}
+
+function mat3MulVec(m: number[], v: [number, number, number]): [number, number, number] {
+  return [
+    m[0] * v[0] + m[3] * v[1] + m[6] * v[2],
+    m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
+    m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
+  ];
+}
+
+function normalise(v: [number, number, number]): number[] {
+  const l = Math.hypot(v[0], v[1], v[2]) || 1;
+  return [v[0] / l, v[1] / l, v[2] / l];
+}
+
+/** Index of the selected field in `meta.fields`, or -1 for elevation (or an unknown field). */
+export function fieldIndex(params: Params, meta: DatasetMeta): number {
+  if (params.field === null) return -1;
+  return (meta.fields ?? []).findIndex((f) => f.name === params.field);
+}
+
+/** Uniforms shared by all tiles of a frame. */
+export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInputs): UniformValues {
+  const mapping = makeMapping(params, meta);
+  const tiers = resolveTiers(params, meta);
+  const rot = rotationOf(frame.viewMatrix);
+  const colors = lutColors(params);
+  const kind = { linear: 0, atan: 1, histogram: 2 }[mapping.kind];
+  const samples = mapping.samples ?? new Array<number>(64).fill(0);
+  return {
+    u_projectionMatrix: Array.from(frame.projectionMatrix),
+    u_dataToView: rot,
+    u_exaggeration: params.exaggeration,
+    u_valueSource: fieldIndex(params, meta) >= 0 ? 1 : 0,
+    u_viewport: [frame.viewport[0], frame.viewport[1]],
+    u_mapping: kind,
+    u_mappingPower: params.mapping.power,
+    u_mappingScale: [mapping.scales[0], mapping.scales[1]],
+    u_histCdf: samples,
+    u_histRange: [mapping.domain.min, mapping.domain.max],
+    u_lut: colors.slice(0, LUT_SIZE).flatMap(hexToRgb),
+    u_lutStepped: params.lut.stepped ? 1 : 0,
+    u_contours: params.contours && tiers.some((t) => t.enabled) ? 1 : 0,
+    u_tierEnabled: tiers.map((t) => (t.enabled ? 1 : 0)),
+    u_tierInterval: tiers.map((t) => t.interval),
+    u_tierOffset: tiers.map((t) => t.offset),
+    u_tierHalfWidth: tiers.map((t) => t.halfThickness),
+    u_tierColor: tiers.flatMap((t) => t.color),
+    u_smoothing: params.smoothing,
+    u_gradientExponent: params.gradientExponent,
+    u_fadingMode: params.fading.mode === "paper" ? 0 : 1,
+    u_fadeV0: params.fading.v0,
+    u_fadeK: params.fading.k,
+    u_density: [params.density.enabled ? 1 : 0, params.density.minPx, params.density.maxPx],
+    u_lodFade: [LOD_FADE_START, LOD_FADE_END],
+    u_lightDirection: normalise(mat3MulVec(rot, lightVector(params.light.azimuth, params.light.elevation))),
+    u_ambient: params.light.ambient,
+    u_shininess: [params.water.shininess, params.land.shininess],
+    u_specular: [params.water.specular, params.land.specular],
+    u_opacity: params.opacity,
+  };
+}
+
+/**
+ * Uniforms of one tile: `h` affine with sea level folded in (float64), the
+ * field affine with the pivot folded in, the tile's vertical error, and the
+ * model-view matrix if the renderer passes one (it composes it in float64).
+ */
+export function tileUniforms(
+  params: Params,
+  meta: DatasetMeta,
+  tile: TileRecord,
+  modelViewMatrix: ArrayLike<number> = IDENTITY4,
+): UniformValues {
+  const i = fieldIndex(params, meta);
+  let fieldScale = 0;
+  let fieldOffset = 0;
+  if (i >= 0) {
+    const f = meta.fields![i];
+    const [a, b] = tile.fields?.[i] ?? [1, 0];
+    const pivot = params.pivot ?? (f.min + f.max) / 2;
+    fieldScale = a;
+    fieldOffset = b - pivot;
+  }
+  return {
+    u_modelViewMatrix: Array.from(modelViewMatrix),
+    u_hScale: tile.hScale,
+    u_hOffset: tile.hOffset - params.seaLevel,
+    u_fieldScale: fieldScale,
+    u_fieldOffset: fieldOffset,
+    u_tileError: tile.geometricError,
+  };
+}
