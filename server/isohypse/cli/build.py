@@ -1,0 +1,53 @@
+"""``isohypse build INPUT -o OUT``: build a tileset and print what it measured."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+
+def _summary_lines(s: dict[str, Any]) -> list[str]:
+    return [
+        f"vertices            {s['vertices']:,}",
+        f"triangles           {s['triangles']:,}",
+        f"levels              {s['levels']}",
+        f"tiles               {s['tiles']}",
+        f"bytes on disk       {s['bytes']:,}",
+        f"bytes/leaf triangle {s['bytes_per_leaf_triangle']:.3f} (all levels {s['bytes_per_leaf_triangle_all_levels']:.3f})",
+        f"max leaf error      {s['max_leaf_error_m'] * 1000:.3f} mm vertical, {s['max_leaf_horizontal_error_m'] * 100:.2f} cm horizontal",
+        f"seconds             {s['seconds']:.2f}",
+    ]
+
+
+@click.command("build")
+@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder (replaced when complete).")
+@click.option("--sea-level", type=float, default=None, help="Sea level (m) recorded in the tileset.")
+@click.option("--elevation-up", is_flag=True, help="Read depth-positive formats' values as elevation as is.")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, help="Processes for tile work.")
+def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int) -> None:
+    """Build INPUT (a mesh, grid or raster) into a 3D Tiles tileset at OUT."""
+    from ..build import build as run_build
+
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=1000, unit="", bar_format="{l_bar}{bar}| {elapsed}", leave=False, file=sys.stderr)
+
+    def progress(fraction: float, stage: str) -> None:
+        if bar is not None:
+            bar.set_description_str(stage)
+            bar.update(max(0, int(fraction * 1000) - bar.n))
+
+    try:
+        summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    click.echo(f"built {out}")
+    for line in _summary_lines(summary.to_dict()):
+        click.echo("  " + line)

@@ -1,0 +1,17 @@
+"""Tiling pipeline: a :class:`~isohypse.surface.Surface` into a 3D Tiles quadtree.
+
+One module per topic:
+
+- :mod:`.partition`: quadtree over the footprint, triangles by centroid,
+  Morton order so every node is a contiguous range.
+- :mod:`.simplify`: border-locked simplification of a node from its children.
+- :mod:`.error`: measured vertical deviation of a node from full resolution.
+- :mod:`.quantise`: the one integer grid shared by all tiles and levels.
+- :mod:`.encode`: vertex cache / fetch order, meshopt codecs and filters.
+- :mod:`.glb`: GLB container (buffers[0] = BIN chunk, fallback buffer).
+- :mod:`.tileset`: ``tileset.json`` with ``asset.extras.isohypse``.
+"""
+
+from .options import TilingOptions
+
+__all__ = ["TilingOptions"]

@@ -1,0 +1,170 @@
+"""A tile's triangles to GLB bytes: order, quantise, compress.
+
+Per tile: triangles in vertex-cache order, vertices in first-use order (both
+meshopt), positions on the shared grid (:mod:`.quantise`), then every
+bufferView through the meshopt codecs: mode 0 (ATTRIBUTES, bitstream v0) for
+vertices, mode 1 (TRIANGLES) for indices. Positions that span more than 16
+bits of grid steps are float32 integers under the EXPONENTIAL filter with
+exponent 0, whose bytes are the plain 24-bit integers and compress like them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import meshopt
+from .glb import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT, Accessor, TileGltf, View, glb_bytes
+from .quantise import Grid, TileQuantisation, decode_tile, quantise_tile
+from .simplify import compact
+
+
+@dataclass
+class EncodedTile:
+    """A tile's GLB and what was measured while making it.
+
+    Attributes
+    ----------
+    glb : bytes
+    vertices, triangles : int
+    kind : str
+        Position storage, ``"u16"`` or ``"exp"``.
+    position_bytes, index_bytes, field_bytes : int
+        Compressed sizes of the views.
+    local_min, local_max : (3,) float64
+        Decoded bounds in the tileset-local frame (x, y, z).
+    """
+
+    glb: bytes
+    vertices: int
+    triangles: int
+    kind: str
+    position_bytes: int
+    index_bytes: int
+    field_bytes: int
+    local_min: np.ndarray
+    local_max: np.ndarray
+
+
+def order_tile(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tile vertices and triangles in cache / fetch order.
+
+    Parameters
+    ----------
+    faces : (t, 3) int64
+        Global vertex indices.
+
+    Returns
+    -------
+    vertices : (v,) int64
+        Global index of each tile vertex, in storage order.
+    local : (t, 3) uint32
+        Triangles over the tile vertices.
+    """
+    used, local = compact(faces)
+    local, remap = meshopt.optimise_order(local, len(used))
+    perm = np.empty(len(used), dtype=np.int64)
+    perm[remap.astype(np.int64)] = np.arange(len(used))
+    return used[perm], local
+
+
+def position_view(tq: TileQuantisation) -> View:
+    """Position bytes: u16 x 3 padded to 8, or exp-filtered float32 x 3."""
+    n = len(tq.values)
+    if tq.kind == "u16":
+        a = np.zeros((n, 4), dtype=np.uint16)
+        a[:, :3] = tq.values
+        return View(meshopt.encode_vertices(a.view(np.uint8)), n, 8, "ATTRIBUTES")
+    # EXPONENTIAL filter word: exponent (int8) << 24 | mantissa (int24); exponent 0.
+    m = tq.values.astype(np.int64).astype(np.uint32)
+    return View(meshopt.encode_vertices(m.view(np.uint8).reshape(n, 12)), n, 12, "ATTRIBUTES", "EXPONENTIAL")
+
+
+def scalar_view(values: np.ndarray) -> View:
+    """A u16 scalar attribute, padded to the 4-byte vertex stride."""
+    a = np.zeros((len(values), 2), dtype=np.uint16)
+    a[:, 0] = values
+    return View(meshopt.encode_vertices(a.view(np.uint8)), len(values), 4, "ATTRIBUTES")
+
+
+def encode_tile(
+    q: np.ndarray,
+    faces: np.ndarray,
+    grid: Grid,
+    fields: list[np.ndarray],
+    field_affines: list[tuple[float, float]],
+    extras: dict[str, Any],
+) -> EncodedTile:
+    """Encode one tile.
+
+    Parameters
+    ----------
+    q : (n, 3) int64
+        Grid integers of all the surface's vertices.
+    faces : (t, 3) int64
+        The tile's triangles, global indices.
+    grid : Grid
+    fields : list of (n,) uint16
+        Quantised per-vertex fields of all vertices (``_F0``, ``_F1``, ...).
+    field_affines : list of (a, b)
+        ``value = a * _Fi + b`` (``_Fi`` normalized to 0..1).
+    extras : dict
+        ``level``, ``x``, ``y``, ``geometricError`` of the node; ``hScale``,
+        ``hOffset`` and ``fields`` are added here.
+    """
+    verts, local = order_tile(faces)
+    tq = quantise_tile(q[verts], grid)
+    views = [position_view(tq)]
+    span = tq.values.max(axis=0).astype(float).tolist()
+    attributes = {
+        "POSITION": Accessor(
+            0,
+            UNSIGNED_SHORT if tq.kind == "u16" else FLOAT,
+            "VEC3",
+            len(verts),
+            normalized=tq.kind == "u16",
+            min=[0.0, 0.0, 0.0] if tq.kind == "exp" else [0, 0, 0],
+            max=span if tq.kind == "exp" else [int(s) for s in span],
+        )
+    }
+    field_bytes = 0
+    for i, f in enumerate(fields):
+        v = scalar_view(f[verts])
+        field_bytes += len(v.data)
+        views.append(v)
+        attributes[f"_F{i}"] = Accessor(len(views) - 1, UNSIGNED_SHORT, "SCALAR", len(verts), normalized=True)
+    wide = len(verts) > 65535
+    iview = View(meshopt.encode_triangles(local, len(verts)), local.size, 4 if wide else 2, "TRIANGLES")
+    views.append(iview)
+    indices = Accessor(len(views) - 1, UNSIGNED_INT if wide else UNSIGNED_SHORT, "SCALAR", local.size)
+    node_extras = {
+        "isohypse": {
+            **extras,
+            "hScale": float(tq.h_scale),
+            "hOffset": float(tq.h_offset),
+            "fields": [[float(a), float(b)] for a, b in field_affines],
+        }
+    }
+    tile = TileGltf(
+        views,
+        attributes,
+        indices,
+        [float(t) for t in tq.translation],
+        [float(s) for s in tq.scale],
+        node_extras,
+        ["KHR_mesh_quantization"] if tq.kind == "u16" else [],
+    )
+    decoded = decode_tile(tq)
+    return EncodedTile(
+        glb_bytes(tile),
+        len(verts),
+        len(local),
+        tq.kind,
+        len(views[0].data),
+        len(iview.data),
+        field_bytes,
+        decoded.min(axis=0),
+        decoded.max(axis=0),
+    )

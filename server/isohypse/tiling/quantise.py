@@ -1,0 +1,134 @@
+"""The one integer grid shared by every tile and level.
+
+A vertex is stored as integers ``q`` on a grid ``origin + q * step`` that is
+the same for the whole dataset. A tile stores ``q - q_min`` (its own local
+origin) and dequantises with its node's translation and scale, so a vertex on
+a seam between two tiles, of the same or different levels, decodes to the
+same position in both: there is no per-tile rounding to disagree.
+
+Positions are never float32 in the projected frame: the grid origin is
+subtracted in float64 before anything else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+UINT16_SPAN = 65535
+# EXPONENTIAL filter mantissas are signed 24-bit; tiles keep q - q_min >= 0.
+EXP_SPAN = (1 << 23) - 1
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Quantisation grid of a dataset.
+
+    Attributes
+    ----------
+    origin : (3,) float64
+        Projected-frame position of q = 0 (also the tileset's root translation).
+    step : (3,) float64
+        Grid step per axis (m): x, y, z.
+    """
+
+    origin: np.ndarray
+    step: np.ndarray
+
+    def quantise(self, vertices: np.ndarray) -> np.ndarray:
+        """(n, 3) float64 projected positions to (n, 3) int64 grid integers."""
+        return np.rint((vertices - self.origin) / self.step).astype(np.int64)
+
+    def local(self, q: np.ndarray) -> np.ndarray:
+        """(n, 3) int64 grid integers to (n, 3) float64 tileset-local positions (m)."""
+        return q * self.step
+
+
+def make_grid(vertices: np.ndarray, horizontal_step: float, vertical_step: float) -> Grid:
+    """Grid for a surface: origin at the whole metre below its south-west corner, z = 0.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    horizontal_step, vertical_step : float
+        Grid steps (m).
+    """
+    lo = vertices.min(axis=0)
+    origin = np.array([np.floor(lo[0]), np.floor(lo[1]), 0.0])
+    step = np.array([horizontal_step, horizontal_step, vertical_step], dtype=np.float64)
+    return Grid(origin, step)
+
+
+@dataclass(frozen=True)
+class TileQuantisation:
+    """How one tile stores its positions.
+
+    Attributes
+    ----------
+    kind : str
+        ``"u16"``: unsigned short normalized (KHR_mesh_quantization);
+        ``"exp"``: float32 holding the integers exactly, written with the
+        meshopt EXPONENTIAL filter (tiles whose span in steps exceeds 16 bits).
+    values : (v, 3) uint16 or float32
+        Attribute in glTF axes: (q_x - min_x, q_z - min_z, max_y - q_y); the
+        last one is mirrored so that glTF z = -Y keeps a positive scale.
+    translation, scale : (3,) float64
+        glTF node transform: glTF position = translation + scale * attribute
+        (attribute normalized to 0..1 for ``"u16"``).
+    h_scale, h_offset : float
+        ``z_data = h_scale * POSITION.y + h_offset`` (float64).
+    """
+
+    kind: str
+    values: np.ndarray
+    translation: np.ndarray
+    scale: np.ndarray
+    h_scale: float
+    h_offset: float
+
+
+def quantise_tile(q: np.ndarray, grid: Grid) -> TileQuantisation:
+    """Tile-local storage of grid integers.
+
+    Parameters
+    ----------
+    q : (v, 3) int64
+        Grid integers of the tile's vertices.
+    grid : Grid
+    """
+    lo = q.min(axis=0)
+    hi = q.max(axis=0)
+    span = hi - lo
+    a = np.empty((len(q), 3), dtype=np.int64)
+    a[:, 0] = q[:, 0] - lo[0]
+    a[:, 1] = q[:, 2] - lo[2]
+    a[:, 2] = hi[1] - q[:, 1]
+    sx, sy, sz = (float(s) for s in grid.step)
+    translation = np.array([lo[0] * sx, lo[2] * sz + grid.origin[2], -hi[1] * sy])
+    if span.max() <= UINT16_SPAN:
+        unit = float(UINT16_SPAN)
+        values: np.ndarray = a.astype(np.uint16)
+        kind = "u16"
+    elif span.max() <= EXP_SPAN:
+        unit = 1.0
+        values = a.astype(np.float32)
+        kind = "exp"
+    else:
+        raise ValueError(f"tile spans {int(span.max())} grid steps, more than 2^23")
+    scale = np.array([sx * unit, sz * unit, sy * unit])
+    return TileQuantisation(kind, values, translation, scale, sz * unit, float(translation[1]))
+
+
+def decode_tile(tq: TileQuantisation) -> np.ndarray:
+    """Tileset-local (x, y, z) positions a reader of the tile gets, in float64.
+
+    Returns
+    -------
+    (v, 3) float64
+    """
+    a = tq.values.astype(np.float64)
+    if tq.kind == "u16":
+        a = a / UINT16_SPAN
+    g = tq.translation + tq.scale * a
+    return np.column_stack([g[:, 0], -g[:, 2], g[:, 1]])

@@ -1,0 +1,61 @@
+"""Simplification of a quadtree node from its children's triangles.
+
+Measured on one 125k-triangle node of the 2M terrain (BENCHMARKS.md):
+meshoptimizer's ``meshopt_simplify`` with ``LOCK_BORDER`` takes 0.08 s to a
+quarter, fast-simplification with ``preserve_border`` 0.38 s, and meshopt's
+collapses keep a subset of the source vertices, so every vertex of every level
+stays on the shared quantisation grid (no seam can open between levels) and
+the error measurement compares source elevations with surviving source
+vertices. We use meshopt.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import meshopt
+
+
+def compact(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local numbering of the vertices a set of faces uses.
+
+    Parameters
+    ----------
+    faces : (t, 3) int64
+        Global vertex indices.
+
+    Returns
+    -------
+    used : (v,) int64
+        Global index of each local vertex (sorted).
+    local : (t, 3) int64
+        The faces in local numbering.
+    """
+    used, inverse = np.unique(faces.ravel(), return_inverse=True)
+    return used, inverse.reshape(-1, 3)
+
+
+def simplify_node(positions: np.ndarray, faces: np.ndarray, target_triangles: int) -> np.ndarray:
+    """Simplify a node's triangles, its outer border locked.
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+        Tileset-local positions of all vertices (decoded grid positions).
+    faces : (t, 3) int64
+        The node's input triangles (its children's), global indices.
+    target_triangles : int
+
+    Returns
+    -------
+    (t', 3) int64
+        Surviving triangles, global indices; the node's border edges are
+        those of the input, so the neighbours' borders still match.
+    """
+    if len(faces) <= target_triangles:
+        return faces
+    used, local = compact(faces)
+    p = positions[used]
+    p = (p - p.min(axis=0)).astype(np.float32)
+    out = meshopt.simplify(local, p, target_triangles)
+    return used[out.astype(np.int64)]
