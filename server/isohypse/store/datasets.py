@@ -182,7 +182,7 @@ class DatasetRepository:
                     return Dataset.from_row(row) if row is not None else None
         return None
 
-    def _update_current(self, dataset_id: str, attempt: int, **values: Any) -> bool:
+    def _update_current(self, dataset_id: str, attempt: int, values: dict[str, Any]) -> bool:
         values["updated_at"] = _now()
         with self._session() as s, s.begin():
             hit = _rowcount(s.execute(
@@ -199,26 +199,25 @@ class DatasetRepository:
     def report_progress(self, dataset_id: str, attempt: int, fraction: float, stage: str) -> bool:
         """Store progress; False when this attempt is no longer current (stop building)."""
         fraction = min(1.0, max(0.0, float(fraction)))
-        return self._update_current(dataset_id, attempt, progress=fraction, stage=stage[:80])
+        return self._update_current(dataset_id, attempt, {"progress": fraction, "stage": stage[:80]})
 
     def mark_ready(self, dataset_id: str, attempt: int, summary: dict[str, Any]) -> bool:
-        return self._update_current(
-            dataset_id, attempt, status=READY, progress=1.0, stage="done", summary=summary,
-            error=None, finished_at=_now(),
-        )
+        return self._update_current(dataset_id, attempt, {
+            "status": READY, "progress": 1.0, "stage": "done", "summary": summary,
+            "error": None, "finished_at": _now(),
+        })
 
     def mark_failed(self, dataset_id: str, attempt: int, error: str) -> bool:
-        return self._update_current(
-            dataset_id, attempt, status=FAILED, stage="failed", error=error[:2000],
-            finished_at=_now(),
-        )
+        return self._update_current(dataset_id, attempt, {
+            "status": FAILED, "stage": "failed", "error": error[:2000], "finished_at": _now(),
+        })
 
     def requeue(self, dataset_id: str, attempt: int, *, count_attempt: bool) -> bool:
         """Put a building dataset back in the queue (server shutting down)."""
         values: dict[str, Any] = {"status": QUEUED, "progress": 0.0, "stage": "queued again"}
         if not count_attempt:
             values["attempt"] = attempt - 1
-        return self._update_current(dataset_id, attempt, **values)
+        return self._update_current(dataset_id, attempt, values)
 
     def recover_interrupted(self, max_attempts: int) -> tuple[list[str], list[str]]:
         """Handle datasets left ``building`` by a server that died.

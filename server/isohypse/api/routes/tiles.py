@@ -16,9 +16,8 @@ from ..deps import ServicesDep
 router = APIRouter(tags=["tiles"])
 
 
-@router.api_route(
+@router.get(
     "/tiles/{dataset_id}/{path:path}",
-    methods=["GET", "HEAD"],
     responses={200: {"content": {"application/json": {}, "model/gltf-binary": {}}},
                304: {"description": "Not modified"},
                404: {"description": "No such dataset or file"},
@@ -27,3 +26,7 @@ router = APIRouter(tags=["tiles"])
 async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep) -> Response:
     entry = await services.content.tile(dataset_id, path)
     return respond(request, entry, IMMUTABLE)
+
+
+router.add_api_route("/tiles/{dataset_id}/{path:path}", tile, methods=["HEAD"],
+                     include_in_schema=False)
