@@ -6,10 +6,10 @@ from pathlib import Path
 
 import httpx
 import pytest
-from service_support import parse_sse, run_with_client, test_settings, wait_status
 
 from isohypse import errors
 from isohypse.api.errors import STATUS, status_for
+from service_support import parse_sse, run_with_client, test_settings, wait_status
 
 STL = "pennsylvania-terrain-stl/example.stl"
 

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import gzip
 import json
 import re
 from pathlib import Path
 
 import httpx
 import pytest
-from service_support import run_with_client, test_settings
 
 from isohypse.store import open_stores
+from service_support import run_with_client, test_settings
 
 TILESET = {"asset": {"version": "1.1"}, "geometricError": 10.0,
            "root": {"boundingVolume": {"box": [0] * 12}, "geometricError": 1.0,

@@ -14,13 +14,13 @@ from pathlib import Path
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from conftest import free_port
-from service_support import postgres_cluster, run_with_client, test_settings
 
+from conftest import free_port
 from isohypse.store import open_stores
 from isohypse.store.datasets import DatasetRepository
 from isohypse.store.db import make_engine, migrate
 from isohypse.store.models import Base
+from service_support import postgres_cluster, run_with_client, test_settings
 
 
 @pytest.fixture(scope="module")
