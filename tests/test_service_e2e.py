@@ -14,6 +14,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+
 from conftest import CHROMIUM_ARGS, REPO, free_port
 from service_support import server
 

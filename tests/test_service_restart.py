@@ -16,6 +16,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+
 from conftest import TERRAIN_PY, free_port
 from service_support import ServerProcess, server
 
