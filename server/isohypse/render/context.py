@@ -1,0 +1,67 @@
+"""A headless OpenGL context: moderngl on EGL (Mesa llvmpipe, or the GPU where one exists).
+
+The terrain shaders are GLSL ES 3.00 and are compiled here *unchanged*,
+``#version 300 es`` line included: desktop OpenGL 4.3+ accepts ES 3.00
+shaders (``GL_ARB_ES3_compatibility``, which llvmpipe and the GPU drivers
+offer). Only where a driver lacks it is the ``#version`` line swapped for
+``#version 330`` (the one difference contract 5 allows).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import moderngl
+
+ES_VERSION = "#version 300 es"
+DESKTOP_VERSION = "#version 330"
+_VERSION_LINE = re.compile(r"^\s*#version[^\n]*", re.MULTILINE)
+
+
+class RendererUnavailable(RuntimeError):
+    """No OpenGL 3.3 context can be made on this machine (a server fault, not the request's)."""
+
+
+def create_context(device_index: int | None = None) -> moderngl.Context:
+    """A standalone EGL context, current in the calling thread.
+
+    Parameters
+    ----------
+    device_index : int, optional
+        EGL device (``GLCONTEXT_DEVICE_INDEX`` otherwise; 0 by default).
+    """
+    kwargs: dict[str, Any] = {"backend": "egl", "require": 330}
+    if device_index is not None:
+        kwargs["device_index"] = device_index
+    try:
+        ctx = moderngl.create_standalone_context(**kwargs)
+    except Exception as exc:  # glcontext raises bare Exceptions
+        raise RendererUnavailable(
+            f"no EGL OpenGL context ({exc}); install libegl1 libgl1-mesa-dri libegl-mesa0"
+        ) from None
+    return ctx
+
+
+def describe(ctx: moderngl.Context) -> dict[str, str]:
+    """Renderer, version and vendor strings (what BENCHMARKS.md names)."""
+    info = ctx.info
+    return {
+        "renderer": str(info.get("GL_RENDERER", "")),
+        "version": str(info.get("GL_VERSION", "")),
+        "vendor": str(info.get("GL_VENDOR", "")),
+    }
+
+
+def supports_es3_shaders(ctx: moderngl.Context) -> bool:
+    """Whether GLSL ES 3.00 sources compile as they are."""
+    return "GL_ARB_ES3_compatibility" in ctx.extensions or ctx.version_code >= 430
+
+
+def with_version(source: str, es: bool) -> str:
+    """The source with its ``#version`` line for this context (unchanged when ``es``)."""
+    if es:
+        return source
+    if _VERSION_LINE.search(source):
+        return _VERSION_LINE.sub(DESKTOP_VERSION, source, count=1)
+    return f"{DESKTOP_VERSION}\n{source}"

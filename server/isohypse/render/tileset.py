@@ -1,0 +1,264 @@
+"""A tileset of contract 3 on disk: the tile tree, and decoded tile meshes ready to draw.
+
+:class:`Tileset` reads ``tileset.json`` into :class:`TileNode` records
+(bounding box and transform in float64, geometric error, content path).
+:class:`TileStore` decodes GLBs into :class:`TileMesh` (attributes as stored,
+data-space smooth normals, the float64 model matrix) and keeps the most
+recently used ones in memory, shared by every render worker.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InputError, NotFound
+from .glb import GlbTile, read_glb
+from .normals import smooth_normals
+
+# glTF y-up -> 3D Tiles z-up: (x, y, z)_gltf -> (x, -z, y)_tiles
+Y_UP_TO_Z_UP = np.array(
+    [[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64
+)
+
+
+@dataclass
+class TileNode:
+    """One tile of the tree.
+
+    Attributes
+    ----------
+    box : (12,) float64
+        ``boundingVolume.box`` in the tile's own frame (centre, three half-axes).
+    transform : (4, 4) float64
+        Tile frame -> tileset frame (column vectors), all ancestors composed.
+    geometric_error : float
+        Metres of vertical deviation from full resolution.
+    content : str or None
+        Path of the GLB relative to the tileset folder.
+    children : list of TileNode
+    depth : int
+        0 at the root.
+    """
+
+    box: npt.NDArray[np.float64]
+    transform: npt.NDArray[np.float64]
+    geometric_error: float
+    content: str | None
+    children: list[TileNode] = field(default_factory=list)
+    depth: int = 0
+    refine: str = "REPLACE"
+
+    def corners(self) -> npt.NDArray[np.float64]:
+        """The 8 corners of the bounding box in the tileset frame, (8, 3)."""
+        c, a = self.box[:3], self.box[3:].reshape(3, 3)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        local = c + signs @ a
+        h = np.c_[local, np.ones(8)]
+        return (h @ self.transform.T)[:, :3]
+
+    def centre(self) -> npt.NDArray[np.float64]:
+        """Centre of the box in the tileset frame, (3,)."""
+        return (self.transform @ np.r_[self.box[:3], 1.0])[:3]
+
+    def walk(self) -> list[TileNode]:
+        out = [self]
+        for ch in self.children:
+            out.extend(ch.walk())
+        return out
+
+
+def _matrix(m: Any) -> npt.NDArray[np.float64]:
+    a = np.asarray(m, dtype=np.float64)
+    if a.shape != (16,):
+        raise InputError("tileset: a transform must have 16 numbers")
+    return a.reshape(4, 4).T  # glTF / 3D Tiles store column-major
+
+
+class Tileset:
+    """``tileset.json`` of a built dataset.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder holding ``tileset.json`` and ``tiles/``.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder).resolve()
+        path = self.folder / "tileset.json"
+        try:
+            doc = json.loads(path.read_text("utf-8"))
+        except FileNotFoundError:
+            raise NotFound(f"no tileset at {self.folder}") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise InputError(f"tileset: cannot read {path.name} ({exc})") from None
+        self.doc: dict[str, Any] = doc
+        self.meta: dict[str, Any] = dict(doc.get("asset", {}).get("extras", {}).get("isohypse", {}))
+        st = path.stat()
+        self.identity = f"{st.st_size}:{st.st_mtime_ns}"
+        self.root = self._node(doc.get("root") or {}, np.eye(4), 0)
+
+    def _node(self, t: dict[str, Any], parent: npt.NDArray[np.float64], depth: int) -> TileNode:
+        transform = parent @ _matrix(t["transform"]) if "transform" in t else parent
+        box = t.get("boundingVolume", {}).get("box")
+        if box is None or len(box) != 12:
+            raise InputError("tileset: every tile needs a boundingVolume.box")
+        content = t.get("content", {}).get("uri") if isinstance(t.get("content"), dict) else None
+        if content is not None:
+            content = str(content)
+            p = (self.folder / content).resolve()
+            if self.folder not in p.parents:
+                raise InputError(f"tileset: content {content!r} points outside the tileset")
+        node = TileNode(
+            box=np.asarray(box, dtype=np.float64),
+            transform=transform,
+            geometric_error=float(t.get("geometricError", 0.0)),
+            content=content,
+            depth=depth,
+            refine=str(t.get("refine", "REPLACE")).upper(),
+        )
+        node.children = [self._node(c, transform, depth + 1) for c in t.get("children", [])]
+        return node
+
+    def bounds(self) -> npt.NDArray[np.float64]:
+        """``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` of the surface in the projected frame."""
+        b = self.meta.get("bounds")
+        if b is not None:
+            return np.asarray(b, dtype=np.float64)
+        c = self.root.corners()
+        return np.stack([c.min(axis=0), c.max(axis=0)])
+
+
+@dataclass
+class TileMesh:
+    """A decoded tile, ready for upload.
+
+    Attributes
+    ----------
+    position : (n, 3) uint16 or float32
+        ``POSITION`` as stored (``normalized`` says how GL reads it).
+    normalized : bool
+    normal : (n, 3) float32
+        Smooth data-space normals, unit length.
+    fields : list of (n,) arrays as stored, with their ``normalized`` flags
+    indices : (m, 3) uint32
+    model : (4, 4) float64
+        Stored attribute -> tileset frame (metres, z up, including the tile
+        transforms): what three.js's ``matrixWorld`` of the mesh is.
+    extras : dict
+        Node ``extras.isohypse`` (``hScale``, ``hOffset``, ``fields``, ...).
+    geometric_error : float
+    """
+
+    position: npt.NDArray[Any]
+    normalized: bool
+    normal: npt.NDArray[np.float32]
+    fields: list[tuple[npt.NDArray[Any], bool]]
+    indices: npt.NDArray[np.uint32]
+    model: npt.NDArray[np.float64]
+    extras: dict[str, Any]
+    geometric_error: float
+    key: str = ""
+
+    @property
+    def nbytes(self) -> int:
+        return int(
+            self.position.nbytes + self.normal.nbytes + self.indices.nbytes
+            + sum(f.nbytes for f, _ in self.fields)
+        )
+
+
+def node_matrix(g: GlbTile) -> npt.NDArray[np.float64]:
+    """The node's TRS (translation and scale only) as a 4x4 matrix."""
+    m = np.diag(np.r_[g.scale, 1.0])
+    m[:3, 3] = g.translation
+    return m
+
+
+def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
+    """Decode a GLB of ``node`` into a :class:`TileMesh`."""
+    g = read_glb(data)
+    model = node.transform @ Y_UP_TO_Z_UP @ node_matrix(g)
+    pos = g.position.values
+    # Data-space positions (metres, the tile frame): float64 before any exaggeration.
+    world = g.positions_local()
+    normal = smooth_normals(world, g.indices)
+    err = float(g.extras.get("geometricError", node.geometric_error))
+    return TileMesh(
+        position=pos,
+        normalized=g.position.normalized,
+        normal=normal,
+        fields=[(f.values[:, 0], f.normalized) for f in g.fields],
+        indices=g.indices,
+        model=model,
+        extras=g.extras,
+        geometric_error=err,
+        key=key,
+    )
+
+
+class TileStore:
+    """Decoded tiles of any number of tilesets, least recently used dropped first.
+
+    Thread-safe; a tile being decoded by one worker is awaited by the others
+    rather than decoded twice.
+
+    Parameters
+    ----------
+    max_bytes : int
+        Budget of decoded tile memory.
+    """
+
+    def __init__(self, max_bytes: int = 1 << 30) -> None:
+        self.max_bytes = max_bytes
+        self._lock = threading.Lock()
+        self._tiles: OrderedDict[str, TileMesh] = OrderedDict()
+        self._pending: dict[str, threading.Event] = {}
+        self._bytes = 0
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, tileset: Tileset, node: TileNode) -> TileMesh:
+        if node.content is None:
+            raise InputError("tileset: tile has no content")
+        key = f"{tileset.folder}|{tileset.identity}|{node.content}"
+        while True:
+            with self._lock:
+                mesh = self._tiles.get(key)
+                if mesh is not None:
+                    self._tiles.move_to_end(key)
+                    self.hits += 1
+                    return mesh
+                ev = self._pending.get(key)
+                if ev is None:
+                    ev = threading.Event()
+                    self._pending[key] = ev
+                    self.misses += 1
+                    break
+            ev.wait()
+        try:
+            path = tileset.folder / node.content
+            try:
+                data = path.read_bytes()
+            except OSError as exc:
+                raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
+            mesh = decode_tile(data, node, key)
+            with self._lock:
+                self._tiles[key] = mesh
+                self._bytes += mesh.nbytes
+                while self._bytes > self.max_bytes and len(self._tiles) > 1:
+                    _, old = self._tiles.popitem(last=False)
+                    self._bytes -= old.nbytes
+            return mesh
+        finally:
+            with self._lock:
+                self._pending.pop(key, None)
+            ev.set()
