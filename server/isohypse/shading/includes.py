@@ -83,8 +83,8 @@ def resolve_includes(source: str, load: ChunkLoader, origin: str = "<source>") -
 def directory_loader(chunks_dir: Path) -> ChunkLoader:
     """A loader reading ``<chunks_dir>/<name>.glsl`` (``None`` when absent).
 
-    Names cannot leave the folder: the include pattern allows no ``..``
-    component to be anything but a plain name, and the result is checked.
+    Names cannot leave the folder: the include syntax has no ``.``, and the
+    resolved path is checked as well, for callers that pass other names.
     """
     root = chunks_dir.resolve()
 

@@ -175,9 +175,11 @@ function hex(key: string, s: string): string {
   return "#" + s.toLowerCase();
 }
 
-function choice<T>(key: string, s: string, table: Record<string, T>): T {
-  if (!(s in table)) throw new ViewStateError(`${key}: unknown value '${s}' (one of ${Object.keys(table).join(", ")})`);
-  return table[s];
+/** `table` as pairs, not an object: the reason lists the codes in this order (objects put "3" first). */
+function choice<T>(key: string, s: string, table: [string, T][]): T {
+  const hit = table.find(([code]) => code === s);
+  if (!hit) throw new ViewStateError(`${key}: unknown value '${s}' (one of ${table.map(([c]) => c).join(", ")})`);
+  return hit[1];
 }
 
 const positive = (x: number): boolean => x > 0;
@@ -187,7 +189,7 @@ const unit = (x: number): boolean => x >= 0 && x <= 1;
 const READERS: Record<string, Reader> = {
   p: (k, v, s) => {
     count(k, v, 1);
-    s.view.projection = choice(k, v[0], { m: "map", "3": "3d" } as const);
+    s.view.projection = choice<View["projection"]>(k, v[0], [["m", "map"], ["3", "3d"]]);
   },
   t: (k, v, s) => {
     count(k, v, 3);
@@ -222,7 +224,7 @@ const READERS: Record<string, Reader> = {
   m: (k, v, s) => {
     count(k, v, 3);
     s.params.mapping = {
-      kind: choice(k, v[0], { l: "linear", a: "atan", h: "histogram" } as const),
+      kind: choice<MappingKind>(k, v[0], [["l", "linear"], ["a", "atan"], ["h", "histogram"]]),
       power: num(k, v[1], (x) => x > 0 && x <= 100, "> 0, <= 100"),
       scale: num(k, v[2], positive, "> 0"),
     };
@@ -233,7 +235,7 @@ const READERS: Record<string, Reader> = {
     if (!(preset in LUT_PRESETS)) throw new ViewStateError(`${k}: unknown LUT preset '${preset}'`);
     s.params.lut = {
       preset,
-      stepped: choice(k, v[1], { s: true, c: false }),
+      stepped: choice(k, v[1], [["s", true], ["c", false]]),
       colors: v.length > 2 ? v.slice(2).map((c) => hex(k, c)) : null,
     };
   },
@@ -256,7 +258,7 @@ const READERS: Record<string, Reader> = {
   v: (k, v, s) => {
     count(k, v, 3);
     s.params.fading = {
-      mode: choice(k, v[0], { p: "paper", s: "screen" } as const),
+      mode: choice<FadingMode>(k, v[0], [["p", "paper"], ["s", "screen"]]),
       v0: num(k, v[1], positive, "> 0"),
       k: num(k, v[2], (x) => x >= 0 && x <= 4, "0..4"),
     };

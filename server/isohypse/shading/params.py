@@ -1,0 +1,134 @@
+"""Shading parameters and the camera view, with defaults from dataset metadata.
+
+Twin of ``web/src/core/params.ts``: the same structure as plain dicts with
+the same keys (camelCase, as in the JSON the viewer exchanges), the same
+defaults for the same metadata. ``meta`` is ``asset.extras.isohypse`` of the
+tileset (contract 3).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+Params = dict[str, Any]
+View = dict[str, Any]
+Meta = dict[str, Any]
+
+#: Vertical field of view of the 3D view, degrees (not in the view state).
+FOV_DEG = 45.0
+
+TIER_COLORS = {"red": "#e01010", "black": "#141414", "gray": "#808080"}
+
+#: Default tiers of shading.md section 3, as multiples of the base interval.
+TIER_TABLE: list[dict[str, Any]] = [
+    {"interval": 1.0, "offset": 0.0, "color": TIER_COLORS["red"], "thick": True},
+    {"interval": 1.0, "offset": 0.5, "color": TIER_COLORS["black"], "thick": True},
+    {"interval": 0.1, "offset": 0.0, "color": TIER_COLORS["red"], "thick": False},
+    {"interval": 0.1, "offset": 0.05, "color": TIER_COLORS["black"], "thick": False},
+    {"interval": 0.01, "offset": 0.0, "color": TIER_COLORS["gray"], "thick": False},
+]
+
+#: Default half-thicknesses as fractions of the horizontal extent (see params.ts).
+THICK_FRACTION = 0.002
+THIN_FRACTION = 0.0008
+
+
+def horizontal_extent(meta: Meta) -> float:
+    """Larger side of the bounds, metres (1 if degenerate)."""
+    lo, hi = meta["bounds"]
+    e = max(hi[0] - lo[0], hi[1] - lo[1])
+    return float(e) if e > 0 else 1.0
+
+
+def elevation_range(meta: Meta) -> tuple[float, float]:
+    """``(min, max)`` elevation from ``elevation``, else from the bounds."""
+    el = meta.get("elevation")
+    if el:
+        return float(el["min"]), float(el["max"])
+    lo, hi = meta["bounds"]
+    return float(lo[2]), float(hi[2])
+
+
+def nice_floor(x: float) -> float:
+    """1, 2 or 5 times a power of ten, the nearest at or below ``x``."""
+    if not (x > 0) or not math.isfinite(x):
+        return 1.0
+    p = math.pow(10, math.floor(math.log10(x)))
+    m = x / p
+    f = 5 if m >= 5 - 1e-9 else 2 if m >= 2 - 1e-9 else 1
+    return f * p
+
+
+def default_exaggeration(meta: Meta) -> float:
+    """Relief about a twentieth of the extent, 1-2-5 rounded, within 1..100."""
+    zmin, zmax = elevation_range(meta)
+    relief = zmax - zmin
+    if not (relief > 0):
+        return 1.0
+    e = nice_floor((0.05 * horizontal_extent(meta)) / relief)
+    return float(min(100.0, max(1.0, e)))
+
+
+def default_tiers() -> list[dict[str, Any]]:
+    """Five tiers, every value derived (``None``) from base interval and extent."""
+    return [
+        {"enabled": True, "interval": None, "offset": None, "color": row["color"], "halfThickness": None}
+        for row in TIER_TABLE
+    ]
+
+
+def default_params(meta: Meta) -> Params:
+    """Default shading parameters for a dataset (same as ``defaultParams``)."""
+    sea = meta.get("seaLevel")
+    return {
+        "seaLevel": float(sea) if sea is not None else 0.0,
+        "exaggeration": default_exaggeration(meta),
+        "field": None,
+        "pivot": None,
+        "mapping": {"kind": "linear", "power": 1.0, "scale": 0.25},
+        "lut": {"preset": "classic", "stepped": True, "colors": None},
+        "baseInterval": None,
+        "contours": True,
+        "tiers": default_tiers(),
+        "smoothing": 0.25,
+        "gradientExponent": 0.5,
+        "fading": {"mode": "paper", "v0": 0.0025, "k": 0.6},
+        "density": {"enabled": True, "minPx": 4.0, "maxPx": 8.0},
+        "water": {"shininess": 60.0, "specular": 0.5},
+        "land": {"shininess": 8.0, "specular": 0.04},
+        "light": {"azimuth": 315.0, "elevation": 45.0, "ambient": 0.35},
+        "opacity": 1.0,
+    }
+
+
+def default_view(meta: Meta) -> View:
+    """Map view, north up, the whole surface with a 10 % margin (square viewport)."""
+    lo, hi = meta["bounds"]
+    size = max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
+    half = (FOV_DEG * math.pi) / 360
+    return {
+        "projection": "map",
+        "target": [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2],
+        "distance": (1.1 * size) / (2 * math.tan(half)),
+        "heading": 0.0,
+        "tilt": 0.0,
+    }
+
+
+def merge_params(base: Params, patch: dict[str, Any]) -> Params:
+    """Merge a partial update (groups merged one level deep, tiers per index)."""
+    out = copy.deepcopy(base)
+    for key, value in patch.items():
+        if value is None and key not in ("field", "pivot", "baseInterval"):
+            continue
+        if key == "tiers" and isinstance(value, list):
+            for i, t in enumerate(value[:5]):
+                if t:
+                    out["tiers"][i] = {**out["tiers"][i], **t}
+        elif isinstance(value, dict):
+            out[key] = {**out.get(key, {}), **value}
+        else:
+            out[key] = value
+    return out

@@ -1,0 +1,173 @@
+"""Params + tile record -> uniform values, per ``shaders/terrain.uniforms.json``.
+
+Twin of ``web/src/core/uniforms.ts``. Values are floats/ints or flat lists
+(matrices column-major, arrays of vectors flattened), which moderngl's
+``program[name].value`` / ``.write`` accept after packing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from .includes import SHADERS_DIR
+from .lut import LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
+from .params import Meta, Params
+from .tiers import LOD_FADE_END, LOD_FADE_START, resolve_tiers
+
+UniformValues = dict[str, float | int | list[float]]
+
+_IDENTITY4 = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
+
+
+def uniform_map() -> dict[str, Any]:
+    """The uniform map of the terrain program (``shaders/terrain.uniforms.json``)."""
+    return json.loads((SHADERS_DIR / "terrain.uniforms.json").read_text(encoding="utf-8"))
+
+
+def rotation_of(m: Sequence[float]) -> list[float]:
+    """Upper-left 3x3 of a column-major 4x4, column-major."""
+    return [float(m[i]) for i in (0, 1, 2, 4, 5, 6, 8, 9, 10)]
+
+
+def light_vector(azimuth_deg: float, elevation_deg: float) -> list[float]:
+    """Unit vector towards the light in the data frame (azimuth from north, clockwise)."""
+    az = azimuth_deg * math.pi / 180
+    el = elevation_deg * math.pi / 180
+    return [math.sin(az) * math.cos(el), math.cos(az) * math.cos(el), math.sin(el)]
+
+
+def _mat3_mul(m: list[float], v: list[float]) -> list[float]:
+    return [
+        m[0] * v[0] + m[3] * v[1] + m[6] * v[2],
+        m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
+        m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
+    ]
+
+
+def _normalise(v: list[float]) -> list[float]:
+    n = math.hypot(*v) or 1.0
+    return [c / n for c in v]
+
+
+def field_index(params: Params, meta: Meta) -> int:
+    """Index of the selected field in ``meta["fields"]``, -1 for elevation/unknown."""
+    if params.get("field") is None:
+        return -1
+    for i, f in enumerate(meta.get("fields") or []):
+        if f["name"] == params["field"]:
+            return i
+    return -1
+
+
+def frame_uniforms(
+    params: Params,
+    meta: Meta,
+    projection_matrix: Sequence[float],
+    view_matrix: Sequence[float],
+    viewport: tuple[float, float],
+) -> UniformValues:
+    """Uniforms shared by all tiles of a frame.
+
+    Parameters
+    ----------
+    params, meta
+        Shading parameters and ``asset.extras.isohypse``.
+    projection_matrix : sequence of 16 float
+        View -> clip, column-major.
+    view_matrix : sequence of 16 float
+        World -> view, column-major; world axes parallel to the data frame.
+    viewport : (float, float)
+        Drawing-buffer width and height, pixels.
+    """
+    mapping = make_mapping(params, meta)
+    tiers = resolve_tiers(params, meta)
+    rot = rotation_of(view_matrix)
+    colors = lut_colors(params)
+    light = params["light"]
+    return {
+        "u_projectionMatrix": [float(x) for x in projection_matrix],
+        "u_dataToView": rot,
+        "u_exaggeration": float(params["exaggeration"]),
+        "u_valueSource": 1 if field_index(params, meta) >= 0 else 0,
+        "u_viewport": [float(viewport[0]), float(viewport[1])],
+        "u_mapping": {"linear": 0, "atan": 1, "histogram": 2}[mapping.kind],
+        "u_mappingPower": float(params["mapping"]["power"]),
+        "u_mappingScale": [mapping.scales[0], mapping.scales[1]],
+        "u_histCdf": mapping.samples if mapping.samples is not None else [0.0] * 64,
+        "u_histRange": [mapping.domain.min, mapping.domain.max],
+        "u_lut": [c for h in colors[:LUT_SIZE] for c in hex_to_rgb(h)],
+        "u_lutStepped": 1 if params["lut"]["stepped"] else 0,
+        "u_contours": 1 if params["contours"] and any(t["enabled"] for t in tiers) else 0,
+        "u_tierEnabled": [1.0 if t["enabled"] else 0.0 for t in tiers],
+        "u_tierInterval": [t["interval"] for t in tiers],
+        "u_tierOffset": [t["offset"] for t in tiers],
+        "u_tierHalfWidth": [t["halfThickness"] for t in tiers],
+        "u_tierColor": [c for t in tiers for c in t["color"]],
+        "u_smoothing": float(params["smoothing"]),
+        "u_gradientExponent": float(params["gradientExponent"]),
+        "u_fadingMode": 0 if params["fading"]["mode"] == "paper" else 1,
+        "u_fadeV0": float(params["fading"]["v0"]),
+        "u_fadeK": float(params["fading"]["k"]),
+        "u_density": [
+            1.0 if params["density"]["enabled"] else 0.0,
+            float(params["density"]["minPx"]),
+            float(params["density"]["maxPx"]),
+        ],
+        "u_lodFade": [LOD_FADE_START, LOD_FADE_END],
+        "u_lightDirection": _normalise(_mat3_mul(rot, light_vector(light["azimuth"], light["elevation"]))),
+        "u_ambient": float(light["ambient"]),
+        "u_shininess": [float(params["water"]["shininess"]), float(params["land"]["shininess"])],
+        "u_specular": [float(params["water"]["specular"]), float(params["land"]["specular"])],
+        "u_opacity": float(params["opacity"]),
+    }
+
+
+def tile_uniforms(
+    params: Params,
+    meta: Meta,
+    tile: dict[str, Any],
+    model_view_matrix: Sequence[float] = _IDENTITY4,
+) -> UniformValues:
+    """Uniforms of one tile (``tile``: node ``extras.isohypse``, contract 3).
+
+    ``h`` affine with sea level folded in, field affine with the pivot folded
+    in (both float64 here), vertical error, and the model-view matrix the
+    renderer composed in float64.
+    """
+    i = field_index(params, meta)
+    scale = offset = 0.0
+    if i >= 0:
+        f = meta["fields"][i]
+        fields = tile.get("fields") or []
+        a, b = fields[i] if i < len(fields) else (1.0, 0.0)
+        pivot = params.get("pivot")
+        pivot = float(pivot) if pivot is not None else (f["min"] + f["max"]) / 2
+        scale, offset = float(a), float(b) - pivot
+    return {
+        "u_modelViewMatrix": [float(x) for x in model_view_matrix],
+        "u_hScale": float(tile["hScale"]),
+        "u_hOffset": float(tile["hOffset"]) - float(params["seaLevel"]),
+        "u_fieldScale": scale,
+        "u_fieldOffset": offset,
+        "u_tileError": float(tile["geometricError"]),
+    }
+
+
+def check_against_map(values: UniformValues, scope: str) -> None:
+    """Raise ``ValueError`` unless ``values`` holds exactly the map's ``scope`` uniforms, sized by type.
+
+    Used by the tests and available to renderers as a guard.
+    """
+    sizes = {"float": 1, "int": 1, "vec2": 2, "vec3": 3, "vec4": 4, "mat3": 9, "mat4": 16}
+    spec = {k: v for k, v in uniform_map()["uniforms"].items() if v["scope"] == scope}
+    if set(values) != set(spec):
+        raise ValueError(f"{scope} uniforms differ from the map: {sorted(set(values) ^ set(spec))}")
+    for name, s in spec.items():
+        n = sizes[s["type"]] * s.get("count", 1)
+        v = values[name]
+        got = len(v) if isinstance(v, list) else 1
+        if got != n:
+            raise ValueError(f"{name}: {got} numbers, the map says {n}")
