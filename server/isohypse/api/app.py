@@ -24,7 +24,7 @@ from ..store import open_stores
 from . import errors
 from .content import ContentCache
 from .deps import Services, authorize
-from .routes import datasets, events, health, tiles, web
+from .routes import datasets, events, health, thumbnails, tiles, web
 
 log = logging.getLogger("isohypse.api")
 
@@ -34,6 +34,7 @@ ROUTERS = [
     datasets.router,
     events.router,
     tiles.router,
+    thumbnails.router,
     web.router,
 ]
 

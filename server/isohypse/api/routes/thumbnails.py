@@ -1,0 +1,84 @@
+"""``GET /api/datasets/{id}/thumbnail.png``: a server-side picture of a ready dataset.
+
+``view`` is the viewer's URL-hash encoding (``docs/view-state.md``); without
+it the default map view frames the whole surface. Width and height are at
+most 4096 (else 422); a malformed view is 422 with the reason. PNGs are cached
+on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
+every parameter, so a repeated request is a file read. The render pool is
+created on first use and attached to the app's services (closed at shutdown).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+from typing import TYPE_CHECKING
+
+from fastapi import APIRouter, Query, Request, Response
+
+from ...errors import Conflict, NotFound
+from ...render.cache import PngCache
+from ...store.files import check_id
+from ..deps import Services, ServicesDep
+
+if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
+    from ...render.service import RenderService
+
+router = APIRouter(tags=["thumbnails"])
+
+_EXTENSION = "render"
+
+
+def render_service(services: Services) -> RenderService:
+    """The app's render pool, made on first use (the event loop thread only, so no race)."""
+    from ...render.service import RenderService
+
+    svc = services.extensions.get(_EXTENSION)
+    if svc is None:
+        workers = max(1, min(2, os.cpu_count() or 1))
+        svc = RenderService(workers=workers)
+        services.extensions[_EXTENSION] = svc
+        services.closers.append(svc.close)
+    assert isinstance(svc, RenderService)
+    return svc
+
+
+@router.get(
+    "/api/datasets/{dataset_id}/thumbnail.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}, "description": "The picture"},
+               304: {"description": "Not modified"},
+               404: {"description": "No such dataset"},
+               409: {"description": "Dataset not ready"},
+               413: {"description": "Too many renders queued"},
+               422: {"description": "Size over 4096 or malformed view state (reason in detail)"}},
+)
+async def thumbnail(
+    dataset_id: str,
+    request: Request,
+    services: ServicesDep,
+    w: int = Query(320, description="width in pixels, 1..4096"),
+    h: int = Query(240, description="height in pixels, 1..4096"),
+    view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...)"),
+) -> Response:
+    check_id(dataset_id)
+    ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
+    if ds.status != "ready":
+        raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
+    folder = await asyncio.to_thread(services.stores.files.tileset_path, dataset_id)
+    if folder is None:
+        raise NotFound(f"dataset {dataset_id} has no local tileset")
+    svc = render_service(services)
+    job = await asyncio.to_thread(svc.job, folder, w, h, view)
+    cache = PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails")
+    key = svc.key(job, dataset_id)
+    etag = f'"{key[:32]}"'
+    headers = {"ETag": etag, "Cache-Control": "public, max-age=300"}
+    if request.headers.get("if-none-match") == etag:
+        return Response(status_code=304, headers=headers)
+    png = await asyncio.to_thread(cache.get, key)
+    headers["X-Isohypse-Cache"] = "hit" if png is not None else "miss"
+    if png is None:
+        png = await asyncio.wrap_future(svc.submit(job))
+        await asyncio.to_thread(cache.put, key, png)
+    return Response(png, media_type="image/png", headers=headers)
