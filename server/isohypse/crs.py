@@ -31,8 +31,10 @@ def looks_geographic(x: np.ndarray, y: np.ndarray) -> bool:
     Returns
     -------
     bool
-        True when every x lies in [-180, 360] and every y in [-90, 90] and
-        the extent is not a single point. Callers decide whether the format
+        True when every x lies in [-180, 360] and every y in [-90, 90], the
+        extent is not a single point, and not every coordinate is a whole
+        number (small synthetic or local grids in metres count 0, 1, 2...;
+        real degrees have fractions). Callers decide whether the format
         makes degrees plausible at all (a PLY from a CAD tool is metric even
         when it is small).
     """
@@ -43,7 +45,10 @@ def looks_geographic(x: np.ndarray, y: np.ndarray) -> bool:
     if not (np.isfinite([xmin, xmax, ymin, ymax]).all()):
         return False
     inside = xmin >= -180.0 and xmax <= 360.0 and ymin >= -90.0 and ymax <= 90.0
-    return bool(inside and (xmax > xmin or ymax > ymin))
+    if not inside or not (xmax > xmin or ymax > ymin):
+        return False
+    whole = bool(np.all(x == np.round(x)) and np.all(y == np.round(y)))
+    return not whole
 
 
 def utm_zone(lon: float) -> int:

@@ -139,6 +139,8 @@ def sniff(path: Path) -> str | None:
 def detect(path: str | os.PathLike[str]) -> str:
     """Format of a file, by content and then by name.
 
+    Messages do not name the file; :func:`read` prefixes its name.
+
     Raises
     ------
     InputError
@@ -148,11 +150,11 @@ def detect(path: str | os.PathLike[str]) -> str:
     """
     p = Path(path)
     if not p.exists():
-        raise InputError(f"no such file: {p.name}")
+        raise InputError("no such file")
     if not p.is_file():
-        raise InputError(f"not a regular file: {p.name}")
+        raise InputError("not a regular file")
     if os.stat(p).st_size == 0:
-        raise InputError(f"file is empty: {p.name}")
+        raise InputError("file is empty")
     by_content = sniff(p)
     name = p.name.lower()
     by_name = EXTENSIONS.get(p.suffix.lower())
@@ -164,12 +166,12 @@ def detect(path: str | os.PathLike[str]) -> str:
         return by_content
     if by_name in ("ply", "glb", "geotiff", "netcdf", "usdz", "npy", "npz"):
         # These have a signature; its absence means the file is not what it says.
-        raise InputError(f"{p.name} is named like {by_name.upper()} but does not start like one")
+        raise InputError(f"named like {by_name.upper()} but does not start like one")
     if by_name == "usd" and p.suffix.lower() == ".usdc":
-        raise InputError(f"{p.name} is named .usdc but lacks the 'PXR-USDC' signature")
+        raise InputError("named .usdc but lacks the 'PXR-USDC' signature")
     if by_name is not None:
         return by_name
-    raise UnsupportedFormat(f"{p.name}: format not recognised by name or content")
+    raise UnsupportedFormat("format not recognised by name or content")
 
 
 def _reader(fmt: str) -> Any:
@@ -204,8 +206,8 @@ def read(
         With a one-line message.
     """
     p = Path(path)
-    fmt = detect(p)
     try:
+        fmt = detect(p)
         surface = _reader(fmt)(p, elevation_up=elevation_up, name=name)
     except InputError as exc:
         msg = " ".join(str(exc).split())

@@ -31,7 +31,7 @@ _E8Q = re.compile(rb"(?m)^E8Q" + _S + _T + (_S + _T) * 8)
 def _table(matches: list[tuple[bytes, ...]], width: int, dtype: type, what: str) -> np.ndarray:
     if not matches:
         return np.zeros((0, width), dtype=dtype)
-    flat = [t for m in matches for t in m]
+    flat = fortran_floats(b" ".join(t for m in matches for t in m)).split()
     return numbers(flat, dtype, what).reshape(-1, width)
 
 
@@ -48,7 +48,7 @@ def read_2dm(path: Path, *, elevation_up: bool = False, name: str | None = None)
         data = fh.read().replace(b"\r", b"")
     if not data.lstrip().upper().startswith(b"MESH2D"):
         raise InputError("2DM file must start with MESH2D")
-    nd = _table(_ND.findall(fortran_floats(data)), 4, np.float64, "ND cards")
+    nd = _table(_ND.findall(data), 4, np.float64, "ND cards")
     if nd.shape[0] == 0:
         raise InputError("2DM file has no ND (node) cards")
     e3 = _table(_E3T.findall(data), 4, np.int64, "E3T cards")[:, 1:]
