@@ -1,1 +1,180 @@
-export {};
+// Entry of the viewer page (/view/<id> or ?tileset=URL): wires the three.js
+// viewer, the panel, the legend, the map furniture, the URL hash and the
+// automation API window.isohypse (docs/viewer.md).
+import "./view.css";
+import { defaultParams, defaultView, type DeepPartial, type Params, type View } from "./core/params";
+import { encodeViewState, tryDecodeViewState } from "./core/viewState";
+import { resolveBaseInterval, resolveTiers } from "./core/tiers";
+import { LUT_PRESETS } from "./core/lut";
+import { Viewer, type TilesetMeta } from "./three/viewer";
+import type { PickResult } from "./three/pick";
+import { Panel } from "./ui/panel";
+import { Legend } from "./ui/legend";
+import { NorthArrow, Pins, Progress, ScaleBar, describePick, showError } from "./ui/overlay";
+
+export interface IsohypseApi {
+  /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
+  readonly ready: Promise<void>;
+  getParams(): Params;
+  setParams(partial: DeepPartial<Params>): void;
+  getView(): View;
+  setView(view: Partial<View>): void;
+  pick(x: number, y: number): PickResult | null;
+  measureFrames(n: number): { msPerFrame: number; triangles: number; frames: number[] };
+  project(x: number, y: number, z: number): [number, number] | null;
+  /** The view state string of the current picture (the URL hash without '#'). */
+  getState(): string;
+  readonly meta: TilesetMeta | null;
+}
+
+declare global {
+  interface Window {
+    isohypse: IsohypseApi;
+  }
+}
+
+const $ = <T extends HTMLElement>(sel: string) => document.querySelector(sel) as T;
+
+function tilesetUrl(): string | null {
+  const q = new URLSearchParams(location.search).get("tileset");
+  if (q) return q;
+  const m = /\/view\/([^/]+)\/?$/.exec(location.pathname);
+  return m ? `/tiles/${encodeURIComponent(decodeURIComponent(m[1]))}/tileset.json` : null;
+}
+
+function main(): void {
+  if (new URLSearchParams(location.search).get("embed") === "1") document.body.classList.add("embed");
+  const canvas = $<HTMLCanvasElement>("#map");
+  const errorEl = $("#error");
+  const progress = new Progress($("#progress"));
+  const scaleBar = new ScaleBar($("#scalebar"));
+  const north = new NorthArrow($("#north"));
+  const readout = $("#readout");
+  let panel: Panel | null = null;
+  let legend: Legend | null = null;
+  let pins: Pins | null = null;
+  let uiQueued = false;
+  let hashWritten = "";
+  let hashTimer = 0;
+
+  const viewer = new Viewer(canvas, {
+    change: () => scheduleUi(),
+    progress: (f, idle) => progress.update(f, idle),
+    error: (message) => {
+      progress.update(1, true);
+      showError(errorEl, message);
+      console.warn(message);
+    },
+    frame: () => {
+      pins?.update();
+      scaleBar.update(viewer.rig.mpp, viewer.meta?.units ?? "m");
+      north.update(viewer.rig.view.heading);
+    },
+  });
+
+  const state = () => (viewer.meta ? encodeViewState(viewer.getView(), viewer.getParams()) : "");
+
+  function scheduleUi(): void {
+    if (!uiQueued) {
+      uiQueued = true;
+      requestAnimationFrame(() => {
+        uiQueued = false;
+        if (!viewer.meta) return;
+        panel?.update(viewer.params, viewer.rig.view.projection);
+        legend?.update(viewer.params);
+      });
+    }
+    window.clearTimeout(hashTimer);
+    hashTimer = window.setTimeout(() => {
+      if (!viewer.meta) return;
+      hashWritten = "#" + state();
+      if (location.hash !== hashWritten) history.replaceState(null, "", hashWritten);
+    }, 120);
+  }
+
+  function applyHash(hash: string): void {
+    if (!viewer.meta || !hash || hash === "#") return;
+    const meta = viewer.meta;
+    const r = tryDecodeViewState(hash, { view: defaultView(meta), params: defaultParams(meta) });
+    if (!r.ok) {
+      console.warn(`view state in the URL ignored: ${r.reason}`);
+      return;
+    }
+    viewer.replaceParams(r.state.params);
+    viewer.setView(r.state.view);
+  }
+
+  const api: IsohypseApi = {
+    get ready() { return viewer.ready(); },
+    getParams: () => viewer.getParams(),
+    setParams: (partial) => viewer.setParams(partial),
+    getView: () => viewer.getView(),
+    setView: (view) => viewer.setView(view),
+    pick: (x, y) => {
+      const r = viewer.pick(x, y);
+      return r ? { ...r } : null;
+    },
+    measureFrames: (n) => viewer.measureFrames(n),
+    project: (x, y, z) => viewer.project(x, y, z),
+    getState: () => state(),
+    get meta() { return viewer.meta; },
+  };
+  window.isohypse = api;
+  // for debugging in the console only; not part of the documented API
+  (window as unknown as { isohypseViewer: Viewer }).isohypseViewer = viewer;
+
+  // read-off under the cursor (once per frame), click pins it
+  let pointer: [number, number] | null = null;
+  let pickQueued = false;
+  const showPick = () => {
+    pickQueued = false;
+    if (!pointer) { readout.textContent = ""; return; }
+    const r = viewer.pick(pointer[0], pointer[1]);
+    readout.textContent = r ? describePick(r, viewer.meta?.units ?? "m") : "";
+  };
+  canvas.addEventListener("pointermove", (e) => {
+    const b = canvas.getBoundingClientRect();
+    pointer = [e.clientX - b.left, e.clientY - b.top];
+    if (!pickQueued) { pickQueued = true; requestAnimationFrame(showPick); }
+  });
+  canvas.addEventListener("pointerleave", () => { pointer = null; readout.textContent = ""; });
+  canvas.addEventListener("pointerdown", () => { viewer.controls.moved = false; });
+  canvas.addEventListener("click", (e) => {
+    if (viewer.controls.moved || !pins) return;
+    const b = canvas.getBoundingClientRect();
+    const r = viewer.pick(e.clientX - b.left, e.clientY - b.top);
+    if (r) pins.add(r, viewer.meta?.units ?? "m");
+  });
+
+  const url = tilesetUrl();
+  if (!url) {
+    showError(errorEl, "No dataset given: open /view/<id> or add ?tileset=<url of tileset.json>.");
+    return;
+  }
+  viewer.load(url).then((meta) => {
+    $("#title").textContent = meta.name ?? "Isohypse";
+    document.title = `${meta.name ?? "dataset"} · Isohypse`;
+    pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
+    legend = new Legend($("#legend"), meta);
+    panel = new Panel($("#panel") as HTMLFormElement, {
+      presets: Object.keys(LUT_PRESETS),
+      fields: (meta.fields ?? []).map((f) => f.name),
+      derived: () => resolveTiers(viewer.params, meta),
+      derivedBase: () => resolveBaseInterval(viewer.params, meta),
+      onChange: (partial) => viewer.setParams(partial),
+      onProjection: (p) => viewer.setView({ projection: p, tilt: p === "3d" && viewer.rig.view.tilt === 0 ? 45 : viewer.rig.view.tilt }),
+      onFit: () => viewer.fit(),
+      onCopyLink: () => {
+        const link = location.origin + location.pathname + location.search + "#" + state();
+        navigator.clipboard?.writeText(link).catch(() => window.prompt("Copy this link", link));
+      },
+    });
+    applyHash(location.hash);
+    scheduleUi();
+    window.addEventListener("hashchange", () => {
+      if (location.hash !== hashWritten) applyHash(location.hash);
+    });
+  }, () => { /* shown by the error callback */ });
+}
+
+main();

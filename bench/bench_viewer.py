@@ -1,0 +1,93 @@
+"""Viewer benchmark: Chromium/SwiftShader at 1280x800 on the 2M-triangle terrain.
+
+Prints one table: navigation to ``window.isohypse.ready`` over loopback, then
+milliseconds per frame with contours on and off measured alternately in the
+same page (medians of rounds, ratio side by side), and triangles drawn.
+
+    .venv/bin/python bench/bench_viewer.py [--triangles 2000000] [--rounds 5] [--frames 5]
+
+The terrain is ``../shared/bench/terrain.py --triangles N --origin 780000,3260000``
+(written to bench/out/, built to bench/out/tiles/ once and reused).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(REPO / "server"))
+
+from browser.conftest import chromium_args  # noqa: E402
+from browser.static_server import StaticServer  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--triangles", type=int, default=2_000_000)
+    ap.add_argument("--rounds", type=int, default=5, help="on/off alternations")
+    ap.add_argument("--frames", type=int, default=5, help="frames per measurement")
+    ap.add_argument("--loads", type=int, default=3, help="navigations timed to ready")
+    ap.add_argument("--view", default="", help="view state for the measured view (default: whole surface)")
+    a = ap.parse_args()
+
+    out = REPO / "bench" / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    name = f"t{a.triangles // 1000}k" if a.triangles < 1_000_000 else f"t{a.triangles // 1_000_000}m"
+    ply = out / f"{name}.ply"
+    tiles = out / "tiles"
+    if not ply.exists():
+        subprocess.run([sys.executable, str(REPO.parent / "shared" / "bench" / "terrain.py"),
+                        "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)], check=True)
+    if not (tiles / name / "tileset.json").exists():
+        from isohypse.build import build
+
+        t0 = time.perf_counter()
+        build(ply, tiles / name)
+        print(f"built {name} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+
+    dist = out / "dist"
+    subprocess.run(["npx", "vite", "build", "--outDir", str(dist), "--emptyOutDir", "--logLevel", "error"],
+                   cwd=REPO, check=True)
+
+    from playwright.sync_api import sync_playwright
+
+    with StaticServer(dist, tiles) as server, sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=chromium_args())
+        ctx = browser.new_context(viewport={"width": 1280 + 300, "height": 800}, device_scale_factor=1)
+        page = ctx.new_page()
+        url = f"{server.url}/view/{name}" + (f"#{a.view}" if a.view else "")
+        loads = []
+        for _ in range(a.loads):
+            t0 = time.perf_counter()
+            page.goto(url)
+            page.wait_for_function("() => window.isohypse !== undefined")
+            page.evaluate("() => window.isohypse.ready")
+            loads.append(time.perf_counter() - t0)
+        size = page.evaluate("() => { const c = document.querySelector('canvas#map'); return [c.width, c.height]; }")
+        on, off, tris = [], [], []
+        for _ in range(a.rounds):
+            for contours, sink in ((True, on), (False, off)):
+                page.evaluate("(c) => window.isohypse.setParams({contours: c})", contours)
+                page.evaluate("() => window.isohypse.ready")
+                r = page.evaluate("(n) => window.isohypse.measureFrames(n)", a.frames)
+                sink.append(r["msPerFrame"])
+                tris.append(r["triangles"])
+        browser.close()
+
+    m_on, m_off = statistics.median(on), statistics.median(off)
+    print(f"| canvas | triangles drawn | navigation to ready (median of {a.loads}) | ms/frame contours on | ms/frame contours off | on/off |")
+    print("|---|---|---|---|---|---|")
+    print(f"| {size[0]}x{size[1]} | {int(statistics.median(tris)):,} | {statistics.median(loads):.2f} s | "
+          f"{m_on:.1f} | {m_off:.1f} | {m_on / m_off:.3f} |")
+    print(f"\nper round on:  {', '.join(f'{x:.1f}' for x in on)}\nper round off: {', '.join(f'{x:.1f}' for x in off)}",
+          file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,160 @@
+// Reading the tiles' quantised POSITION attribute in float64, and what is built
+// from it: smooth data-space normals and exact elevation on a triangle.
+import type { BufferAttribute, InterleavedBufferAttribute, Mesh } from "three";
+
+/** Node extras of a tile mesh (`userData.isohypse`, docs/contracts.md §3). */
+export interface TileRecord {
+  level: number;
+  x: number;
+  y: number;
+  geometricError: number;
+  /** z_data = hScale * POSITION.y + hOffset (POSITION.y as the shader gets it). */
+  hScale: number;
+  hOffset: number;
+  fields: [number, number][];
+}
+
+type AnyAttribute = BufferAttribute | InterleavedBufferAttribute;
+
+export function tileRecord(mesh: Mesh): TileRecord | null {
+  const r = mesh.userData?.isohypse as Partial<TileRecord> | undefined;
+  if (!r || typeof r.hScale !== "number" || typeof r.hOffset !== "number") return null;
+  return {
+    level: r.level ?? 0,
+    x: r.x ?? 0,
+    y: r.y ?? 0,
+    geometricError: r.geometricError ?? 0,
+    hScale: r.hScale,
+    hOffset: r.hOffset,
+    fields: Array.isArray(r.fields) ? r.fields : [],
+  };
+}
+
+function normaliser(array: ArrayLike<number>, normalized: boolean): number {
+  if (!normalized) return 1;
+  if (array instanceof Uint16Array) return 1 / 65535;
+  if (array instanceof Uint8Array) return 1 / 255;
+  if (array instanceof Int16Array) return 1 / 32767;
+  if (array instanceof Int8Array) return 1 / 127;
+  if (array instanceof Uint32Array) return 1 / 4294967295;
+  return 1;
+}
+
+/**
+ * Attribute values as the shader receives them (normalized integers mapped to
+ * 0..1), in float64: (count * itemSize) values, item-major.
+ */
+export function attributeValues(attr: AnyAttribute): Float64Array {
+  const n = attr.count;
+  const k = attr.itemSize;
+  const out = new Float64Array(n * k);
+  let array: ArrayLike<number>;
+  let stride: number;
+  let offset: number;
+  if ((attr as InterleavedBufferAttribute).isInterleavedBufferAttribute) {
+    const ia = attr as InterleavedBufferAttribute;
+    array = ia.data.array as ArrayLike<number>;
+    stride = ia.data.stride;
+    offset = ia.offset;
+  } else {
+    array = (attr as BufferAttribute).array as ArrayLike<number>;
+    stride = k;
+    offset = 0;
+  }
+  const s = normaliser(array, attr.normalized);
+  for (let i = 0; i < n; i++) {
+    const base = i * stride + offset;
+    for (let j = 0; j < k; j++) out[i * k + j] = array[base + j] * s;
+  }
+  return out;
+}
+
+/**
+ * Mesh-local glTF positions (node scale and translation applied: metres
+ * relative to the tile's origin, glTF y up), float64, (count * 3).
+ */
+export function localPositions(mesh: Mesh): Float64Array {
+  const attr = mesh.geometry.getAttribute("position") as AnyAttribute;
+  const v = attributeValues(attr);
+  const s = mesh.scale;
+  const t = mesh.position;
+  for (let i = 0; i < v.length; i += 3) {
+    v[i] = v[i] * s.x + t.x;
+    v[i + 1] = v[i + 1] * s.y + t.y;
+    v[i + 2] = v[i + 2] * s.z + t.z;
+  }
+  return v;
+}
+
+/**
+ * Area-weighted smooth vertex normals of the true (unexaggerated) surface in the
+ * tileset frame (x east, y north, z up): glTF (x, y, z) = tileset (X, Z, -Y).
+ *
+ * @param pos  (count * 3) mesh-local glTF positions from localPositions
+ * @param index triangle vertex indices (3 * triangles), or null for a soup
+ * @returns (count * 3) float32 unit normals
+ */
+export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null): Float32Array {
+  const n = pos.length / 3;
+  const acc = new Float64Array(n * 3);
+  const m = index ? index.length : n;
+  for (let f = 0; f + 2 < m; f += 3) {
+    const a = index ? index[f] : f;
+    const b = index ? index[f + 1] : f + 1;
+    const c = index ? index[f + 2] : f + 2;
+    // tileset coordinates of the three corners
+    const ax = pos[3 * a], ay = -pos[3 * a + 2], az = pos[3 * a + 1];
+    const bx = pos[3 * b] - ax, by = -pos[3 * b + 2] - ay, bz = pos[3 * b + 1] - az;
+    const cx = pos[3 * c] - ax, cy = -pos[3 * c + 2] - ay, cz = pos[3 * c + 1] - az;
+    // cross product, length = twice the area: area weighting for free
+    // (winding is counter-clockwise seen from outside: Surface guarantees it,
+    // and glTF (X, Z, -Y) is a proper rotation, so it survives the tiling)
+    const nx = by * cz - bz * cy;
+    const ny = bz * cx - bx * cz;
+    const nz = bx * cy - by * cx;
+    for (const v of [a, b, c]) {
+      acc[3 * v] += nx;
+      acc[3 * v + 1] += ny;
+      acc[3 * v + 2] += nz;
+    }
+  }
+  const out = new Float32Array(n * 3);
+  for (let i = 0; i < n; i++) {
+    const x = acc[3 * i], y = acc[3 * i + 1], z = acc[3 * i + 2];
+    const l = Math.hypot(x, y, z);
+    if (l > 0) {
+      out[3 * i] = x / l; out[3 * i + 1] = y / l; out[3 * i + 2] = z / l;
+    } else {
+      out[3 * i + 2] = 1;
+    }
+  }
+  return out;
+}
+
+/**
+ * Elevation (data z, metres) at horizontal point (lx, lz) of the mesh-local
+ * glTF frame, interpolated linearly on triangle (a, b, c) in float64 from the
+ * quantised heights: exact to the mesh, not to the float32 GPU pipeline.
+ */
+export function heightOnTriangle(
+  pos: Float64Array,
+  qy: (i: number) => number,
+  rec: TileRecord,
+  a: number, b: number, c: number,
+  lx: number, lz: number,
+): { z: number; w: [number, number, number] } {
+  const x0 = pos[3 * a], z0 = pos[3 * a + 2];
+  const x1 = pos[3 * b], z1 = pos[3 * b + 2];
+  const x2 = pos[3 * c], z2 = pos[3 * c + 2];
+  const det = (z1 - z2) * (x0 - x2) + (x2 - x1) * (z0 - z2);
+  let w0: number, w1: number;
+  if (Math.abs(det) < 1e-300) {
+    w0 = 1 / 3; w1 = 1 / 3;
+  } else {
+    w0 = ((z1 - z2) * (lx - x2) + (x2 - x1) * (lz - z2)) / det;
+    w1 = ((z2 - z0) * (lx - x2) + (x0 - x2) * (lz - z2)) / det;
+  }
+  const w2 = 1 - w0 - w1;
+  const h = (i: number) => rec.hScale * qy(i) + rec.hOffset;
+  return { z: w0 * h(a) + w1 * h(b) + w2 * h(c), w: [w0, w1, w2] };
+}

@@ -1,0 +1,75 @@
+// 3d-tiles-renderer set-up: meshopt + quantisation, refinement on vertical
+// error, tile preparation for the terrain program, and the "ready" rule.
+import { TilesRenderer } from "3d-tiles-renderer";
+import { GLTFExtensionsPlugin } from "3d-tiles-renderer/plugins";
+import { MeshoptDecoder } from "three/examples/jsm/libs/meshopt_decoder.module.js";
+import type { Tile } from "3d-tiles-renderer/core";
+import { MAX_SCREEN_ERROR_PX } from "../core/levels";
+
+interface ViewErrorTarget {
+  inView: boolean;
+  error: number;
+  distanceFromCamera: number;
+}
+
+export interface TileStats {
+  queued: number;
+  downloading: number;
+  parsing: number;
+  loaded: number;
+  failed: number;
+  visible: number;
+}
+
+/**
+ * The refinement error of a tile in pixels (core/levels refinementError): the
+ * larger of screen-space error and vertical error against the finest tier in
+ * view, compared with errorTarget. `distance` is the camera distance to the
+ * tile's bounds (tileset metres), as the base renderer measured it.
+ */
+export type RefinementError = (tile: Tile, distance: number) => number;
+
+/**
+ * TilesRenderer that refines a tile also when its vertical error is too large
+ * for the finest contour tier in view (a line on a coarse tile is crisp and
+ * wrong), not only on screen-space error.
+ */
+export class TerrainTiles extends TilesRenderer {
+  refinementError: RefinementError | null = null;
+
+  constructor(url: string) {
+    super(url);
+    this.registerPlugin(new GLTFExtensionsPlugin({ meshoptDecoder: MeshoptDecoder }));
+    // Terrain tiles are small; keep the whole working set rather than reloading.
+    this.lruCache.minSize = 2000;
+    this.lruCache.maxSize = 4000;
+    this.errorTarget = MAX_SCREEN_ERROR_PX;
+  }
+
+  calculateTileViewError(tile: Tile, target: ViewErrorTarget): void {
+    (TilesRenderer.prototype as unknown as {
+      calculateTileViewError(t: Tile, tg: ViewErrorTarget): void;
+    }).calculateTileViewError.call(this, tile, target);
+    if (!target.inView || !this.refinementError) return;
+    target.error = Math.max(target.error, this.refinementError(tile, target.distanceFromCamera));
+  }
+
+  get tileStats(): TileStats {
+    return (this as unknown as { stats: TileStats }).stats;
+  }
+
+  /** Nothing queued, downloading or parsing, progress 1, root tileset in. */
+  get idle(): boolean {
+    const s = this.tileStats;
+    return (
+      this.root !== null &&
+      s.queued === 0 &&
+      s.downloading === 0 &&
+      s.parsing === 0 &&
+      this.loadProgress === 1 &&
+      !this.processNodeQueue.running &&
+      !this.parseQueue.running &&
+      !this.downloadQueue.running
+    );
+  }
+}

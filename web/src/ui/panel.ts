@@ -1,0 +1,201 @@
+// The parameter panel: five tier rows and every shading parameter. Every input
+// applies at once through onChange(partial); update(params) refreshes it.
+import type { DeepPartial, Params } from "../core/params";
+
+export interface PanelOptions {
+  /** LUT preset names. */
+  presets: string[];
+  /** Scalar fields of the dataset besides elevation. */
+  fields: string[];
+  /** Resolved (automatic) tier values, shown as placeholders of empty inputs. */
+  derived: () => { interval: number; offset: number; halfThickness: number }[];
+  /** Resolved base interval. */
+  derivedBase: () => number;
+  onChange(partial: DeepPartial<Params>): void;
+  onProjection(p: "map" | "3d"): void;
+  onFit(): void;
+  onCopyLink(): void;
+}
+
+type Getter = (p: Params) => unknown;
+type Binding = { el: HTMLInputElement | HTMLSelectElement; get: Getter; kind: "num" | "auto" | "bool" | "color" | "text" };
+
+function h<K extends keyof HTMLElementTagNameMap>(tag: K, attrs: Record<string, string> = {}, ...kids: (Node | string)[]): HTMLElementTagNameMap[K] {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  for (const k of kids) e.append(k);
+  return e;
+}
+
+function fmt(x: number): string {
+  if (!Number.isFinite(x)) return "";
+  return String(Number(x.toPrecision(6)));
+}
+
+export class Panel {
+  private readonly bindings: Binding[] = [];
+  private readonly projButtons: Record<string, HTMLButtonElement> = {};
+
+  constructor(private readonly form: HTMLFormElement, private readonly o: PanelOptions) {
+    form.addEventListener("submit", (e) => e.preventDefault());
+    form.replaceChildren(
+      this.viewGroup(),
+      this.surfaceGroup(),
+      this.tierGroup(),
+      this.lineGroup(),
+      this.lightGroup(),
+    );
+  }
+
+  private bind(el: HTMLInputElement | HTMLSelectElement, kind: Binding["kind"], get: Getter, set: (v: never) => DeepPartial<Params>): HTMLInputElement | HTMLSelectElement {
+    this.bindings.push({ el, get, kind });
+    const fire = () => {
+      let v: unknown;
+      if (kind === "bool") v = (el as HTMLInputElement).checked;
+      else if (kind === "num") {
+        v = Number(el.value);
+        if (el.value.trim() === "" || !Number.isFinite(v)) return;
+      } else if (kind === "auto") {
+        v = el.value.trim() === "" ? null : Number(el.value);
+        if (v !== null && !Number.isFinite(v as number)) return;
+      } else v = el.value;
+      this.o.onChange(set(v as never));
+    };
+    el.addEventListener(kind === "bool" || el.tagName === "SELECT" ? "change" : "input", fire);
+    return el;
+  }
+
+  private num(label: string, get: (p: Params) => number, set: (v: number) => DeepPartial<Params>, step = "any", name = ""): HTMLLabelElement {
+    const el = h("input", { type: "number", step, name: name || label }) as HTMLInputElement;
+    return h("label", {}, label, this.bind(el, "num", get, set as never));
+  }
+
+  private range(label: string, min: number, max: number, step: number, get: (p: Params) => number, set: (v: number) => DeepPartial<Params>, name: string): HTMLLabelElement {
+    const el = h("input", { type: "range", min: String(min), max: String(max), step: String(step), name }) as HTMLInputElement;
+    return h("label", {}, label, this.bind(el, "num", get, set as never));
+  }
+
+  private check(label: string, get: (p: Params) => boolean, set: (v: boolean) => DeepPartial<Params>, name: string): HTMLLabelElement {
+    const el = h("input", { type: "checkbox", name }) as HTMLInputElement;
+    return h("label", {}, label, this.bind(el, "bool", get, set as never));
+  }
+
+  private select(label: string, options: [string, string][], get: (p: Params) => string, set: (v: string) => DeepPartial<Params>, name: string): HTMLLabelElement {
+    const el = h("select", { name });
+    for (const [value, text] of options) el.append(h("option", { value }, text));
+    return h("label", {}, label, this.bind(el, "text", get, set as never));
+  }
+
+  private viewGroup(): HTMLFieldSetElement {
+    const map = h("button", { type: "button", name: "map" }, "Map");
+    const d3 = h("button", { type: "button", name: "3d" }, "3D");
+    map.addEventListener("click", () => this.o.onProjection("map"));
+    d3.addEventListener("click", () => this.o.onProjection("3d"));
+    this.projButtons.map = map;
+    this.projButtons["3d"] = d3;
+    const fit = h("button", { type: "button", name: "fit" }, "Fit");
+    fit.addEventListener("click", () => this.o.onFit());
+    const link = h("button", { type: "button", name: "copy-link" }, "Copy link");
+    link.addEventListener("click", () => this.o.onCopyLink());
+    const fields: [string, string][] = [["", "elevation"], ...this.o.fields.map((f): [string, string] => [f, f])];
+    return h("fieldset", {}, h("legend", {}, "View"),
+      h("div", { class: "buttons" }, map, d3, fit, link),
+      this.select("Value", fields, (p) => p.field ?? "", (v) => ({ field: v === "" ? null : v }), "field"),
+      this.num("Sea level", (p) => p.seaLevel, (v) => ({ seaLevel: v }), "any", "seaLevel"),
+      this.num("Exaggeration", (p) => p.exaggeration, (v) => ({ exaggeration: v > 0 ? v : 1 }), "any", "exaggeration"),
+    );
+  }
+
+  private surfaceGroup(): HTMLFieldSetElement {
+    return h("fieldset", {}, h("legend", {}, "Tint"),
+      this.select("Mapping", [["linear", "linear"], ["atan", "arctangent"], ["histogram", "histogram"]],
+        (p) => p.mapping.kind, (v) => ({ mapping: { kind: v as Params["mapping"]["kind"] } }), "mapping"),
+      this.num("Exponent p", (p) => p.mapping.power, (v) => ({ mapping: { power: v } }), "any", "power"),
+      this.num("atan scale", (p) => p.mapping.scale, (v) => ({ mapping: { scale: v } }), "any", "scale"),
+      this.select("LUT", this.o.presets.map((n): [string, string] => [n, n]), (p) => p.lut.preset, (v) => ({ lut: { preset: v, colors: null } }), "lut"),
+      this.check("Stepped bands", (p) => p.lut.stepped, (v) => ({ lut: { stepped: v } }), "stepped"),
+      this.range("Surface opacity", 0, 1, 0.01, (p) => p.opacity, (v) => ({ opacity: v }), "opacity"),
+    );
+  }
+
+  private tierGroup(): HTMLFieldSetElement {
+    const base = h("input", { type: "number", step: "any", name: "baseInterval" }) as HTMLInputElement;
+    this.bind(base, "auto", (p) => p.baseInterval, (v: number | null) => ({ baseInterval: v }) as DeepPartial<Params>);
+    const table = h("table", {}, h("tr", {}, ...["", "on", "interval", "offset", "colour", "width"].map((t) => h("th", {}, t))));
+    for (let i = 0; i < 5; i++) {
+      const tier = (patch: object): DeepPartial<Params> => {
+        const tiers: unknown[] = [];
+        tiers[i] = patch;
+        return { tiers } as DeepPartial<Params>;
+      };
+      const on = h("input", { type: "checkbox", name: `tier${i + 1}-enabled`, title: `tier ${i + 1} on` }) as HTMLInputElement;
+      const iv = h("input", { type: "number", step: "any", name: `tier${i + 1}-interval`, title: "interval (empty: automatic)" }) as HTMLInputElement;
+      const of = h("input", { type: "number", step: "any", name: `tier${i + 1}-offset`, title: "offset (empty: automatic)" }) as HTMLInputElement;
+      const co = h("input", { type: "color", name: `tier${i + 1}-color`, title: "colour" }) as HTMLInputElement;
+      const wd = h("input", { type: "number", step: "any", min: "0", name: `tier${i + 1}-width`, title: "half-thickness (empty: automatic)" }) as HTMLInputElement;
+      this.bind(on, "bool", (p) => p.tiers[i].enabled, ((v: boolean) => tier({ enabled: v })) as never);
+      this.bind(iv, "auto", (p) => p.tiers[i].interval, ((v: number | null) => tier({ interval: v })) as never);
+      this.bind(of, "auto", (p) => p.tiers[i].offset, ((v: number | null) => tier({ offset: v })) as never);
+      this.bind(co, "color", (p) => p.tiers[i].color, ((v: string) => tier({ color: v.toLowerCase() })) as never);
+      this.bind(wd, "auto", (p) => p.tiers[i].halfThickness, ((v: number | null) => tier({ halfThickness: v })) as never);
+      table.append(h("tr", { "data-tier": String(i + 1) }, h("td", {}, String(i + 1)), ...[on, iv, of, co, wd].map((e) => h("td", {}, e))));
+    }
+    return h("fieldset", {}, h("legend", {}, "Contours"),
+      this.check("Contour lines", (p) => p.contours, (v) => ({ contours: v }), "contours"),
+      h("label", {}, "Base interval", base),
+      table,
+    );
+  }
+
+  private lineGroup(): HTMLFieldSetElement {
+    return h("fieldset", {}, h("legend", {}, "Lines"),
+      this.num("Smoothing", (p) => p.smoothing, (v) => ({ smoothing: v }), "any", "smoothing"),
+      this.num("Gradient exp. g", (p) => p.gradientExponent, (v) => ({ gradientExponent: v }), "any", "gradientExponent"),
+      this.select("Fading", [["paper", "paper (projected)"], ["screen", "screen (fwidth)"]], (p) => p.fading.mode,
+        (v) => ({ fading: { mode: v as Params["fading"]["mode"] } }), "fadingMode"),
+      this.num("Fading V0", (p) => p.fading.v0, (v) => ({ fading: { v0: v } }), "any", "v0"),
+      this.num("Fading k", (p) => p.fading.k, (v) => ({ fading: { k: v } }), "any", "k"),
+      this.check("Density fading", (p) => p.density.enabled, (v) => ({ density: { enabled: v } }), "density"),
+      this.num("Density min px", (p) => p.density.minPx, (v) => ({ density: { minPx: v } }), "any", "minPx"),
+      this.num("Density max px", (p) => p.density.maxPx, (v) => ({ density: { maxPx: v } }), "any", "maxPx"),
+    );
+  }
+
+  private lightGroup(): HTMLFieldSetElement {
+    return h("fieldset", {}, h("legend", {}, "Light"),
+      this.num("Water shininess", (p) => p.water.shininess, (v) => ({ water: { shininess: v } }), "any", "waterShininess"),
+      this.num("Water specular", (p) => p.water.specular, (v) => ({ water: { specular: v } }), "any", "waterSpecular"),
+      this.num("Land shininess", (p) => p.land.shininess, (v) => ({ land: { shininess: v } }), "any", "landShininess"),
+      this.num("Land specular", (p) => p.land.specular, (v) => ({ land: { specular: v } }), "any", "landSpecular"),
+      this.num("Light azimuth", (p) => p.light.azimuth, (v) => ({ light: { azimuth: v } }), "any", "azimuth"),
+      this.num("Light elevation", (p) => p.light.elevation, (v) => ({ light: { elevation: v } }), "any", "elevation"),
+      this.num("Ambient", (p) => p.light.ambient, (v) => ({ light: { ambient: v } }), "any", "ambient"),
+    );
+  }
+
+  /** Show `params` (inputs being edited keep what the user typed). */
+  update(params: Params, projection: "map" | "3d"): void {
+    const derived = this.o.derived();
+    for (const b of this.bindings) {
+      if (document.activeElement === b.el && b.kind !== "bool") continue;
+      const v = b.get(params);
+      if (b.kind === "bool") (b.el as HTMLInputElement).checked = Boolean(v);
+      else if (b.kind === "auto") b.el.value = v === null || v === undefined ? "" : fmt(v as number);
+      else if (b.kind === "num") b.el.value = fmt(v as number);
+      else b.el.value = String(v ?? "");
+    }
+    // placeholders: the automatic values in use
+    const base = this.form.querySelector<HTMLInputElement>("input[name=baseInterval]");
+    if (base) base.placeholder = `auto ${fmt(this.o.derivedBase())}`;
+    derived.forEach((d, i) => {
+      const set = (name: string, x: number) => {
+        const el = this.form.querySelector<HTMLInputElement>(`input[name=tier${i + 1}-${name}]`);
+        if (el) el.placeholder = fmt(x);
+      };
+      set("interval", d.interval);
+      set("offset", d.offset);
+      set("width", d.halfThickness);
+    });
+    for (const [k, b] of Object.entries(this.projButtons)) b.setAttribute("aria-pressed", String(k === projection));
+  }
+}
