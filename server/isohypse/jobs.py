@@ -1,8 +1,9 @@
 """Conversion jobs: queued in the database, built in worker processes.
 
 The event loop never converts. :class:`JobRunner` keeps ``settings.workers``
-long-lived worker processes (spawned, so they share no threads or sockets
-with the server, and warmed by importing the pipeline once). The database is
+worker processes ready (spawned, so they share no threads or sockets with the
+server, and warmed by importing the pipeline); each runs one job and exits,
+and a fresh one takes its place. The database is
 the queue: the runner claims the oldest ``queued`` dataset and sends its
 ``(id, attempt)`` down a pipe to an idle worker. The worker opens its own
 database connection, calls :func:`isohypse.build.build`, writes progress into
@@ -152,16 +153,18 @@ def _worker_main(settings: Settings, conn: Connection, parent_pid: int) -> None:
     # Import the pipeline now, so a job does not wait for numpy and friends.
     with contextlib.suppress(Exception):
         from . import build  # noqa: F401
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            return
-        if msg is None:
-            return
-        _, dataset_id, attempt = msg
-        status = run_job(settings, dataset_id, attempt, parent_pid)
-        conn.send(("done", dataset_id, attempt, status))
+    try:
+        msg = conn.recv()
+    except (EOFError, OSError):
+        return
+    if msg is None:
+        return
+    _, dataset_id, attempt = msg
+    status = run_job(settings, dataset_id, attempt, parent_pid)
+    # One job per process: whatever a build leaves behind (memory held by the
+    # allocator, state in C extensions) goes with the process. The runner has
+    # a fresh, warmed worker ready for the next job.
+    conn.send(("done", dataset_id, attempt, status))
 
 
 # --------------------------------------------------------------------------
@@ -268,7 +271,7 @@ class JobRunner:
         self._workers.append(worker)
         self._loop.add_reader(parent.fileno(), self._on_readable, worker)
 
-    def _end(self, w: _Worker) -> None:
+    def _end(self, w: _Worker, *, finished: bool = False) -> None:
         if self._loop is not None:
             with contextlib.suppress(Exception):
                 self._loop.remove_reader(w.conn.fileno())
@@ -280,7 +283,7 @@ class JobRunner:
             self._workers.remove(w)
             # A worker that dies right after its start would otherwise be
             # respawned in a tight loop (broken environment): back off.
-            delay = 0.0 if time.monotonic() - w.started > 5.0 else 2.0
+            delay = 0.0 if finished or time.monotonic() - w.started > 5.0 else 2.0
             assert self._loop is not None
             self._loop.call_later(delay, self._respawn)
 
@@ -295,8 +298,9 @@ class JobRunner:
         except (EOFError, OSError):
             self._on_death(w)
             return
-        if msg and msg[0] == "done" and w.job == (msg[1], msg[2]):
+        if msg and msg[0] == "done":
             w.job = None
+            self._end(w, finished=True)  # the worker exits after one job
         self._wake.set()
 
     def _on_death(self, w: _Worker) -> None:
