@@ -60,3 +60,14 @@ def build_tileset(surface: Surface, out: Path) -> Path:
     build(surface, out)
     assert (out / "tileset.json").is_file()
     return out
+
+
+def icosahedron_subdivided(subdivisions: int = 3) -> Surface:
+    """The same icosahedron with each face split into 4^subdivisions flat triangles (as the viewer's golden case)."""
+    import trimesh
+
+    base = icosahedron()
+    v, f = base.vertices, base.faces
+    for _ in range(subdivisions):
+        v, f = trimesh.remesh.subdivide(v, f)
+    return Surface(vertices=np.asarray(v, float), faces=np.asarray(f, np.int64), name="icosahedron").validate()
