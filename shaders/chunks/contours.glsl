@@ -10,7 +10,7 @@ uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform float u_gradientExponent;
 uniform int u_fadingMode;       // 0 paper, 1 screen
-uniform float u_fadeV0;
+uniform float u_fadeV0;        // pixels
 uniform float u_fadeK;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
 uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
@@ -48,7 +48,6 @@ vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
   float perPx = u_valueSource == 0 ? sinT / max(isoPixelsPerUnit(viewPos, w), 1e-30) : fw;
   float measure = u_fadingMode == 0 ? perPx : fw;
   float slopeTerm = u_valueSource == 0 ? pow(max(sin2, 1e-12), u_gradientExponent) : 1.0;
-  float toUnits = 2.0 / (u_viewport.y * u_fadeV0);  // pixels -> V
   for (int i = 4; i >= 0; --i) {
     if (u_tierEnabled[i] < 0.5) continue;
     float D = u_tierInterval[i];
@@ -57,14 +56,25 @@ vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
     if (u_density.x > 0.5) fade *= smoothstep(u_density.y, u_density.z, D / perPx);
     if (fade <= 0.0) continue;
     float dg = u_tierHalfWidth[i] * slopeTerm;               // gradient compensation
-    float V = dg / measure * toUnits;                        // |aQ - aP| / V0
+    // |aQ - aP| / V0 with Q on the band's edge: its half-width on screen, in
+    // pixels (not NDC, so that a thumbnail and a full-screen view show lines
+    // of the same weight).
+    float V = dg / measure / u_fadeV0;
     float Vk = pow(max(V, 1e-12), u_fadeK);
     float dEff = dg / Vk;
+    float weight = min(1.0, Vk) * fade;
+    // A line thinner than a pixel is drawn one pixel wide with its coverage
+    // as weight, so it neither vanishes between pixel centres nor aliases.
+    float minHalf = 0.5 * measure;
+    if (dEff < minHalf) {
+      weight *= dEff / minHalf;
+      dEff = minHalf;
+    }
     // Smoothing s, never under one pixel: anti-aliasing at any zoom.
-    float s = max(max(u_smoothing * dEff, measure), 1e-20);
+    float s = max(u_smoothing * dEff, measure);
     float x = value - u_tierOffset[i];
     float r = x - D * round(x / D);
-    float W = (1.0 - smoothstep(dEff - 0.5 * s, dEff + 0.5 * s, abs(r))) * min(1.0, Vk) * fade;
+    float W = (1.0 - smoothstep(dEff - 0.5 * s, dEff + 0.5 * s, abs(r))) * weight;
     color = vec4(mix(color.rgb, u_tierColor[i], W), mix(color.a, 1.0, W));
   }
   return color;

@@ -31,8 +31,8 @@ TIER_TABLE: list[dict[str, Any]] = [
 ]
 
 #: Default half-thicknesses as fractions of the horizontal extent (see params.ts).
-THICK_FRACTION = 0.002
-THIN_FRACTION = 0.0008
+THICK_FRACTION = 0.0025
+THIN_FRACTION = 0.001
 
 
 def horizontal_extent(meta: Meta) -> float:
@@ -94,7 +94,7 @@ def default_params(meta: Meta) -> Params:
         "tiers": default_tiers(),
         "smoothing": 0.25,
         "gradientExponent": 0.5,
-        "fading": {"mode": "paper", "v0": 0.0025, "k": 0.6},
+        "fading": {"mode": "paper", "v0": 1.0, "k": 0.6},
         "density": {"enabled": True, "minPx": 4.0, "maxPx": 8.0},
         "water": {"shininess": 60.0, "specular": 0.5},
         "land": {"shininess": 8.0, "specular": 0.04},

@@ -105,7 +105,11 @@ export interface Params {
   gradientExponent: number;
   fading: {
     mode: FadingMode;
-    /** `V0`: on-screen half-width (fraction of half the viewport height) at which `V = 1`. */
+    /**
+     * `V0`: on-screen half-width of a line's band, in pixels, at which `V = 1`.
+     * The paper measures in normalised device coordinates; pixels keep the
+     * line weight of a 256 px thumbnail and a full-screen view alike.
+     */
     v0: number;
     /** Exponent `k` of `d_eff = d_g / V^k`, `W_eff = W min(1, V^k)`. */
     k: number;
@@ -173,11 +177,12 @@ export const TIER_TABLE: ReadonlyArray<{
 
 /**
  * Default half-thicknesses as fractions of the horizontal extent. Chosen with
- * the default fading (`v0`, `k`) so that at the default view (extent filling
- * the viewport) thick lines are about 2.4 px and thin ones 1.7 px wide.
+ * the default fading (`v0` 1 px, `k` 0.6) so that at the default view in an
+ * 800 px high viewport (extent plus 10 % filling it) thick lines are about
+ * 2.5 px wide at full weight and thin ones 1.8 px at 0.8 weight.
  */
-export const THICK_FRACTION = 0.002;
-export const THIN_FRACTION = 0.0008;
+export const THICK_FRACTION = 0.0025;
+export const THIN_FRACTION = 0.001;
 
 /** Horizontal extent of the dataset (the larger side of its bounds), metres. */
 export function horizontalExtent(meta: DatasetMeta): number {
@@ -241,7 +246,7 @@ export function defaultParams(meta: DatasetMeta): Params {
     tiers: defaultTiers(),
     smoothing: 0.25,
     gradientExponent: 0.5,
-    fading: { mode: "paper", v0: 0.0025, k: 0.6 },
+    fading: { mode: "paper", v0: 1, k: 0.6 },
     density: { enabled: true, minPx: 4, maxPx: 8 },
     water: { shininess: 60, specular: 0.5 },
     land: { shininess: 8, specular: 0.04 },
