@@ -332,7 +332,7 @@ def test_progress_is_monotone_and_complete(built: dict[str, Any]) -> None:
     assert len(fr) > 10
     assert all(b >= a for a, b in zip(fr, fr[1:], strict=False))
     assert fr[-1] == pytest.approx(1.0)
-    assert {"read", "simplify", "encode"} <= {s for _, s in built["progress"]}
+    assert {"read", "tiles", "publish"} <= {s for _, s in built["progress"]}
 
 
 def test_summary_figures_match_disk(built: dict[str, Any]) -> None:

@@ -13,13 +13,14 @@ only face arrays and small results cross the process boundary.
 
 from __future__ import annotations
 
+import heapq
 import multiprocessing
 import os
 import shutil
 import time
 import uuid
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from .errors import InputError
 from .surface import Surface
 from .tiling import TilingOptions
 from .tiling.encode import encode_tile
-from .tiling.error import vertical_error
+from .tiling.error import vertical_error, warm_up
 from .tiling.partition import Partition, partition, unmorton
 from .tiling.quantise import Grid, make_grid
 from .tiling.simplify import simplify_node
@@ -39,7 +40,7 @@ from .tiling.tileset import TileRecord, base_interval, histogram, tileset_dict, 
 Progress = Callable[[float, str], None]
 
 # Share of the progress bar per stage (they sum to 1).
-_WEIGHTS = {"read": 0.05, "prepare": 0.03, "partition": 0.04, "simplify": 0.45, "encode": 0.40, "publish": 0.03}
+_WEIGHTS = {"read": 0.05, "prepare": 0.03, "partition": 0.04, "tiles": 0.85, "publish": 0.03}
 
 
 @dataclass
@@ -107,28 +108,32 @@ class _Reporter:
 # --- worker side ---------------------------------------------------------------
 
 # Per-process read-only arrays, set once per worker (fork-inherited) or once
-# for the in-process path; never mutated after.
+# for the in-process path; only the scratch array is written (and restored).
 _SHARED: dict[str, Any] = {}
 
 
 def _init_shared(shared: dict[str, Any]) -> None:
     _SHARED.clear()
     _SHARED.update(shared)
+    _SHARED["scratch"] = np.zeros(len(shared["q"]), dtype=np.int64)
 
 
-def _simplify_task(level: int, code: int, faces: np.ndarray, target: int, vstart: int, vend: int) -> tuple[int, int, np.ndarray, float, float, float]:
-    """Simplify one node from its children's faces and measure its error."""
+def _simplify_task(level: int, code: int, faces: np.ndarray, target: int) -> tuple[str, int, int, np.ndarray, float]:
+    """Simplify one node from its children's faces."""
     t0 = time.perf_counter()
-    pos = _SHARED["decoded"]
-    out = simplify_node(pos, faces, target)
-    t1 = time.perf_counter()
+    out = simplify_node(_SHARED["decoded"], faces, target, _SHARED["scratch"])
+    return "simplify", level, code, out, time.perf_counter() - t0
+
+
+def _error_task(level: int, code: int, faces: np.ndarray, vstart: int, vend: int) -> tuple[str, int, int, float, float]:
+    """Vertical error of a node over one range of its full-resolution vertices."""
+    t0 = time.perf_counter()
     src = _SHARED["source_local"][_SHARED["vertex_order"][vstart:vend]]
-    err = vertical_error(pos, out, src)
-    t2 = time.perf_counter()
-    return level, code, out, err, t1 - t0, t2 - t1
+    err = vertical_error(_SHARED["decoded"], faces, src)
+    return "error", level, code, err, time.perf_counter() - t0
 
 
-def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: str) -> tuple[TileRecord, dict[str, Any], float]:
+def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: str) -> tuple[str, int, int, tuple[TileRecord, dict[str, Any]], float]:
     t0 = time.perf_counter()
     ix, iy = unmorton(np.array([code]))
     x, y = int(ix[0]), int(iy[0])
@@ -139,6 +144,7 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
         _SHARED["fields"],
         _SHARED["field_affines"],
         {"level": level, "x": x, "y": y, "geometricError": float(error)},
+        _SHARED["scratch"],
     )
     Path(path).write_bytes(enc.glb)
     rel = f"tiles/{level}/{x}_{y}.glb"
@@ -149,28 +155,46 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
         "index_bytes": enc.index_bytes,
         "field_bytes": enc.field_bytes,
     }
-    return rec, stats, time.perf_counter() - t0
+    return "encode", level, code, (rec, stats), time.perf_counter() - t0
 
 
 class _Runner:
-    """Runs tasks in-process or in a fork pool, yielding results as they finish."""
+    """Runs tasks by priority, in-process or in a fork pool of ``workers``.
+
+    Only as many tasks as there are workers are in flight, so a task made
+    ready later with a higher priority (the next simplification, on the
+    critical path) overtakes queued low-priority ones (leaf encodes).
+    """
 
     def __init__(self, workers: int, shared: dict[str, Any]) -> None:
+        self.workers = workers
         self.pool: ProcessPoolExecutor | None = None
+        self.ready: list[tuple[tuple[int, int, int], int, Callable[..., Any], tuple[Any, ...]]] = []
+        self.serial = 0
+        self.inflight: set[Future[Any]] = set()
         if workers > 1:
             ctx = multiprocessing.get_context("fork")
             self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_shared, initargs=(shared,))
         else:
             _init_shared(shared)
 
-    def map(self, fn: Callable[..., Any], jobs: Iterable[tuple[Any, ...]]) -> Iterator[Any]:
-        if self.pool is None:
-            for j in jobs:
-                yield fn(*j)
-            return
-        futures: list[Future[Any]] = [self.pool.submit(fn, *j) for j in jobs]
-        for f in futures:
-            yield f.result()
+    def submit(self, priority: tuple[int, int], fn: Callable[..., Any], *args: Any) -> None:
+        self.serial += 1
+        heapq.heappush(self.ready, ((*priority, self.serial), self.serial, fn, args))
+
+    def results(self) -> Iterator[Any]:
+        """Yield results until nothing is ready or running (callers submit more meanwhile)."""
+        while self.ready or self.inflight:
+            if self.pool is None:
+                _, _, fn, args = heapq.heappop(self.ready)
+                yield fn(*args)
+                continue
+            while self.ready and len(self.inflight) < self.workers:
+                _, _, fn, args = heapq.heappop(self.ready)
+                self.inflight.add(self.pool.submit(fn, *args))
+            done, self.inflight = wait(self.inflight, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
 
     def close(self) -> None:
         if self.pool is not None:
@@ -307,6 +331,7 @@ def build(
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
+    warm_up()  # compile or load the numba kernel once, before workers fork
     runner = _Runner(
         workers,
         {
@@ -320,8 +345,9 @@ def build(
         },
     )
     try:
-        tiles, errors = _simplify_levels(part, runner, opts, vertical_dev, rep, stages, worker_s)
-        records, stats = _encode_all(tiles, errors, tmp, runner, rep, stages, worker_s)
+        t = time.perf_counter()
+        tiles, errors, records, stats = _pyramid(part, runner, vertical_dev, tmp, rep, worker_s)
+        stages["pyramid"] = time.perf_counter() - t
     except BaseException:
         runner.close()
         shutil.rmtree(tmp, ignore_errors=True)
@@ -396,77 +422,119 @@ def build(
     return summary
 
 
-def _simplify_levels(
+# Points per error task: big nodes (the root measures every vertex) are split
+# so that both workers share the last, otherwise serial, stretch.
+_ERROR_CHUNK = 262144
+
+
+def _pyramid(
     part: Partition,
     runner: _Runner,
-    opts: TilingOptions,
     vertical_dev: np.ndarray,
+    tmp: Path,
     rep: _Reporter,
-    stages: dict[str, float],
     worker_s: dict[str, float],
-) -> tuple[dict[tuple[int, int], np.ndarray], dict[tuple[int, int], float]]:
-    """Faces and measured error of every node, leaves up."""
-    t = time.perf_counter()
+) -> tuple[dict[tuple[int, int], np.ndarray], dict[tuple[int, int], float], list[TileRecord], list[dict[str, Any]]]:
+    """Simplify, measure and encode every node, as a dependency graph.
+
+    A node is simplified once all its children are; its error is measured
+    (in chunks of vertices) once it is simplified; it is encoded once its
+    error and its children's are final (a parent is never reported better
+    than its children: renderers assume errors shrink downwards, and the
+    max is conservative). Leaves are final at once, so their encoding
+    fills the gaps while the pyramid is built.
+    """
     depth = part.depth
     tiles: dict[tuple[int, int], np.ndarray] = {}
-    errors: dict[tuple[int, int], float] = {}
-    codes, start, end = part.nodes(depth)
-    for c, s, e in zip(codes.tolist(), start.tolist(), end.tolist(), strict=True):
-        f = part.faces[s:e]
-        tiles[(depth, c)] = f
-        errors[(depth, c)] = float(vertical_dev[f].max())
-    total = sum(len(part.nodes(lv)[0]) for lv in range(depth))
-    done = 0
-    for level in range(depth - 1, -1, -1):
-        codes, _, _ = part.nodes(level)
-        vs, ve = part.vertex_ranges(level, codes)
-        jobs = []
-        for c, a, b in zip(codes.tolist(), vs.tolist(), ve.tolist(), strict=True):
-            kids = [tiles[(level + 1, 4 * c + k)] for k in range(4) if (level + 1, 4 * c + k) in tiles]
-            faces = np.concatenate(kids) if len(kids) > 1 else kids[0]
-            target = max(1, len(faces) // 4)
-            jobs.append((level, c, faces, target, a, b))
-        for lv, c, f, err, ts, te in runner.map(_simplify_task, jobs):
-            tiles[(lv, c)] = f
-            kid_err = [errors[(lv + 1, 4 * c + k)] for k in range(4) if (lv + 1, 4 * c + k) in errors]
-            # A parent is never reported better than its children (renderers
-            # assume errors shrink downwards); the max is conservative.
-            errors[(lv, c)] = max(err, *kid_err)
-            worker_s["simplify"] += ts
-            worker_s["error"] += te
-            done += 1
-            rep.stage("simplify", done / max(total, 1))
-    stages["simplify+error"] = time.perf_counter() - t
-    rep.finish("simplify")
-    return tiles, errors
-
-
-def _encode_all(
-    tiles: dict[tuple[int, int], np.ndarray],
-    errors: dict[tuple[int, int], float],
-    tmp: Path,
-    runner: _Runner,
-    rep: _Reporter,
-    stages: dict[str, float],
-    worker_s: dict[str, float],
-) -> tuple[list[TileRecord], list[dict[str, Any]]]:
-    t = time.perf_counter()
-    jobs = []
-    for (level, code), f in sorted(tiles.items()):
-        d = tmp / "tiles" / str(level)
-        d.mkdir(parents=True, exist_ok=True)
-        ix, iy = unmorton(np.array([code]))
-        jobs.append((level, code, f, errors[(level, code)], str(d / f"{int(ix[0])}_{int(iy[0])}.glb")))
+    own: dict[tuple[int, int], float] = {}
+    final: dict[tuple[int, int], float] = {}
+    pending_chunks: dict[tuple[int, int], int] = {}
+    kids: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    vranges: dict[tuple[int, int], tuple[int, int]] = {}
+    for level in range(depth + 1):
+        codes, start, end = part.nodes(level)
+        if level < depth:
+            vs, ve = part.vertex_ranges(level, codes)
+            for c, a, b in zip(codes.tolist(), vs.tolist(), ve.tolist(), strict=True):
+                vranges[(level, c)] = (a, b)
+        else:
+            for c, a, b in zip(codes.tolist(), start.tolist(), end.tolist(), strict=True):
+                tiles[(level, c)] = part.faces[a:b]
+        if level > 0:
+            for c in codes.tolist():
+                kids.setdefault((level - 1, c >> 2), []).append((level, c))
+    n_tasks = len(kids) * 2 + len(kids) + len(tiles)
     records: list[TileRecord] = []
     stats: list[dict[str, Any]] = []
-    for i, (rec, st, sec) in enumerate(runner.map(_encode_task, jobs)):
-        records.append(rec)
-        stats.append(st)
-        worker_s["encode"] += sec
-        rep.stage("encode", (i + 1) / len(jobs))
-    stages["encode"] = time.perf_counter() - t
-    rep.finish("encode")
-    return records, stats
+    (tmp / "tiles").mkdir()
+    for level in range(depth + 1):
+        (tmp / "tiles" / str(level)).mkdir()
+
+    def encode(key: tuple[int, int]) -> None:
+        level, code = key
+        ix, iy = unmorton(np.array([code]))
+        path = tmp / "tiles" / str(level) / f"{int(ix[0])}_{int(iy[0])}.glb"
+        runner.submit((2, level), _encode_task, level, code, tiles[key], final[key], str(path))
+
+    def try_final(key: tuple[int, int]) -> None:
+        if key in final or key not in own:
+            return
+        ch = kids.get(key, [])
+        if any(k not in final for k in ch):
+            return
+        final[key] = max(own[key], *(final[k] for k in ch))
+        encode(key)
+        if key[0] > 0:
+            try_final((key[0] - 1, key[1] >> 2))
+
+    def try_simplify(key: tuple[int, int]) -> None:
+        ch = kids[key]
+        if any(k not in tiles for k in ch):
+            return
+        faces = np.concatenate([tiles[k] for k in ch]) if len(ch) > 1 else tiles[ch[0]]
+        runner.submit((0, -key[0]), _simplify_task, key[0], key[1], faces, max(1, len(faces) // 4))
+
+    for key, f in tiles.items():
+        own[key] = float(vertical_dev[f].max())
+        final[key] = own[key]
+        encode(key)
+    for key in kids:
+        if key[0] == depth - 1:
+            try_simplify(key)
+
+    for done, (kind, level, code, result, seconds) in enumerate(runner.results(), start=1):
+        key = (level, code)
+        if kind == "simplify":
+            worker_s["simplify"] += seconds
+            tiles[key] = result
+            a, b = vranges[key]
+            bounds = list(range(a, b, _ERROR_CHUNK)) + [b]
+            pending_chunks[key] = max(1, len(bounds) - 1)
+            own[key] = 0.0
+            if b <= a:
+                pending_chunks[key] = 0
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+                runner.submit((1, level), _error_task, level, code, result, lo, hi)
+            if level > 0:
+                parent = (level - 1, code >> 2)
+                try_simplify(parent)
+            if pending_chunks[key] == 0:
+                own[key] = float(vertical_dev[result].max())
+                try_final(key)
+        elif kind == "error":
+            worker_s["error"] += seconds
+            own[key] = max(own[key], result)
+            pending_chunks[key] -= 1
+            if pending_chunks[key] == 0:
+                try_final(key)
+        else:
+            worker_s["encode"] += seconds
+            rec, st = result
+            records.append(rec)
+            stats.append(st)
+        rep.stage("tiles", done / n_tasks)
+    rep.finish("tiles")
+    return tiles, final, records, stats
 
 
 def _publish(tmp: Path, out: Path) -> None:

@@ -48,13 +48,15 @@ class EncodedTile:
     local_max: np.ndarray
 
 
-def order_tile(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def order_tile(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Tile vertices and triangles in cache / fetch order.
 
     Parameters
     ----------
     faces : (t, 3) int64
         Global vertex indices.
+    scratch : (n,) int64, optional
+        Zeros, see :func:`~isohypse.tiling.simplify.compact`.
 
     Returns
     -------
@@ -63,7 +65,7 @@ def order_tile(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     local : (t, 3) uint32
         Triangles over the tile vertices.
     """
-    used, local = compact(faces)
+    used, local = compact(faces, scratch)
     local, remap = meshopt.optimise_order(local, len(used))
     perm = np.empty(len(used), dtype=np.int64)
     perm[remap.astype(np.int64)] = np.arange(len(used))
@@ -96,6 +98,7 @@ def encode_tile(
     fields: list[np.ndarray],
     field_affines: list[tuple[float, float]],
     extras: dict[str, Any],
+    scratch: np.ndarray | None = None,
 ) -> EncodedTile:
     """Encode one tile.
 
@@ -113,8 +116,10 @@ def encode_tile(
     extras : dict
         ``level``, ``x``, ``y``, ``geometricError`` of the node; ``hScale``,
         ``hOffset`` and ``fields`` are added here.
+    scratch : (n,) int64, optional
+        Zeros, for the vertex numbering.
     """
-    verts, local = order_tile(faces)
+    verts, local = order_tile(faces, scratch)
     tq = quantise_tile(q[verts], grid)
     views = [position_view(tq)]
     span = tq.values.max(axis=0).astype(float).tolist()

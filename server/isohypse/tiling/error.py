@@ -2,55 +2,151 @@
 
 The error of a node is the largest ``|z_source(p) - z_node(p)|`` over the
 full-resolution vertices ``p`` in its footprint, where ``z_node`` is the
-node's (decoded, quantised) surface interpolated at ``p``'s x, y. Between
+node's decoded (quantised) surface interpolated at ``p``'s x, y. Between
 those vertices both surfaces are planar pieces, so the maximum sits at a
-source vertex, a node vertex (a source vertex too: simplification keeps a
-subset) or an edge crossing; crossings are not visited.
+source vertex, at a node vertex (a source vertex too: simplification keeps a
+subset) or where edges of the two cross; crossings are not visited, as in
+every vertex-sampled error metric.
 
-Point location is a uniform bucket grid in numpy: each node triangle is
-entered in every cell its bounding box touches; each source vertex is tested
-against the triangles of its cell only. That is a few barycentric tests per
-vertex, instead of the all-pairs tests that took the prototype 8.4 s.
+Point location is a uniform bucket grid, compiled with numba: each node
+triangle is entered in every cell its bounding box touches, and each source
+vertex is tested against its cell's few triangles. A node of 31k triangles
+over 1M vertices costs well under a second; the prototype's all-pairs
+measurement took 8.4 s for the whole 2M build.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-CHUNK = 131072
 EPS = 1e-9
 
 
-def _planes(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Affine maps of barycentric weights and height over each triangle.
+@numba.njit(cache=True, nogil=True)
+def _planes(v: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    k = faces.shape[0]
+    coef = np.zeros((k, 9))
+    ok = np.zeros(k, dtype=np.bool_)
+    for t in range(k):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        x0, y0, z0 = v[a, 0], v[a, 1], v[a, 2]
+        dx1, dy1, dz1 = v[b, 0] - x0, v[b, 1] - y0, v[b, 2] - z0
+        dx2, dy2, dz2 = v[c, 0] - x0, v[c, 1] - y0, v[c, 2] - z0
+        det = dx1 * dy2 - dx2 * dy1
+        scale = max(abs(dx1 * dy2), abs(dx2 * dy1))
+        if not abs(det) > 1e-12 * scale or scale == 0.0:
+            continue
+        ok[t] = True
+        inv = 1.0 / det
+        a1, b1 = dy2 * inv, -dx2 * inv
+        a2, b2 = -dy1 * inv, dx1 * inv
+        c1 = -(a1 * x0 + b1 * y0)
+        c2 = -(a2 * x0 + b2 * y0)
+        coef[t, 0], coef[t, 1], coef[t, 2] = a1, b1, c1
+        coef[t, 3], coef[t, 4], coef[t, 5] = a2, b2, c2
+        coef[t, 6] = a1 * dz1 + a2 * dz2
+        coef[t, 7] = b1 * dz1 + b2 * dz2
+        coef[t, 8] = z0 + c1 * dz1 + c2 * dz2
+    return coef, ok
 
-    Parameters
-    ----------
-    tri : (k, 3, 3) float64
-        Triangle corners (x, y, z).
 
-    Returns
-    -------
-    coef : (k, 9) float64
-        (a, b, c) with value = a x + b y + c, for weight 1, weight 2, z.
-    ok : (k,) bool
-        Triangles with non-zero area in x, y.
-    """
-    x0, y0, z0 = tri[:, 0, 0], tri[:, 0, 1], tri[:, 0, 2]
-    dx1, dy1, dz1 = tri[:, 1, 0] - x0, tri[:, 1, 1] - y0, tri[:, 1, 2] - z0
-    dx2, dy2, dz2 = tri[:, 2, 0] - x0, tri[:, 2, 1] - y0, tri[:, 2, 2] - z0
-    det = dx1 * dy2 - dx2 * dy1
-    scale = np.maximum(np.abs(dx1 * dy2), np.abs(dx2 * dy1))
-    ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    a1, b1 = dy2 * inv, -dx2 * inv
-    a2, b2 = -dy1 * inv, dx1 * inv
-    c1 = -(a1 * x0 + b1 * y0)
-    c2 = -(a2 * x0 + b2 * y0)
-    az = a1 * dz1 + a2 * dz2
-    bz = b1 * dz1 + b2 * dz2
-    cz = z0 + c1 * dz1 + c2 * dz2
-    return np.column_stack([a1, b1, c1, a2, b2, c2, az, bz, cz]), ok
+@numba.njit(cache=True, nogil=True)
+def _vertical_error(v: np.ndarray, faces: np.ndarray, pts: np.ndarray, eps: float) -> float:  # pragma: no cover - compiled
+    k = faces.shape[0]
+    n = pts.shape[0]
+    coef, ok = _planes(v, faces)
+    tminx = np.empty(k)
+    tminy = np.empty(k)
+    tmaxx = np.empty(k)
+    tmaxy = np.empty(k)
+    xmin, ymin, xmax, ymax = np.inf, np.inf, -np.inf, -np.inf
+    nok = 0
+    for t in range(k):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        tminx[t] = min(v[a, 0], v[b, 0], v[c, 0])
+        tmaxx[t] = max(v[a, 0], v[b, 0], v[c, 0])
+        tminy[t] = min(v[a, 1], v[b, 1], v[c, 1])
+        tmaxy[t] = max(v[a, 1], v[b, 1], v[c, 1])
+        if ok[t]:
+            nok += 1
+            xmin = min(xmin, tminx[t])
+            ymin = min(ymin, tminy[t])
+            xmax = max(xmax, tmaxx[t])
+            ymax = max(ymax, tmaxy[t])
+    if nok == 0 or n == 0:
+        return 0.0
+    w = max(xmax - xmin, 1e-9)
+    h = max(ymax - ymin, 1e-9)
+    # About two cells per triangle: two or three candidates per point.
+    cs = np.sqrt(w * h / (2.0 * nok))
+    gx = max(1, int(np.ceil(w / cs)))
+    gy = max(1, int(np.ceil(h / cs)))
+    start = np.zeros(gx * gy + 1, dtype=np.int64)
+    for t in range(k):
+        if not ok[t]:
+            continue
+        ix0 = min(gx - 1, int((tminx[t] - xmin) / cs))
+        ix1 = min(gx - 1, int((tmaxx[t] - xmin) / cs))
+        iy0 = min(gy - 1, int((tminy[t] - ymin) / cs))
+        iy1 = min(gy - 1, int((tmaxy[t] - ymin) / cs))
+        for iy in range(iy0, iy1 + 1):
+            for ix in range(ix0, ix1 + 1):
+                start[iy * gx + ix + 1] += 1
+    for i in range(gx * gy):
+        start[i + 1] += start[i]
+    fill = start[:-1].copy()
+    cell_tri = np.empty(start[-1], dtype=np.int64)
+    for t in range(k):
+        if not ok[t]:
+            continue
+        ix0 = min(gx - 1, int((tminx[t] - xmin) / cs))
+        ix1 = min(gx - 1, int((tmaxx[t] - xmin) / cs))
+        iy0 = min(gy - 1, int((tminy[t] - ymin) / cs))
+        iy1 = min(gy - 1, int((tmaxy[t] - ymin) / cs))
+        for iy in range(iy0, iy1 + 1):
+            for ix in range(ix0, ix1 + 1):
+                c = iy * gx + ix
+                cell_tri[fill[c]] = t
+                fill[c] += 1
+
+    worst = 0.0
+    for i in range(n):
+        x, y, z = pts[i, 0], pts[i, 1], pts[i, 2]
+        ix = min(gx - 1, max(0, int((x - xmin) / cs)))
+        iy = min(gy - 1, max(0, int((y - ymin) / cs)))
+        c = iy * gx + ix
+        found = -1.0
+        best_in = -np.inf
+        best_dz = 0.0
+        for j in range(start[c], start[c + 1]):
+            t = cell_tri[j]
+            l1 = coef[t, 0] * x + coef[t, 1] * y + coef[t, 2]
+            l2 = coef[t, 3] * x + coef[t, 4] * y + coef[t, 5]
+            inside = min(l1, l2, 1.0 - l1 - l2)
+            dz = abs(coef[t, 6] * x + coef[t, 7] * y + coef[t, 8] - z)
+            if inside >= -eps:
+                # Overlapping (folded) triangles: the worst of them counts.
+                found = max(found, dz)
+            elif inside > best_in:
+                best_in = inside
+                best_dz = dz
+        if found < 0.0:
+            if start[c] == start[c + 1]:
+                # Empty cell (outside the node's outline by rounding): all triangles.
+                for t in range(k):
+                    if not ok[t]:
+                        continue
+                    l1 = coef[t, 0] * x + coef[t, 1] * y + coef[t, 2]
+                    l2 = coef[t, 3] * x + coef[t, 4] * y + coef[t, 5]
+                    inside = min(l1, l2, 1.0 - l1 - l2)
+                    if inside > best_in:
+                        best_in = inside
+                        best_dz = abs(coef[t, 6] * x + coef[t, 7] * y + coef[t, 8] - z)
+            found = best_dz
+        if found > worst:
+            worst = found
+    return worst
 
 
 def vertical_error(node_xyz: np.ndarray, node_faces: np.ndarray, points: np.ndarray) -> float:
@@ -59,98 +155,32 @@ def vertical_error(node_xyz: np.ndarray, node_faces: np.ndarray, points: np.ndar
     Parameters
     ----------
     node_xyz : (v, 3) float64
-        Vertices of the node's surface (small, tile-local coordinates).
-    node_faces : (k, 3) int64
-        Its triangles.
+        Vertices the node's faces index (may be a larger shared array).
+    node_faces : (k, 3) int
+        The node's triangles.
     points : (n, 3) float64
         Full-resolution vertices inside the node's footprint, same frame.
 
     Returns
     -------
     float
-        max over points of |z_point - z_surface(x, y)|; a point that falls in
-        no triangle (float rounding on the outer boundary) is measured against
+        max over points of |z_point - z_surface(x, y)|; a point in no
+        triangle (float rounding on the outer boundary) is measured against
         the triangle it is least outside of.
     """
     if len(points) == 0 or len(node_faces) == 0:
         return 0.0
-    tri = node_xyz[node_faces]
-    coef, ok = _planes(tri)
-    keep = np.flatnonzero(ok)
-    tri, coef = tri[keep], coef[keep]
-    k = len(tri)
-    if k == 0:
-        return 0.0
-    lo = np.minimum(tri[:, :, :2].min(axis=1), points[:, :2].min(axis=0))
-    xmin, ymin = lo.min(axis=0)
-    hi = np.maximum(tri[:, :, :2].max(axis=1).max(axis=0), points[:, :2].max(axis=0))
-    w, h = max(hi[0] - xmin, 1e-9), max(hi[1] - ymin, 1e-9)
-    # About as many cells as triangles, more when many points share them.
-    cells = k * float(np.clip(np.sqrt(len(points) / k), 1.0, 8.0))
-    cs = np.sqrt(w * h / cells)
-    gx = max(1, int(np.ceil(w / cs)))
-    gy = max(1, int(np.ceil(h / cs)))
-    tmin = tri[:, :, :2].min(axis=1)
-    tmax = tri[:, :, :2].max(axis=1)
-    ix0 = np.clip(((tmin[:, 0] - xmin) / cs).astype(np.int64), 0, gx - 1)
-    iy0 = np.clip(((tmin[:, 1] - ymin) / cs).astype(np.int64), 0, gy - 1)
-    ix1 = np.clip(((tmax[:, 0] - xmin) / cs).astype(np.int64), 0, gx - 1)
-    iy1 = np.clip(((tmax[:, 1] - ymin) / cs).astype(np.int64), 0, gy - 1)
-    nx = ix1 - ix0 + 1
-    ny = iy1 - iy0 + 1
-    cnt = nx * ny
-    tid = np.repeat(np.arange(k), cnt)
-    off = np.arange(len(tid)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    cell = (iy0[tid] + off // nx[tid]) * gx + ix0[tid] + off % nx[tid]
-    order = np.argsort(cell, kind="stable")
-    cell_tri = tid[order]
-    cell_start = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=gx * gy))])
-
-    worst = 0.0
-    for s in range(0, len(points), CHUNK):
-        p = points[s : s + CHUNK]
-        px = np.clip(((p[:, 0] - xmin) / cs).astype(np.int64), 0, gx - 1)
-        py = np.clip(((p[:, 1] - ymin) / cs).astype(np.int64), 0, gy - 1)
-        pc = py * gx + px
-        first = cell_start[pc]
-        n_c = cell_start[pc + 1] - first
-        pid = np.repeat(np.arange(len(p)), n_c)
-        if len(pid) == 0:
-            continue
-        group = np.cumsum(n_c) - n_c
-        t = cell_tri[np.repeat(first - group, n_c) + np.arange(len(pid))]
-        c = coef[t]
-        x, y = p[pid, 0], p[pid, 1]
-        l1 = c[:, 0] * x + c[:, 1] * y + c[:, 2]
-        l2 = c[:, 3] * x + c[:, 4] * y + c[:, 5]
-        inside = np.minimum(np.minimum(l1, l2), 1.0 - l1 - l2)
-        dz = np.abs(c[:, 6] * x + c[:, 7] * y + c[:, 8] - p[pid, 2])
-        has = n_c > 0
-        starts = group[has]
-        score = np.where(inside >= -EPS, dz, -1.0)
-        best = np.maximum.reduceat(score, starts)
-        worst = max(worst, float(best.max()))
-        miss = best < 0
-        if miss.any():
-            # Least-outside candidate for points on the boundary's rounding edge.
-            key = np.maximum.reduceat(inside, starts)
-            hit = inside == np.repeat(key, n_c[has])
-            dz_least = np.maximum.reduceat(np.where(hit, dz, -1.0), starts)
-            worst = max(worst, float(dz_least[miss].max()))
-        empty = ~has
-        if empty.any():
-            worst = max(worst, _brute(tri, coef, p[empty]))
-    return worst
+    return float(
+        _vertical_error(
+            np.ascontiguousarray(node_xyz, dtype=np.float64),
+            np.ascontiguousarray(node_faces, dtype=np.int64),
+            np.ascontiguousarray(points, dtype=np.float64),
+            EPS,
+        )
+    )
 
 
-def _brute(tri: np.ndarray, coef: np.ndarray, points: np.ndarray) -> float:
-    """Least-outside triangle of each point by testing all; for rare strays."""
-    worst = 0.0
-    for q in points:
-        l1 = coef[:, 0] * q[0] + coef[:, 1] * q[1] + coef[:, 2]
-        l2 = coef[:, 3] * q[0] + coef[:, 4] * q[1] + coef[:, 5]
-        inside = np.minimum(np.minimum(l1, l2), 1.0 - l1 - l2)
-        j = int(np.argmax(inside))
-        z = coef[j, 6] * q[0] + coef[j, 7] * q[1] + coef[j, 8]
-        worst = max(worst, abs(z - q[2]))
-    return worst
+def warm_up() -> None:
+    """Compile (or load from numba's cache) before worker processes fork."""
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    vertical_error(v, np.array([[0, 1, 2]]), np.array([[0.2, 0.2, 0.0]]))

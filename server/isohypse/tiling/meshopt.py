@@ -24,6 +24,8 @@ _lib.meshopt_simplify.argtypes = [
 _lib.meshopt_simplify.restype = c_size_t
 _lib.meshopt_optimizeVertexCache.argtypes = [c_void_p, c_void_p, c_size_t, c_size_t]
 _lib.meshopt_optimizeVertexCache.restype = None
+_lib.meshopt_optimizeVertexCacheStrip.argtypes = [c_void_p, c_void_p, c_size_t, c_size_t]
+_lib.meshopt_optimizeVertexCacheStrip.restype = None
 _lib.meshopt_optimizeVertexFetchRemap.argtypes = [c_void_p, c_void_p, c_size_t, c_size_t]
 _lib.meshopt_optimizeVertexFetchRemap.restype = c_size_t
 _lib.meshopt_encodeVertexBufferBound.argtypes = [c_size_t, c_size_t]
@@ -77,13 +79,20 @@ def simplify(indices: np.ndarray, positions: np.ndarray, target_triangles: int) 
     return out[:n].reshape(-1, 3)
 
 
-def optimise_order(indices: np.ndarray, vertex_count: int) -> tuple[np.ndarray, np.ndarray]:
+def optimise_order(indices: np.ndarray, vertex_count: int, strip: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Vertex-cache triangle order, then vertices in first-use order.
+
+    The strip-like order (``meshopt_optimizeVertexCacheStrip``) compresses
+    better than the cache-optimal one on the 2M terrain's leaves: 2.20 +
+    1.15 bytes per triangle (positions + indices) against 2.31 + 1.22, for
+    the same time (BENCHMARKS.md).
 
     Parameters
     ----------
     indices : (t, 3) int
     vertex_count : int
+    strip : bool
+        Strip-like order (default) or ``meshopt_optimizeVertexCache``'s.
 
     Returns
     -------
@@ -94,7 +103,8 @@ def optimise_order(indices: np.ndarray, vertex_count: int) -> tuple[np.ndarray, 
     """
     idx = _u32(indices)
     cache = np.empty_like(idx)
-    _lib.meshopt_optimizeVertexCache(cache.ctypes.data, idx.ctypes.data, idx.size, vertex_count)
+    fn = _lib.meshopt_optimizeVertexCacheStrip if strip else _lib.meshopt_optimizeVertexCache
+    fn(cache.ctypes.data, idx.ctypes.data, idx.size, vertex_count)
     remap = np.empty(vertex_count, dtype=np.uint32)
     _lib.meshopt_optimizeVertexFetchRemap(remap.ctypes.data, cache.ctypes.data, cache.size, vertex_count)
     return remap[cache].reshape(-1, 3), remap
@@ -166,3 +176,4 @@ def encode_filter_oct(normals: np.ndarray, bits: int = 8) -> np.ndarray:
     out = np.empty((len(normals), 4), dtype=np.uint8)
     _lib.meshopt_encodeFilterOct(out.ctypes.data, len(normals), 4, bits, data.ctypes.data)
     return out
+

@@ -97,9 +97,10 @@ class Partition:
         """
         shift = 2 * (self.depth - level)
         c = self.face_code >> shift
-        codes, start = np.unique(c, return_index=True)
+        # face_code is sorted, so runs of equal codes are the nodes.
+        start = np.flatnonzero(np.concatenate([[True], c[1:] != c[:-1]]))
         end = np.append(start[1:], len(c))
-        return codes, start.astype(np.int64), end.astype(np.int64)
+        return c[start], start.astype(np.int64), end.astype(np.int64)
 
     def vertex_ranges(self, level: int, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Range in :attr:`vertex_order` of the vertices assigned to each node.

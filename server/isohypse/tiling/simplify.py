@@ -16,13 +16,16 @@ import numpy as np
 from . import meshopt
 
 
-def compact(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def compact(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Local numbering of the vertices a set of faces uses.
 
     Parameters
     ----------
     faces : (t, 3) int64
         Global vertex indices.
+    scratch : (n,) int64, optional
+        All zeros, at least as long as the vertex count; left all zeros. With
+        it a large set is numbered by scatters instead of a sort.
 
     Returns
     -------
@@ -31,11 +34,21 @@ def compact(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     local : (t, 3) int64
         The faces in local numbering.
     """
-    used, inverse = np.unique(faces.ravel(), return_inverse=True)
-    return used, inverse.reshape(-1, 3)
+    if scratch is None or faces.size * 16 < len(scratch):
+        used, inverse = np.unique(faces.ravel(), return_inverse=True)
+        return used, inverse.reshape(-1, 3)
+    mark = np.zeros(len(scratch), dtype=np.bool_)
+    mark[faces.ravel()] = True
+    used = np.flatnonzero(mark)
+    scratch[used] = np.arange(len(used))
+    local = scratch[faces]
+    scratch[used] = 0
+    return used, local
 
 
-def simplify_node(positions: np.ndarray, faces: np.ndarray, target_triangles: int) -> np.ndarray:
+def simplify_node(
+    positions: np.ndarray, faces: np.ndarray, target_triangles: int, scratch: np.ndarray | None = None
+) -> np.ndarray:
     """Simplify a node's triangles, its outer border locked.
 
     Parameters
@@ -45,6 +58,8 @@ def simplify_node(positions: np.ndarray, faces: np.ndarray, target_triangles: in
     faces : (t, 3) int64
         The node's input triangles (its children's), global indices.
     target_triangles : int
+    scratch : (n,) int64, optional
+        See :func:`compact`.
 
     Returns
     -------
@@ -54,7 +69,7 @@ def simplify_node(positions: np.ndarray, faces: np.ndarray, target_triangles: in
     """
     if len(faces) <= target_triangles:
         return faces
-    used, local = compact(faces)
+    used, local = compact(faces, scratch)
     p = positions[used]
     p = (p - p.min(axis=0)).astype(np.float32)
     out = meshopt.simplify(local, p, target_triangles)
