@@ -78,23 +78,26 @@ def test_element_refers_to_missing_node(tmp_path: Path) -> None:
         read(p)
 
 
-def test_vectorised_parse_is_fast_enough_to_read_100k_nodes(tmp_path: Path) -> None:
-    # Correctness on a large grid; the timing itself is measured, not asserted.
-    n = 320
+def test_large_grid_with_fortran_exponents(tmp_path: Path) -> None:
+    # Correctness of the vectorised block parse on a larger grid; timings are measured, not asserted.
+    n = 200
     xs, ys = np.meshgrid(np.arange(n) * 10.0, np.arange(n) * 10.0)
-    ids = np.arange(1, n * n + 1)
     depth = (xs + ys).ravel() / 100
-    node_txt = "\n".join(
-        f"{i} {x:.3f} {y:.3f} {d:.4f}"
-        for i, x, y, d in zip(ids, xs.ravel(), ys.ravel(), depth, strict=True)
-    )
     k = np.arange(n * n).reshape(n, n)[:-1, :-1].ravel() + 1
     tris = np.concatenate(
         [np.column_stack([k, k + 1, k + n + 1]), np.column_stack([k, k + n + 1, k + n])]
     )
-    elem_txt = "\n".join(f"{j + 1} 3 {a} {b} {c}" for j, (a, b, c) in enumerate(tris))
     p = tmp_path / "big.14"
-    p.write_text(f"big\n{len(tris)} {n * n}\n{node_txt}\n{elem_txt}\n0\n0\n0\n0\n")
+    with open(p, "w") as fh:
+        fh.write(f"big\n{len(tris)} {n * n}\n")
+        table = np.column_stack([np.arange(1, n * n + 1), xs.ravel(), ys.ravel(), depth])
+        np.savetxt(fh, table, fmt=["%d", "%.3f", "%.3f", "%.10E"])
+        np.savetxt(
+            fh,
+            np.column_stack([np.arange(1, len(tris) + 1), np.full(len(tris), 3), tris]),
+            fmt="%d",
+        )
+        fh.write("0\n0\n0\n0\n")
     s = read(p)
     assert s.n_vertices == n * n and s.n_faces == 2 * (n - 1) ** 2
     np.testing.assert_allclose(s.vertices[:, 2], -depth)

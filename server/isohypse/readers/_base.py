@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +84,38 @@ def _first_bad(tokens: list[bytes], dtype: type) -> str:
     return "?"
 
 
+def floats(block: bytes, what: str, expected: int | None = None) -> np.ndarray:
+    """Parse whitespace-separated numbers straight from bytes (C speed, no tokens).
+
+    Parameters
+    ----------
+    block : bytes
+        Numbers separated by any whitespace; ``nan``/``inf`` allowed.
+    what : str
+        Block name for the message.
+    expected : int, optional
+        How many numbers there must be.
+
+    Returns
+    -------
+    (k,) float64
+        Integers come back exact up to 2**53.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            values = np.fromstring(block, dtype=np.float64, sep=" ")  # type: ignore[call-overload]
+            partial = any("could not be read to its end" in str(w.message) for w in caught)
+        except ValueError:
+            values, partial = np.zeros(0), True
+    if partial:
+        bad = _first_bad(block.split(), float)
+        raise InputError(f"{what}: {bad!r} is not a number")
+    if expected is not None and values.size != expected:
+        raise InputError(f"{what}: found {values.size} numbers, expected {expected}")
+    return values
+
+
 def fortran_floats(block: bytes) -> bytes:
     """Turn Fortran double exponents (``1.5D+03``) into ``E`` for parsing."""
     if b"D" in block or b"d" in block:
@@ -105,11 +138,18 @@ def orient_ccw(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int
     flipped : int
         How many were flipped.
     """
-    a = vertices[faces[:, 0], :2]
-    b = vertices[faces[:, 1], :2]
-    c = vertices[faces[:, 2], :2]
-    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    cw = cross < 0
+    # Gathers from contiguous 1-D coordinate arrays are several times faster
+    # than fancy-indexing rows of the (n, 3) array.
+    x = np.ascontiguousarray(vertices[:, 0])
+    y = np.ascontiguousarray(vertices[:, 1])
+    cw = np.empty(faces.shape[0], dtype=bool)
+    step = 1 << 20
+    for lo in range(0, faces.shape[0], step):
+        f = faces[lo : lo + step]
+        i0, i1, i2 = f[:, 0], f[:, 1], f[:, 2]
+        xa, ya = x.take(i0), y.take(i0)
+        cross = (x.take(i1) - xa) * (y.take(i2) - ya) - (y.take(i1) - ya) * (x.take(i2) - xa)
+        cw[lo : lo + step] = cross < 0
     n = int(cw.sum())
     if n:
         faces = faces.copy()

@@ -16,7 +16,16 @@ import numpy as np
 
 from ..errors import InputError
 from ..surface import Surface
-from ._base import check_count, default_name, file_size, finish, fortran_floats, numbers, parse_int
+from ._base import (
+    check_count,
+    default_name,
+    file_size,
+    finish,
+    floats,
+    fortran_floats,
+    numbers,
+    parse_int,
+)
 
 # Shortest possible node line "1 0 0 0\n" and element line "1 3 1 2 3\n".
 MIN_NODE_BYTES = 8
@@ -33,9 +42,9 @@ def _node_table(lines: list[bytes]) -> np.ndarray:
     """(np, 4) float64 of ``id x y depth`` from the node lines."""
     n = len(lines)
     block = fortran_floats(b" ".join(lines))
-    tokens = block.split()
-    if len(tokens) == 4 * n:
-        return numbers(tokens, np.float64, "node table").reshape(n, 4)
+    values = floats(block, "node table")
+    if values.size == 4 * n:
+        return values.reshape(n, 4)
     # Some writers add columns; take the first four of each line.
     rows = [ln.split()[:4] for ln in lines]
     short = next((i for i, r in enumerate(rows) if len(r) < 4), None)
@@ -48,9 +57,11 @@ def _node_table(lines: list[bytes]) -> np.ndarray:
 def _element_table(lines: list[bytes]) -> np.ndarray:
     """(k, 3) int64 triangles (node ids, 1-based as written) from element lines."""
     n = len(lines)
-    tokens = b" ".join(lines).split()
-    if len(tokens) == 5 * n:
-        table = numbers(tokens, np.int64, "element table").reshape(n, 5)
+    values = floats(b" ".join(lines), "element table")
+    if values.size == 5 * n:
+        if (values != np.round(values)).any():
+            raise InputError("element table holds non-integer node ids")
+        table = values.astype(np.int64).reshape(n, 5)
         if (table[:, 1] != 3).any():
             i = int(np.argmax(table[:, 1] != 3))
             raise InputError(f"element {i + 1} claims {int(table[i, 1])} nodes but lists 3")

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..surface import Surface
-from ._base import check_count, default_name, file_size, finish, numbers
+from ._base import check_count, default_name, file_size, finish, floats
 from .grid import axis, check_grid_size, grid_mesh
 
 KEYS = {"ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize",
@@ -63,10 +63,10 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
         y0 = header["yllcorner"] + 0.5 * dy
     else:
         y0 = header.get("yllcenter", header.get("yllcentre", 0.0))
-    tokens = data[pos:].split()
-    if len(tokens) < rows * cols:
-        raise InputError(f"ASC truncated: {len(tokens)} values for {cols} x {rows} cells")
-    z = numbers(tokens[: rows * cols], np.float64, "ASC values").reshape(rows, cols)
+    values = floats(data[pos:], "ASC values")
+    if values.size < rows * cols:
+        raise InputError(f"ASC truncated: {values.size} values for {cols} x {rows} cells")
+    z = values[: rows * cols].reshape(rows, cols)
     valid = np.isfinite(z)
     meta: dict[str, Any] = {"rows": rows, "cols": cols, "cellsize": [dx, dy]}
     if "nodata_value" in header:

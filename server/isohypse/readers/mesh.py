@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..surface import Surface
-from ._base import check_count, default_name, file_size, finish, numbers, parse_int
+from ._base import check_count, default_name, file_size, finish, floats, numbers, parse_int
 
 PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -187,28 +187,24 @@ def _binary_element(
     return out, pos
 
 
-def _ascii_element(tokens: list[bytes], pos: int, el: _Element) -> tuple[dict[str, Any], int]:
-    """Parse one element of an ASCII PLY from the token list."""
-    check_count(el.count, len(el.props), len(tokens) - pos, f"{el.name} values")
+def _ascii_element(vals: np.ndarray, pos: int, el: _Element) -> tuple[dict[str, Any], int]:
+    """Parse one element of an ASCII PLY from the flat array of all body numbers."""
+    check_count(el.count, len(el.props), vals.size - pos, f"{el.name} values")
     lists = [p for p in el.props if p.is_list]
     if not lists:
         n = len(el.props) * el.count
-        arr = numbers(tokens[pos : pos + n], np.float64, f"PLY {el.name}").reshape(
-            el.count, len(el.props)
-        )
+        arr = vals[pos : pos + n].reshape(el.count, len(el.props))
         return {p.name: arr[:, i] for i, p in enumerate(el.props)}, pos + n
     if el.count == 0:
         return {p.name: np.zeros((0, 0)) for p in el.props}, pos
     if len(lists) == 1:
         lp = lists[0]
         pre = el.props.index(lp)
-        k = parse_int(tokens[pos + pre], "PLY list length")
+        k = int(vals[pos + pre]) if pos + pre < vals.size and np.isfinite(vals[pos + pre]) else -1
         width = len(el.props) + k
         n = width * el.count
-        if k >= 0 and pos + n <= len(tokens):
-            arr = numbers(tokens[pos : pos + n], np.float64, f"PLY {el.name}").reshape(
-                el.count, width
-            )
+        if k >= 0 and pos + n <= vals.size:
+            arr = vals[pos : pos + n].reshape(el.count, width)
             if (arr[:, pre] == k).all():
                 out: dict[str, Any] = {}
                 col = 0
@@ -220,23 +216,21 @@ def _ascii_element(tokens: list[bytes], pos: int, el: _Element) -> tuple[dict[st
                         out[p.name] = arr[:, col]
                         col += 1
                 return out, pos + n
+    # Records of varying length (mixed polygons): walk them one by one.
     cols: dict[str, list[Any]] = {p.name: [] for p in el.props}
-    try:
-        for _ in range(el.count):
-            for p in el.props:
-                if p.is_list:
-                    n = parse_int(tokens[pos], "PLY list length")
-                    cols[p.name].append(
-                        numbers(tokens[pos + 1 : pos + 1 + n], np.float64, "PLY list")
-                    )
-                    if len(cols[p.name][-1]) != n:
-                        raise IndexError
-                    pos += 1 + n
-                else:
-                    cols[p.name].append(float(tokens[pos]))
-                    pos += 1
-    except (IndexError, ValueError):
-        raise InputError(f"PLY truncated inside element {el.name!r}") from None
+    for _ in range(el.count):
+        for p in el.props:
+            if pos >= vals.size:
+                raise InputError(f"PLY truncated inside element {el.name!r}")
+            if p.is_list:
+                n = vals[pos]
+                if not (np.isfinite(n) and n >= 0 and n == int(n)) or pos + 1 + int(n) > vals.size:
+                    raise InputError(f"PLY truncated or corrupt inside element {el.name!r}")
+                cols[p.name].append(vals[pos + 1 : pos + 1 + int(n)])
+                pos += 1 + int(n)
+            else:
+                cols[p.name].append(vals[pos])
+                pos += 1
     return {p.name: (cols[p.name] if p.is_list else np.array(cols[p.name])) for p in el.props}, pos
 
 
@@ -260,10 +254,13 @@ def read_ply(path: Path, *, elevation_up: bool = False, name: str | None = None)
         raise InputError("PLY vertex element lacks x, y or z")
     columns: dict[str, dict[str, Any]] = {}
     if fmt == "ascii":
-        tokens = data[body:].split()
+        # Check counts before parsing: a value takes at least 2 bytes ("0 ").
+        for el in elements[: [e.name for e in elements].index("vertex") + 1]:
+            check_count(el.count, max(len(el.props), 1) * 2, len(data) - body, f"{el.name} records")
+        vals = floats(data[body:], "PLY body")
         pos = 0
         for el in elements:
-            columns[el.name], pos = _ascii_element(tokens, pos, el)
+            columns[el.name], pos = _ascii_element(vals, pos, el)
             if el.name in ("vertex", "face") and set(columns) >= {"vertex", "face"}:
                 break
     else:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..surface import Surface
-from ._base import default_name, finish, fortran_floats, numbers
+from ._base import default_name, finish, floats, fortran_floats
 
 _S = rb"[ \t]+"
 _T = rb"(\S+)"
@@ -31,8 +31,13 @@ _E8Q = re.compile(rb"(?m)^E8Q" + _S + _T + (_S + _T) * 8)
 def _table(matches: list[tuple[bytes, ...]], width: int, dtype: type, what: str) -> np.ndarray:
     if not matches:
         return np.zeros((0, width), dtype=dtype)
-    flat = fortran_floats(b" ".join(t for m in matches for t in m)).split()
-    return numbers(flat, dtype, what).reshape(-1, width)
+    block = fortran_floats(b" ".join(t for m in matches for t in m))
+    values = floats(block, what, expected=len(matches) * width)
+    if dtype is np.int64:
+        if (values != np.round(values)).any():
+            raise InputError(f"{what}: node ids must be integers")
+        return values.astype(np.int64).reshape(-1, width)
+    return values.reshape(-1, width)
 
 
 def read_2dm(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

@@ -17,7 +17,7 @@ import numpy as np
 from .. import crs as crs_mod
 from ..errors import InputError
 from ..surface import Surface
-from ._base import default_name, finish, numbers
+from ._base import default_name, finish, floats
 
 _SEP = re.compile(rb"[,;\t]")
 MAX_POINTS = 50_000_000
@@ -121,12 +121,12 @@ def read_xyz(path: Path, *, elevation_up: bool = False, name: str | None = None)
     ncols = len(_SEP.sub(b" ", sample).split())
     if ncols < 3:
         raise InputError(f"point lines need at least 3 columns (x y z), found {ncols}")
-    tokens = _SEP.sub(b" ", body).split()
-    if len(tokens) % ncols:
-        raise InputError(f"{len(tokens)} values do not split into rows of {ncols} columns")
-    if len(tokens) // ncols > MAX_POINTS:
-        raise InputError(f"{len(tokens) // ncols} points exceed the {MAX_POINTS:,} point limit")
-    table = numbers(tokens, np.float64, "point table").reshape(-1, ncols)
+    if len(body) > MAX_POINTS * 3 * 2:
+        raise InputError(f"point file larger than the {MAX_POINTS:,} point limit allows")
+    values = floats(_SEP.sub(b" ", body), "point table")
+    if values.size % ncols:
+        raise InputError(f"{values.size} values do not split into rows of {ncols} columns")
+    table = values.reshape(-1, ncols)
     if names is None or len(names) != ncols:
         names = ["x", "y", "z"] + [f"field{i}" for i in range(3, ncols)]
     geographic: bool | None = None
