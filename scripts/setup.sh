@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-APT_PACKAGES=(chromium fonts-dejavu-core libegl1 libgl1-mesa-dri libegl-mesa0 libgles2 postgresql)
+APT_PACKAGES=(chromium fonts-dejavu-core libegl1 libgl1-mesa-dri libegl-mesa0 libgles2 postgresql wrk)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

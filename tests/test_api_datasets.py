@@ -196,3 +196,30 @@ def test_real_uploads_build_to_ready_one_after_another(tmp_path: Path, real_data
             assert r.json()["asset"]["extras"]["isohypse"]["name"] == f.stem
 
     run_with_client(settings, check)
+
+
+def test_demo_datasets_are_built_once(tmp_path: Path) -> None:
+    settings = test_settings(tmp_path, demo=True)
+
+    async def first(client: httpx.AsyncClient, _app: object) -> None:
+        listed = (await client.get("/api/datasets")).json()["datasets"]
+        assert sorted(d["name"] for d in listed) == ["Icosahedron", "Salish Sea topo-bathymetry"]
+        assert {d["origin"] for d in listed} == {"demo"}
+        for d in listed:
+            body = await wait_status(client, d["id"], ("ready", "failed"), timeout=120)
+            assert body["status"] == "ready", body
+        salish = next(d for d in listed if d["name"].startswith("Salish"))
+        meta = (await client.get(f"/tiles/{salish['id']}/tileset.json")).json()
+        extras = meta["asset"]["extras"]["isohypse"]
+        assert extras["elevation"] == {"min": -1437.0, "max": 2205.0}
+        assert extras["crs"]["kind"] == "geographic-projected"
+        ico = next(d for d in listed if d["name"] == "Icosahedron")
+        assert (await client.delete(f"/api/datasets/{ico['id']}")).status_code == 204
+
+    async def second(client: httpx.AsyncClient, _app: object) -> None:
+        listed = (await client.get("/api/datasets")).json()["datasets"]
+        assert [d["name"] for d in listed] == ["Salish Sea topo-bathymetry"], "seeded only once"
+
+    run_with_client(settings, first)
+    run_with_client(settings, second)
+    assert list((settings.data_dir / "tmp").iterdir()) == []
