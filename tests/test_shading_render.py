@@ -42,13 +42,16 @@ PAGE_JS = """
   gl.linkProgram(p);
   if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(p));
   gl.useProgram(p);
-  // Ramp: a_position.x = a_position.y (height rises with x), z across.
-  const pos = new Float32Array([0,0,0, 1,1,0, 0,0,1, 1,1,1]);
-  const s = Math.SQRT1_2, nrm = new Float32Array([-s,0,s, -s,0,s, -s,0,s, -s,0,s]);
-  const buf = (data, name) => { const b = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, b);
-    gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW); const loc = gl.getAttribLocation(p, name);
-    gl.enableVertexAttribArray(loc); gl.vertexAttribPointer(loc, 3, gl.FLOAT, false, 0, 0); };
-  buf(pos, 'a_position'); buf(nrm, 'a_normal');
+  const buffers = {};
+  let count = 0;
+  const attribute = (name, data) => {
+    const loc = gl.getAttribLocation(p, name);
+    if (!buffers[name]) buffers[name] = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, buffers[name]);
+    gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(data), gl.STATIC_DRAW);
+    gl.enableVertexAttribArray(loc); gl.vertexAttribPointer(loc, 3, gl.FLOAT, false, 0, 0);
+  };
+  window.setMesh = (pos, nrm) => { attribute('a_position', pos); attribute('a_normal', nrm); count = pos.length / 3; };
   const fl = gl.getAttribLocation(p, 'a_field'); if (fl >= 0) gl.vertexAttrib1f(fl, 0);
   window.drawWith = (uniforms, types) => {
     for (const [name, value] of Object.entries(uniforms)) {
@@ -64,7 +67,7 @@ PAGE_JS = """
     }
     gl.viewport(0, 0, size, size);
     gl.clearColor(0, 0, 0, 0); gl.clear(gl.COLOR_BUFFER_BIT);
-    gl.drawArrays(gl.TRIANGLE_STRIP, 0, 4);
+    gl.drawArrays(gl.TRIANGLES, 0, count);
     const px = new Uint8Array(size * size * 4);
     gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
     let bin = ''; for (let i = 0; i < px.length; i++) bin += String.fromCharCode(px[i]);
@@ -93,8 +96,28 @@ def page(chromium: str) -> Iterator[Any]:
         pg = browser.new_page()
         pg.set_content("<!doctype html><title>render</title>")
         assert pg.evaluate(PAGE_JS, [vs, fs, SIZE]) == 0
+        pg.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh())
         yield pg
         browser.close()
+
+
+S = math.sqrt(0.5)
+
+
+def ramp_mesh(n: int = 1, zigzag: float = 0.0) -> list[list[float]]:
+    """A ramp of n x 1 quads: a_position.y = a_position.x (height rises with
+    x), optionally with every other vertex column raised by ``zigzag`` (in
+    a_position units), which tilts the triangles differently while the
+    vertex normals stay those of the smooth ramp."""
+    pos: list[float] = []
+    for i in range(n):
+        x0, x1 = i / n, (i + 1) / n
+        y0 = x0 + (zigzag if i % 2 else 0.0)
+        y1 = x1 + (0.0 if i % 2 else zigzag)
+        a, b, c, d = (x0, y0, 0.0), (x1, y1, 0.0), (x0, y0, 1.0), (x1, y1, 1.0)
+        pos += [*a, *b, *c, *b, *d, *c]
+    nrm = [-S, 0.0, S] * (len(pos) // 3)
+    return [pos, nrm]
 
 
 TYPES = {k: v["type"] for k, v in json.loads((SHADERS_DIR / "terrain.uniforms.json").read_text())["uniforms"].items()}
@@ -107,11 +130,23 @@ PROJ = [0.5, 0, 0, 0, 0, 0.5, 0, 0, 0, 0, -2 / 19, 0, 0, 0, -21 / 19, 1]
 MODEL_VIEW = [4.0, 0, 0, 0, 0, 0, 4, 0, 0, -4, 0, 0, -2, 2, -12, 1]
 
 
-def render(page: Any, patch: dict[str, Any] | None = None, tile_error: float = 0.0) -> np.ndarray:
+def ortho(half: float) -> list[float]:
+    """Orthographic projection showing 2 * half metres across, near 1, far 20."""
+    return [1 / half, 0, 0, 0, 0, 1 / half, 0, 0, 0, 0, -2 / 19, 0, 0, 0, -21 / 19, 1]
+
+
+def render(
+    page: Any,
+    patch: dict[str, Any] | None = None,
+    tile_error: float = 0.0,
+    projection: list[float] = PROJ,
+    model_view: list[float] = MODEL_VIEW,
+    view: list[float] = VIEW,
+) -> np.ndarray:
     """RGBA image (SIZE, SIZE, 4) uint8, row 0 at the top."""
     params = merge_params(default_params(META), {"exaggeration": 1.0, **(patch or {})})
-    values = frame_uniforms(params, META, PROJ, VIEW, (SIZE, SIZE))
-    values.update(tile_uniforms(params, META, {"hScale": 4.0, "hOffset": -2.0, "geometricError": tile_error}, MODEL_VIEW))
+    values = frame_uniforms(params, META, projection, view, (SIZE, SIZE))
+    values.update(tile_uniforms(params, META, {"hScale": 4.0, "hOffset": -2.0, "geometricError": tile_error}, model_view))
     data = base64.b64decode(page.evaluate("([u, t]) => window.drawWith(u, t)", [values, TYPES]))
     img = np.frombuffer(data, np.uint8).reshape(SIZE, SIZE, 4)[::-1]
     return img
@@ -248,3 +283,89 @@ def test_lines_get_thicker_with_half_thickness(page: Any) -> None:
     thin, thick = width(0.02), width(0.3)
     assert 1 <= thin < thick, (thin, thick)
     assert math.isfinite(thick)
+
+
+def line_width(img: np.ndarray, plain: np.ndarray, row: int | None = None) -> float:
+    """Summed line weight along one row (pixels of full line colour)."""
+    r = SIZE // 2 if row is None else row
+    # Columns at the ramp's ends are left out: h = -2 and +2 are lines too.
+    a = img[r, 4:-4, :3].astype(float)
+    b = plain[r, 4:-4, :3].astype(float)
+    c = np.array([224.0, 16.0, 16.0])  # tier 1 red
+    w = np.clip(((a - b) * (c - b)).sum(axis=1) / np.maximum(((c - b) ** 2).sum(axis=1), 1e-9), 0, 1)
+    return float(w.sum())
+
+
+def test_visibility_fading_in_an_orthographic_zoom(page: Any) -> None:
+    """Zooming in 4x: with k = 0.6 lines get 4^0.4 = 1.7x wider on screen
+    (crisper than the 4x of fixed-width lines), with k = 1 they keep their
+    pixel width (the paper's measure works without a camera distance)."""
+    def width(k: float, half: float) -> float:
+        patch = {**ONLY_TIER_1, "fading": {"mode": "paper", "v0": 1.0, "k": k}}
+        img = render(page, patch, projection=ortho(half))
+        plain = render(page, {"contours": False}, projection=ortho(half))
+        lines = 3 if half == 2.0 else 1  # at half = 0.5 only the line at h = 0 is in view
+        return line_width(img, plain) / lines
+
+    wide, zoomed = width(0.6, 2.0), width(0.6, 0.5)
+    assert 1.4 < zoomed / wide < 2.1, (wide, zoomed)
+    wide, zoomed = width(1.0, 2.0), width(1.0, 0.5)
+    assert 0.8 < zoomed / wide < 1.25, (wide, zoomed)
+
+
+def test_density_fading_is_continuous_across_triangles(page: Any) -> None:
+    """On a mesh whose triangles tilt differently (zigzag) but whose smooth
+    normals agree, a tier at the edge of density fading fades by the same
+    amount everywhere: no triangle-shaped dashes (lessons.md)."""
+    # Lines of D = 0.1875 lie 6 px apart here: half way through the 4..8 px fade.
+    # A half-thickness of 10 D covers everything, so the image shows the fade weight itself.
+    patch = {
+        "tiers": [{"interval": 0.1875, "offset": 0.0, "halfThickness": 2.0}] + [{"enabled": False}] * 4,
+        "fading": {"mode": "paper", "v0": 1.0, "k": 0.0},
+        "gradientExponent": 0.0,
+    }
+    try:
+        page.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh(16, zigzag=0.02))
+        img = render(page, patch)
+        plain = render(page, {"contours": False})
+    finally:
+        page.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh())
+    a = img[8:-8, 8:-8, :3].astype(float)
+    b = plain[8:-8, 8:-8, :3].astype(float)
+    c = np.array([224.0, 16.0, 16.0])
+    w = ((a - b) * (c - b)).sum(axis=2) / np.maximum(((c - b) ** 2).sum(axis=2), 1e-9)
+    valid = ((c - b) ** 2).sum(axis=2) > 2000  # surface colour far enough from the line colour
+    assert 0.4 < float(np.median(w[valid])) < 0.6
+    assert float(np.percentile(w[valid], 99) - np.percentile(w[valid], 1)) < 0.06
+
+
+def test_perspective_view_renders_without_holes(page: Any) -> None:
+    """A tilted perspective camera: every pixel of the ramp is drawn (no NaN
+    from the P/Q projection) and the lines show."""
+    import numpy.linalg as la
+
+    eye = np.array([0.0, -6.0, 4.0])
+    target = np.array([0.0, 0.0, 0.0])
+    f = (target - eye) / la.norm(target - eye)
+    r = np.cross(f, [0, 0, 1.0])
+    r /= la.norm(r)
+    u = np.cross(r, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = r, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    # a_position -> world: x = 4 ax - 2, y = -(4 az - 2), z = 4 ay - 2 (h, E = 1)
+    model = np.array([[4.0, 0, 0, -2], [0, 0, -4, 2], [0, 4, 0, -2], [0, 0, 0, 1]])
+    n_, f_ = 0.5, 50.0
+    t = 1 / math.tan(math.radians(22.5))
+    proj = np.array([[t, 0, 0, 0], [0, t, 0, 0], [0, 0, (f_ + n_) / (n_ - f_), 2 * f_ * n_ / (n_ - f_)], [0, 0, -1, 0]])
+    as_list = lambda m: [float(x) for x in m.T.reshape(-1)]  # noqa: E731 - column-major
+    img = render(page, {**ONLY_TIER_1}, projection=as_list(proj), model_view=as_list(view @ model), view=as_list(view))
+    drawn = img[..., 3] == 255
+    assert drawn.sum() > 0.2 * SIZE * SIZE
+    # The ramp is convex on screen: in every row its pixels are contiguous.
+    for row in drawn:
+        xs = np.nonzero(row)[0]
+        if len(xs):
+            assert xs.max() - xs.min() + 1 == len(xs), "holes in the drawn surface"
+    plain = render(page, {"contours": False}, projection=as_list(proj), model_view=as_list(view @ model), view=as_list(view))
+    assert np.abs(img.astype(int) - plain.astype(int)).max() > 100  # the lines are there
