@@ -308,6 +308,18 @@ CASES: list[Case] = [
         lambda t: b'#usda 1.0\ndef "R" (references = @/etc/passwd@</X>) {}\n',
         "another file",
     ),
+    (
+        "usd-clips-fifo",
+        "m.usda",
+        lambda t: (
+            fifo(t, "clip.usda")
+            and b'#usda 1.0\ndef Mesh "M" (\n clips = { dictionary default = {\n'
+            b" asset[] assetPaths = [@./clip.usda@]\n double2[] active = [(0, 0)]\n"
+            b' string primPath = "/M" } }\n)\n{\n int[] faceVertexCounts = [3]\n'
+            b" int[] faceVertexIndices = [0, 1, 2]\n point3f[] points = [(0,0,0),(1,0,0),(1,1,1)]\n}\n"
+        ),
+        "value clips",
+    ),
     # Grids
     ("tiff-huge", "m.tif", lambda t: tiff_huge(), "node limit"),
     ("tiff-truncated", "m.tif", lambda t: tiff_bytes()[:300], "TIFF"),

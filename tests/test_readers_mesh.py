@@ -218,6 +218,10 @@ def test_detection_by_content_beats_name(tmp_path: Path) -> None:
     q.write_text("hello\n")
     with pytest.raises(InputError, match="does not start like one"):
         read(q)
+    g = tmp_path / "surfer.grd"
+    g.write_bytes(b"DSAA\n3 3\n0 1\n0 1\n0 1\n")
+    with pytest.raises(UnsupportedFormat, match="Surfer"):
+        read(g)
     r = tmp_path / "blob.bin"
     r.write_bytes(b"\x01\x02\x03\x04" * 10)
     with pytest.raises(UnsupportedFormat):

@@ -169,6 +169,10 @@ def detect(path: str | os.PathLike[str]) -> str:
         raise InputError(f"named like {by_name.upper()} but does not start like one")
     if by_name == "usd" and p.suffix.lower() == ".usdc":
         raise InputError("named .usdc but lacks the 'PXR-USDC' signature")
+    with open(p, "rb") as fh:
+        magic = fh.read(4)
+    if magic in (b"DSAA", b"DSRB", b"DSBB"):
+        raise UnsupportedFormat("Surfer grids are not read; convert to GeoTIFF or NetCDF")
     if by_name is not None:
         return by_name
     raise UnsupportedFormat("format not recognised by name or content")

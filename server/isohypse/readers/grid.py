@@ -6,8 +6,10 @@ import numpy as np
 
 from ..errors import InputError
 
-# A raster past this many nodes would need tens of GB once triangulated.
-MAX_GRID_NODES = 100_000_000
+# 25M nodes make 50M triangles (about 2.5 GB while reading), ten times the
+# largest benchmark mesh; past that a grid should be cropped or decimated
+# first, and a compressed raster claiming more is refused before decoding.
+MAX_GRID_NODES = 25_000_000
 
 
 def check_grid_size(rows: int, cols: int) -> None:

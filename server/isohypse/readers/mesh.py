@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import json
+import logging
 import re
 import struct
 from pathlib import Path
@@ -411,7 +412,12 @@ def read_trimesh(
             raise InputError("glTF file is not valid JSON") from None
     elif fmt == "obj" and (b"mtllib" in data):
         meta["ignored"] = "mtllib (materials are not read; no other file is opened)"
+    log = logging.getLogger("trimesh")
+    level = log.level
     try:
+        # trimesh logs what it skips (materials it may not open); the reader
+        # reports in its own one-line errors and meta instead.
+        log.setLevel(logging.CRITICAL)
         loaded = trimesh.load(
             io.BytesIO(data), file_type=fmt, process=False, resolver=None, skip_materials=True
         )
@@ -420,6 +426,8 @@ def read_trimesh(
     except Exception as exc:  # trimesh raises many kinds; all mean "malformed"
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"cannot read {fmt.upper()}: {text[:160]}") from None
+    finally:
+        log.setLevel(level)
     if isinstance(loaded, trimesh.Scene):
         meshes = (
             [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)] if loaded.geometry else []

@@ -109,7 +109,10 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
             warnings.simplefilter("ignore")
             ds = netCDF4.Dataset(str(path), "r")
     except OSError as exc:
-        raise InputError(f"cannot open NetCDF: {str(exc).splitlines()[0][:160]}") from None
+        reason = exc.strerror or (str(exc).splitlines()[0] if str(exc) else "unreadable")
+        raise InputError(
+            f"cannot open NetCDF ({str(reason)[:120]}): corrupt or truncated"
+        ) from None
     try:
         meta["data_model"] = ds.data_model
         vname, var = _pick_height(ds)

@@ -48,7 +48,7 @@ def _header(fh: Any, stored: int, what: str) -> tuple[tuple[int, ...], np.dtype[
 def _load_npy(path: Path) -> np.ndarray:
     size = file_size(path)
     with open(path, "rb") as fh:
-        _header(fh, size, path.name)
+        _header(fh, size, ".npy")
     try:
         return np.asarray(np.load(path, allow_pickle=False))
     except (ValueError, OSError, EOFError) as exc:

@@ -9,6 +9,7 @@ is refused, so composing can never read another file.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +23,15 @@ from .mesh import _fan
 MAX_LAYERS = 64
 
 
-def _tf_message(exc: Exception) -> str:
-    text = str(exc).strip()
-    # Tf errors carry a multi-line report; keep its first meaningful line.
-    for line in text.splitlines():
-        line = line.strip()
-        if line and not line.startswith("Error in"):
-            return line[:160]
-    return type(exc).__name__
+def _tf_message(exc: Exception, path: Path) -> str:
+    """The human part of a Tf error, on one line, without internal names or paths."""
+    text = " ".join(str(exc).split())
+    m = re.search(r" : '(.*)'$", text)
+    if m:
+        text = m.group(1)
+    text = re.sub(r"pxrInternal_[A-Za-z0-9_]*::", "", text)
+    text = text.replace(str(path.resolve()), path.name).replace(str(path), path.name)
+    return text[:160] or type(exc).__name__
 
 
 def _check_dependencies(layer: Any, package: str | None) -> None:
@@ -57,6 +59,36 @@ def _check_dependencies(layer: Any, package: str | None) -> None:
             if sub is None:
                 raise InputError(f"USD package member {dep[:60]!r} cannot be opened")
             todo.append(sub)
+        _refuse_clips(lyr)
+
+
+def _refuse_clips(layer: Any) -> None:
+    """Value clips name other files that are opened lazily, outside the composition arcs."""
+    from pxr import Sdf
+
+    found: list[str] = []
+
+    def visit(path: Any) -> None:
+        if found or not path.IsPrimPath():
+            return
+        spec = layer.GetPrimAtPath(path)
+        if spec is None:
+            return
+        keys = set(spec.ListInfoKeys())
+        if keys & {
+            "clips",
+            "clipSets",
+            "clipAssetPaths",
+            "clipTemplateAssetPath",
+            "clipManifestAssetPath",
+        }:
+            found.append(str(path))
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    if found:
+        raise InputError(
+            f"USD prim {found[0][:60]} uses value clips from other files; they are not read"
+        )
 
 
 def _mesh_arrays(
@@ -156,9 +188,9 @@ def read_usd(path: Path, *, elevation_up: bool = False, name: str | None = None)
     except InputError:
         raise
     except Tf.ErrorException as exc:
-        raise InputError(f"cannot read USD: {_tf_message(exc)}") from None
+        raise InputError(f"cannot read USD: {_tf_message(exc, path)}") from None
     except (RuntimeError, ValueError, TypeError) as exc:
-        raise InputError(f"cannot read USD: {_tf_message(exc)}") from None
+        raise InputError(f"cannot read USD: {_tf_message(exc, path)}") from None
     if not parts:
         raise InputError("USD stage holds no UsdGeom.Mesh with faces (zero faces)")
     offset = 0
