@@ -10,8 +10,10 @@ recently used ones in memory, shared by every render worker.
 from __future__ import annotations
 
 import json
+import os
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -225,6 +227,23 @@ class TileStore:
         self._bytes = 0
         self.hits = 0
         self.misses = 0
+        self._executor: ThreadPoolExecutor | None = None
+
+    def get_many(self, tileset: Tileset, nodes: list[TileNode]) -> list[TileMesh]:
+        """Like :meth:`get` for several tiles; missing ones are decoded in parallel.
+
+        Decoding is numpy and the meshopt C library (ctypes releases the GIL),
+        so a cold render decodes its tiles on every core.
+        """
+        if len(nodes) <= 1:
+            return [self.get(tileset, n) for n in nodes]
+        with self._lock:
+            if self._executor is None:
+                self._executor = ThreadPoolExecutor(
+                    max_workers=max(1, min(4, os.cpu_count() or 1)), thread_name_prefix="isohypse-decode"
+                )
+            ex = self._executor
+        return list(ex.map(lambda n: self.get(tileset, n), nodes))
 
     def get(self, tileset: Tileset, node: TileNode) -> TileMesh:
         if node.content is None:
