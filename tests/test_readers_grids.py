@@ -18,12 +18,15 @@ Z = np.array(
 
 def write_geotiff(path: Path, z: np.ndarray, *, epsg: int = 32615, origin=(500000.0, 4000000.0),
                   scale=(2.0, 3.0), nodata: str | None = None, geographic: bool = False,
-                  point: bool = False, compression: str | None = None) -> None:  # fmt: skip
+                  point: bool = False, compression: str | None = None,
+                  linear_units: int | None = None) -> None:  # fmt: skip
     import tifffile
 
     model = 2 if geographic else 1
     keys = [1, 1, 0, 3, 1024, 0, 1, model, 1025, 0, 1, 2 if point else 1]
     keys += [2048, 0, 1, epsg] if geographic else [3072, 0, 1, epsg]
+    if linear_units is not None:
+        keys += [3076, 0, 1, linear_units]
     keys[3] = (len(keys) - 4) // 4
     extratags = [
         (33550, 12, 3, (scale[0], scale[1], 0.0), False),
@@ -84,6 +87,23 @@ def test_geotiff_geographic_is_projected(tmp_path: Path) -> None:
     assert s.crs["kind"] == "geographic-projected" and s.crs["epsg"] == 32620
     lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
     assert lon.min() == pytest.approx(-64.595) and lat.max() == pytest.approx(46.295)
+
+
+def test_geotiff_in_us_feet_is_scaled_and_still_geolocates(tmp_path: Path) -> None:
+    p = tmp_path / "ft.tif"
+    # EPSG:2271 (NAD83 / Pennsylvania North, US survey feet), as the Pennsylvania
+    # sample should have been tagged.
+    write_geotiff(p, Z + 1300, epsg=2271, origin=(2473424.0, 645180.8), scale=(12.87, 12.72),
+                  linear_units=9003)  # fmt: skip
+    s = read(p)
+    ft = 1200 / 3937
+    assert s.bounds()[0, 0] == pytest.approx((2473424.0 + 12.87 / 2) * ft)
+    assert s.vertices[:, 2].min() == pytest.approx(1301 * ft)
+    assert s.crs["source_epsg"] == 2271 and "+units=m" in s.crs["proj"]
+    lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
+    assert lat.mean() == pytest.approx(41.92, abs=0.02) and lon.mean() == pytest.approx(
+        -75.89, abs=0.02
+    )
 
 
 def write_nc(
@@ -156,6 +176,27 @@ def test_netcdf_gmt_xy_metric(tmp_path: Path) -> None:
     s = read(p)
     assert s.crs["kind"] == "local" and s.n_faces == 4
     assert s.bounds()[0, 0] == 500000
+
+
+def test_netcdf_cf_grid_mapping(tmp_path: Path) -> None:
+    import netCDF4
+    from pyproj import CRS
+
+    p = tmp_path / "utm.nc"
+    with netCDF4.Dataset(p, "w", format="NETCDF4") as ds:
+        ds.createDimension("x", 3)
+        ds.createDimension("y", 2)
+        ds.createVariable("x", "f8", ("x",))[:] = [500000, 500010, 500020]
+        ds.createVariable("y", "f8", ("y",))[:] = [4e6, 4e6 + 10]
+        gm = ds.createVariable("crs", "i4")
+        gm.crs_wkt = CRS.from_epsg(32633).to_wkt()
+        v = ds.createVariable("Band1", "f4", ("y", "x"))
+        v.grid_mapping = "crs"
+        v[:] = [[1, 2, 3], [4, 5, 6]]
+    s = read(p)
+    assert s.crs["kind"] == "projected" and s.crs["epsg"] == 32633
+    lon, _ = crs_mod.to_lonlat(s.vertices[:1, 0], s.vertices[:1, 1], s.crs)
+    assert lon[0] == pytest.approx(15.0)
 
 
 def test_asc_corner_and_nodata(tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ rasters are projected, rasters in feet are scaled to metres.
 from __future__ import annotations
 
 import logging
+import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -95,6 +96,31 @@ def _feet_hint(epsg: int, x: float, y: float) -> bool:
         return (not inside(x, y)) and inside(x * US_FOOT, y * US_FOOT)
     except Exception:  # no CRS database entry: no hint
         return False
+
+
+def _metric_crs(crs: dict[str, Any]) -> dict[str, Any]:
+    """The CRS of coordinates scaled from feet to metres.
+
+    A CRS whose own unit is the metre (a mis-tagged one) is kept; one defined
+    in feet is rewritten as a PROJ string in metres so read-off inverts the
+    scaled coordinates correctly.
+    """
+    try:
+        from pyproj import CRS
+
+        c = CRS.from_epsg(int(crs["epsg"]))
+        unit = c.axis_info[0].unit_conversion_factor if c.axis_info else 1.0
+        if abs(unit - 1.0) < 1e-12:
+            return crs
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            proj4 = c.to_proj4()
+    except Exception:  # unknown code: keep what the file says
+        return crs
+    proj4 = re.sub(r"\+(units|to_meter|vunits)=\S+", "", proj4)
+    out = {k: v for k, v in crs.items() if k != "epsg"}
+    out.update({"proj": " ".join(proj4.split()) + " +units=m", "source_epsg": int(crs["epsg"])})
+    return out
 
 
 def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
@@ -217,13 +243,17 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
             meta["source_units"] = unit_name
         if 3073 in keys:
             crs["citation"] = str(keys[3073])
-    if factor != 1.0:
-        # Scale to metres; elevation assumed in the same unit unless tagged.
-        vfactor = factor
-        vunit = keys.get(4099)
-        if vunit is not None and int(vunit) in LINEAR_UNITS:
-            vfactor = LINEAR_UNITS[int(vunit)][1]
+    # Elevation units: VerticalUnitsGeoKey when given, else those of x, y.
+    vfactor = factor
+    vunit = keys.get(4099)
+    if vunit is not None and int(vunit) in LINEAR_UNITS:
+        vfactor = LINEAR_UNITS[int(vunit)][1]
+        if vfactor != 1.0:
+            meta["source_vertical_units"] = LINEAR_UNITS[int(vunit)][0]
+    if factor != 1.0 or vfactor != 1.0:
         x, y, z = x * factor, y * factor, z * vfactor
+    if factor != 1.0 and "epsg" in crs:
+        crs = _metric_crs(crs)
     if crs["kind"] == "geographic":
         meta["geographic_crs"] = crs.get("epsg")
         crs = {"kind": "geographic"}

@@ -84,6 +84,30 @@ def _coord(ds: Any, dim: str, names: list[str]) -> tuple[np.ndarray | None, str]
     return None, dim
 
 
+def _grid_mapping(ds: Any, var: Any) -> dict[str, Any] | None:
+    """A projected CRS from a CF ``grid_mapping`` (``crs_wkt``/``spatial_ref``), or None."""
+    gm = _attr(var, "grid_mapping")
+    if not gm or str(gm) not in ds.variables:
+        return None
+    gvar = ds.variables[str(gm)]
+    wkt = _attr(gvar, "crs_wkt") or _attr(gvar, "spatial_ref")
+    if not wkt:
+        return None
+    try:
+        from pyproj import CRS
+
+        parsed = CRS.from_wkt(str(wkt))
+    except Exception:  # unparseable WKT: keep the frame local
+        return None
+    if parsed.is_geographic:
+        return None
+    out: dict[str, Any] = {"kind": "projected", "wkt": str(wkt)}
+    epsg = parsed.to_epsg()
+    if epsg:
+        out["epsg"] = int(epsg)
+    return out
+
+
 def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
     """Read a NetCDF elevation grid.
 
@@ -163,6 +187,7 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
             zm = np.ma.masked_invalid(raw)
             if [d for d in var.dimensions if d in (ydim, xdim)] == [xdim, ydim]:
                 zm = zm.T
+        projected = _grid_mapping(ds, var)
         units = str(_attr(var, "units", "") or "")
         positive = str(_attr(var, "positive", "") or "").lower()
         std = str(_attr(var, "standard_name", "") or "").lower()
@@ -186,6 +211,8 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
             z = -z
     vertices, faces = grid_mesh(z, x, y, valid)
     crs: dict[str, Any] = {"kind": "geographic"} if degrees else {"kind": "local"}
+    if not degrees and projected is not None:
+        crs = projected
     return finish(
         vertices,
         faces,
@@ -193,5 +220,5 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
         fmt="netcdf",
         crs=crs,
         meta=meta,
-        maybe_geographic=degrees or xname.lower() in ("x", "lon"),
+        maybe_geographic=degrees or (projected is None and xname.lower() in ("x", "lon")),
     )
