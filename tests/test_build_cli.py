@@ -89,8 +89,8 @@ def test_rebuild_replaces_output_and_workers_agree(tmp_path: Path) -> None:
     build(src, b, options=opts, workers=2)
     fa = sorted(p.relative_to(a) for p in a.rglob("*.glb"))
     assert fa == sorted(p.relative_to(b) for p in b.rglob("*.glb")) and len(fa) > 5
-    for p in fa:
-        assert (a / p).read_bytes() == (b / p).read_bytes()
+    differ = [str(p) for p in fa if (a / p).read_bytes() != (b / p).read_bytes()]
+    assert not differ, f"workers=1 and workers=2 wrote different tiles: {differ}"
 
 
 def test_degenerate_only_surface_is_input_error(tmp_path: Path) -> None:

@@ -52,9 +52,10 @@ class BuildSummary:
     every tile and ``tileset.json``. ``max_leaf_error_m`` is the largest
     vertical distance of a decoded leaf vertex from the source;
     ``max_leaf_horizontal_error_m`` the same in x, y. ``stage_seconds`` are
-    wall-clock seconds per stage in the calling process (with workers the
-    simplify and error stages overlap; their worker CPU seconds are in
-    ``worker_seconds``).
+    wall-clock seconds per stage in the calling process; the tile pyramid
+    (simplify, error, encode) runs as one overlapping stage, and the CPU
+    seconds of its three kinds of task, summed over workers, are in
+    ``worker_seconds``.
     """
 
     vertices: int
@@ -120,21 +121,21 @@ def _init_shared(shared: dict[str, Any]) -> None:
 
 def _simplify_task(level: int, code: int, faces: np.ndarray, target: int) -> tuple[str, int, int, np.ndarray, float]:
     """Simplify one node from its children's faces."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     out = simplify_node(_SHARED["decoded"], faces, target, _SHARED["scratch"])
-    return "simplify", level, code, out, time.perf_counter() - t0
+    return "simplify", level, code, out, time.process_time() - t0
 
 
 def _error_task(level: int, code: int, faces: np.ndarray, vstart: int, vend: int) -> tuple[str, int, int, float, float]:
     """Vertical error of a node over one range of its full-resolution vertices."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     src = _SHARED["source_local"][_SHARED["vertex_order"][vstart:vend]]
     err = vertical_error(_SHARED["decoded"], faces, src)
-    return "error", level, code, err, time.perf_counter() - t0
+    return "error", level, code, err, time.process_time() - t0
 
 
 def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: str) -> tuple[str, int, int, tuple[TileRecord, dict[str, Any]], float]:
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     ix, iy = unmorton(np.array([code]))
     x, y = int(ix[0]), int(iy[0])
     enc = encode_tile(
@@ -155,7 +156,7 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
         "index_bytes": enc.index_bytes,
         "field_bytes": enc.field_bytes,
     }
-    return "encode", level, code, (rec, stats), time.perf_counter() - t0
+    return "encode", level, code, (rec, stats), time.process_time() - t0
 
 
 class _Runner:

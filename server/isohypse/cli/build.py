@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -27,7 +28,7 @@ def _summary_lines(s: dict[str, Any]) -> list[str]:
 @click.option("-o", "--output", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder (replaced when complete).")
 @click.option("--sea-level", type=float, default=None, help="Sea level (m) recorded in the tileset.")
 @click.option("--elevation-up", is_flag=True, help="Read depth-positive formats' values as elevation as is.")
-@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, help="Processes for tile work.")
+@click.option("--workers", type=click.IntRange(1, 64), default=min(4, os.cpu_count() or 1), show_default=True, help="Processes for tile work.")
 def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int) -> None:
     """Build INPUT (a mesh, grid or raster) into a 3D Tiles tileset at OUT."""
     from ..build import build as run_build

@@ -48,16 +48,28 @@ class Grid:
 def make_grid(vertices: np.ndarray, horizontal_step: float, vertical_step: float) -> Grid:
     """Grid for a surface: origin at the whole metre below its south-west corner, z = 0.
 
+    The steps are the requested ones unless the surface is so large that its
+    root tile would span more than 2^23 of them (the EXPONENTIAL filter's
+    mantissa): beyond about 580 km across or 16 km of relief the step grows
+    just enough, for the whole dataset, so that one grid still serves every
+    tile and level (the build's summary reports the resulting leaf error).
+
     Parameters
     ----------
     vertices : (n, 3) float64
     horizontal_step, vertical_step : float
-        Grid steps (m).
+        Requested grid steps (m).
     """
     lo = vertices.min(axis=0)
+    hi = vertices.max(axis=0)
     origin = np.array([np.floor(lo[0]), np.floor(lo[1]), 0.0])
-    step = np.array([horizontal_step, horizontal_step, vertical_step], dtype=np.float64)
-    return Grid(origin, step)
+    # Room for rounding at both ends and for the z range not starting at 0.
+    room = EXP_SPAN - 4
+    width = float(max(hi[0] - origin[0], hi[1] - origin[1]))
+    relief = float(hi[2] - lo[2])
+    h = max(horizontal_step, width / room)
+    v = max(vertical_step, relief / room)
+    return Grid(origin, np.array([h, h, v], dtype=np.float64))
 
 
 @dataclass(frozen=True)
