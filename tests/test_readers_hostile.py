@@ -323,6 +323,7 @@ CASES: list[Case] = [
     # Grids
     ("tiff-huge", "m.tif", lambda t: tiff_huge(), "node limit"),
     ("tiff-truncated", "m.tif", lambda t: tiff_bytes()[:300], "TIFF"),
+    ("tiff-lzw-truncated", "m.tif", lambda t: tiff_bytes("lzw")[:2000], "cannot read TIFF"),
     ("nc-all-fill", "m.nc", lambda t: write_nc_all_fill(t / "m.nc"), "valid nodes"),
     ("nc-truncated", "m.nc", lambda t: write_nc_truncated(t / "m.nc"), "NetCDF"),
     (
@@ -347,11 +348,12 @@ CASES: list[Case] = [
 ]
 
 
-def tiff_bytes() -> bytes:
+def tiff_bytes(compression: str | None = None) -> bytes:
     import io
 
     buf = io.BytesIO()
-    tifffile.imwrite(buf, np.ones((64, 64), np.float32))
+    z = np.random.default_rng(0).normal(size=(64, 64)).astype(np.float32)
+    tifffile.imwrite(buf, z, compression=compression, rowsperstrip=8)
     return buf.getvalue()
 
 
