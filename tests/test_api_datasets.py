@@ -176,28 +176,6 @@ def test_openapi_documents_the_api(tmp_path: Path) -> None:
     run_with_client(test_settings(tmp_path), check)
 
 
-def test_real_uploads_build_to_ready_one_after_another(tmp_path: Path, real_data: Path) -> None:
-    """Two real files through one worker slot (each job gets a fresh process)."""
-    settings = test_settings(tmp_path)
-    files = [real_data / STL, real_data / "shediac-nb-topobathy-geotiff" / "TopoBathy.tif"]
-
-    async def check(client: httpx.AsyncClient, _app: object) -> None:
-        ids = []
-        for f in files:
-            r = await client.post("/api/datasets", files={"file": (f.name, f.read_bytes())})
-            assert r.status_code == 202, r.text
-            ids.append(r.json()["id"])
-        for dataset_id, f in zip(ids, files, strict=True):
-            body = await wait_status(client, dataset_id, ("ready", "failed"), timeout=120)
-            assert body["status"] == "ready", body
-            assert body["summary"]["triangles"] > 0 and body["error"] is None
-            r = await client.get(f"/tiles/{dataset_id}/tileset.json")
-            assert r.status_code == 200
-            assert r.json()["asset"]["extras"]["isohypse"]["name"] == f.stem
-
-    run_with_client(settings, check)
-
-
 def test_demo_datasets_are_built_once(tmp_path: Path) -> None:
     settings = test_settings(tmp_path, demo=True)
 

@@ -19,6 +19,7 @@ from conftest import CHROMIUM_ARGS, REPO, free_port
 from service_support import server
 
 MESH = "pennsylvania-terrain-stl/example.stl"
+SECOND = "shediac-nb-topobathy-geotiff/TopoBathy.tif"
 
 
 def follow_events(base: str, dataset_id: str, timeout: float = 120.0) -> list[tuple[str, dict]]:
@@ -85,14 +86,16 @@ def test_upload_events_tiles_and_viewer(tmp_path: Path, real_data: Path, chromiu
         start = httpx.get(f"{base}/")
         assert start.status_code == 200 and "text/html" in start.headers["content-type"]
 
-        why_not = viewer_exposes_api()
-        if why_not:
-            pytest.skip(f"viewer part skipped until the viewer lands: {why_not}")
         from playwright.sync_api import sync_playwright
 
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:
+                start_page_uploads_and_follows(browser, base, dataset_id,
+                                               real_data / SECOND)
+                why_not = viewer_exposes_api()
+                if why_not:
+                    pytest.skip(f"viewer part skipped until the viewer lands: {why_not}")
                 page_ = browser.new_page(viewport={"width": 640, "height": 480})
                 errors: list[str] = []
                 page_.on("pageerror", lambda e: errors.append(str(e)))
@@ -103,3 +106,31 @@ def test_upload_events_tiles_and_viewer(tmp_path: Path, real_data: Path, chromiu
                 assert errors == [], errors
             finally:
                 browser.close()
+
+
+def start_page_uploads_and_follows(browser, base: str, ready_id: str, upload: Path) -> None:
+    """The start page lists the ready dataset, uploads through the form, follows SSE to ready."""
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(f"{base}/")
+    row = page.locator(f'li.dataset[data-id="{ready_id}"]')
+    row.wait_for(timeout=20_000)
+    assert row.get_attribute("data-status") == "ready"
+    assert row.locator("a.title").get_attribute("href") == f"/view/{ready_id}"
+    assert "ready" in row.locator(".status .text").inner_text()
+    page.set_input_files("#file", str(upload))
+    page.fill("#name", "Uploaded from the page")
+    page.click("#upload-button")
+    new_row = page.locator("li.dataset", has_text="Uploaded from the page")
+    new_row.wait_for(timeout=30_000)
+    # The row turns ready without a reload: that is the event stream at work.
+    page.wait_for_function(
+        """() => [...document.querySelectorAll('li.dataset')].some(
+             li => li.textContent.includes('Uploaded from the page') && li.dataset.status === 'ready')""",
+        timeout=120_000,
+    )
+    listed = httpx.get(f"{base}/api/datasets").json()["datasets"]
+    assert any(d["name"] == "Uploaded from the page" and d["status"] == "ready" for d in listed)
+    assert errors == [], errors
+    page.close()

@@ -24,6 +24,7 @@ describe("start page formatting", () => {
     expect(summaryText({ triangles: 2000000, tiles: 85, bytes: 10 * 1024 * 1024 })).toBe(
       "2,000,000 triangles, 85 tiles, 10.0 MB of tiles",
     );
+    expect(summaryText({ triangles: 20, tiles: 1 })).toBe("20 triangles, 1 tile");
     expect(summaryText(null)).toBe("");
   });
 

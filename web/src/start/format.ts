@@ -35,14 +35,18 @@ export function statusText(d: Pick<Dataset, "status" | "progress" | "stage" | "e
   }
 }
 
+function plural(n: number, word: string): string {
+  return `${formatCount(n)} ${word}${Math.round(n) === 1 ? "" : "s"}`;
+}
+
 /** A short description of a ready dataset's tileset from its build summary. */
 export function summaryText(summary: Record<string, unknown> | null): string {
   if (!summary) return "";
   const parts: string[] = [];
   const tri = summary["triangles"];
-  if (typeof tri === "number") parts.push(`${formatCount(tri)} triangles`);
+  if (typeof tri === "number") parts.push(plural(tri, "triangle"));
   const tiles = summary["tiles"];
-  if (typeof tiles === "number") parts.push(`${formatCount(tiles)} tiles`);
+  if (typeof tiles === "number") parts.push(plural(tiles, "tile"));
   const bytes = summary["bytes"];
   if (typeof bytes === "number") parts.push(`${formatBytes(bytes)} of tiles`);
   return parts.join(", ");

@@ -82,14 +82,19 @@ export class DatasetList {
     li.dataset.status = d.status;
     if (full) {
       li.replaceChildren();
+      // Shown once the picture has loaded; a missing thumbnail (404, or no
+      // renderer on this server) leaves no empty box behind.
       const thumb = el("div", "thumb");
+      thumb.hidden = true;
       if (d.status === "ready") {
         const img = el("img", "");
         img.alt = "";
         img.loading = "lazy";
-        // The thumbnail route may not exist (yet): hide the picture on any error.
+        img.onload = () => {
+          thumb.hidden = false;
+        };
         img.onerror = () => {
-          img.remove();
+          thumb.remove();
         };
         img.src = `${d.links.thumbnail}?w=240&h=160`;
         thumb.append(img);
