@@ -27,7 +27,8 @@ from .static_server import StaticServer
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "tests" / "golden"
 OUTPUT = REPO / "tests" / "output"
-VIEWPORT = {"width": 640, "height": 400}
+# the canvas is 640x400: the side panel takes 300 px
+VIEWPORT = {"width": 940, "height": 400}
 PHI = (1 + 5**0.5) / 2
 
 
@@ -141,11 +142,18 @@ class Viewer:
         self.page = page
         self.base_url = base_url
         self.problems: list[str] = []
+        self.allowed: list[str] = []
         page.on("console", self._console)
         page.on("pageerror", lambda e: self.problems.append(f"pageerror: {e}"))
 
+    def allow(self, fragment: str) -> None:
+        """Expect console errors containing ``fragment`` (e.g. a 404 on purpose)."""
+        self.allowed.append(fragment)
+
     def _console(self, msg: Any) -> None:
         text = msg.text
+        if any(a in text for a in self.allowed):
+            return
         # WebGL problems arrive as warnings ("[.WebGL-...] GL_INVALID_...", "WebGL: ...").
         if msg.type == "error" or (msg.type == "warning" and ("WebGL" in text or "GL_" in text or "THREE" in text)):
             self.problems.append(f"{msg.type}: {text}")
@@ -181,7 +189,7 @@ class Viewer:
 
 @pytest.fixture
 def viewer(browser, server) -> Iterator[Viewer]:
-    """A fresh page at 640x400; fails the test on console errors or WebGL warnings."""
+    """A fresh page with a 640x400 canvas; fails the test on console errors or WebGL warnings."""
     ctx = browser.new_context(viewport=VIEWPORT, device_scale_factor=1)
     page = ctx.new_page()
     v = Viewer(page, server.url)

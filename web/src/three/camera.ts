@@ -95,7 +95,7 @@ export class CameraRig {
   apply(): void {
     const v = this.view;
     if (v.projection === "map") v.tilt = 0;
-    v.tilt = Math.min(85, Math.max(0, v.tilt));
+    v.tilt = Math.min(90, Math.max(0, v.tilt));
     v.heading = ((v.heading % 360) + 360) % 360;
     const psi = v.heading * D2R;
     const t = v.tilt * D2R;

@@ -80,7 +80,7 @@ export class Legend {
     ctx.fillStyle = "#222";
     ctx.font = "10px system-ui, sans-serif";
     ctx.textAlign = "center";
-    for (const tick of legendTicks(m, Math.max(3, Math.floor(w / 45)))) {
+    for (const tick of legendTicks(m, Math.max(3, Math.floor(w / 45)), 34 / w)) {
       const x = px(tick.t);
       ctx.fillRect(Math.round(x), y0 + barH, 1, 4);
       ctx.fillText(fmt(tick.absolute), Math.min(x1 - 8, Math.max(x0 + 8, x)), y0 + barH + 14);
