@@ -112,6 +112,23 @@ def test_binary_stl_welds_corners(tmp_path: Path) -> None:
     np.testing.assert_allclose(s.vertices[s.faces], tris)
 
 
+def test_weld_by_hash_matches_exact_row_sort() -> None:
+    from isohypse.readers.mesh import _merge_vertices, _weld_exact
+
+    rng = np.random.default_rng(2)
+    pts = rng.normal(size=(500, 3)).astype(np.float32) + 780000
+    pts[0] = [0.0, -0.0, 0.0]
+    corners = pts[rng.integers(0, 500, 3000)]
+    corners[1] = [-0.0, 0.0, -0.0]  # signed zeros are one point
+    for weld in (_merge_vertices, _weld_exact):
+        v, f = weld(corners)
+        np.testing.assert_array_equal(v[f].reshape(-1, 3), corners.astype(np.float64))
+        assert len(np.unique(v, axis=0)) == len(v)  # nothing left unwelded
+    a, b = _merge_vertices(corners), _weld_exact(corners)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+
+
 def test_binary_stl_whose_header_says_solid(tmp_path: Path) -> None:
     data = bytearray(stl_bytes(QUAD_V[[[0, 1, 2]]]))
     data[:12] = b"solid header"

@@ -309,8 +309,24 @@ def read_ply(path: Path, *, elevation_up: bool = False, name: str | None = None)
 # ---------------------------------------------------------------- STL
 
 
+def _weld_exact(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_merge_vertices` by sorting whole rows (slower; used on hash collisions)."""
+    c = np.ascontiguousarray(c) + c.dtype.type(0)
+    key = c.view(np.dtype((np.void, c.dtype.itemsize * 3))).ravel()
+    _, first_idx, inverse = np.unique(key, return_index=True, return_inverse=True)
+    rank = np.argsort(first_idx)
+    remap = np.empty_like(rank)
+    remap[rank] = np.arange(rank.size)
+    return c[first_idx[rank]].astype(np.float64), remap[inverse.ravel()].reshape(-1, 3).astype(
+        np.int64
+    )
+
+
 def _merge_vertices(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weld bit-identical corners of a triangle soup.
+
+    One argsort of a 64-bit hash of the coordinate bits (collisions are
+    checked, and fall back to an exact row sort), instead of sorting rows.
 
     Parameters
     ----------
@@ -319,13 +335,31 @@ def _merge_vertices(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     vertices : (n, 3) float64
+        In order of first appearance.
     faces : (m, 3) int64
     """
-    c = np.ascontiguousarray(corners)
-    c = c + 0.0  # -0.0 and 0.0 are the same point
-    key = c.view(np.dtype((np.void, c.dtype.itemsize * 3))).ravel()
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    return c[first].astype(np.float64), inverse.reshape(-1, 3).astype(np.int64)
+    c = np.ascontiguousarray(corners) + corners.dtype.type(0)  # -0.0 and 0.0 are one point
+    bits = c.view(np.uint32 if c.dtype.itemsize == 4 else np.uint64).astype(np.uint64)
+    keys = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)
+    h = (bits[:, 0] * keys[0]) ^ (bits[:, 1] * keys[1]) ^ (bits[:, 2] * keys[2])
+    order = np.argsort(h)
+    hs = h[order]
+    new = np.empty(order.size, dtype=bool)
+    new[0] = True
+    np.not_equal(hs[1:], hs[:-1], out=new[1:])
+    cs = c[order]
+    same = ~new[1:]
+    if not (cs[1:][same] == cs[:-1][same]).all():
+        return _weld_exact(c)
+    starts = np.flatnonzero(new)
+    first = np.minimum.reduceat(order, starts)  # earliest corner of each point
+    rank = np.argsort(first)
+    remap = np.empty_like(rank)
+    remap[rank] = np.arange(rank.size)
+    group = np.cumsum(new) - 1
+    inverse = np.empty(order.size, dtype=np.int64)
+    inverse[order] = remap[group]
+    return c[first[rank]].astype(np.float64), inverse.reshape(-1, 3)
 
 
 def read_stl(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
