@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from .conftest import OUTPUT, REPO, icosahedron_surface, save_png
+from .conftest import OUTPUT, REPO, icosahedron_surface, save_png, terrain_surface
 
 pytestmark = pytest.mark.browser
 
@@ -47,6 +47,15 @@ def shediac(tileset) -> str:
 
 
 @pytest.fixture(scope="module")
+def terrain(tileset) -> str:
+    """test_viewer.py's several-level terrain far from the origin (same id, same options)."""
+    from isohypse.tiling import TilingOptions
+
+    opts = TilingOptions(tile_triangles=1024, horizontal_tolerance=0.001, vertical_tolerance=0.0005)
+    return tileset("terrain", lambda: terrain_surface(24000, origin=(780000.0, 3260000.0)), options=opts)
+
+
+@pytest.fixture(scope="module")
 def server_renderer():
     from isohypse.render.renderer import TerrainRenderer
     from isohypse.render.tileset import TileStore
@@ -70,12 +79,35 @@ def _oblique(viewer) -> None:
     viewer.set_view({"projection": "3d", "tilt": 55, "heading": 30})
 
 
+def _zoomed_3d(viewer) -> None:
+    """Close and oblique: tiles of several levels at once, chosen by the LOD rule on both sides."""
+    v = viewer.js("() => window.isohypse.getView()")
+    viewer.set_view({"projection": "3d", "tilt": 60, "heading": 40, "distance": v["distance"] * 0.25})
+
+
+def _zoomed_map(viewer) -> None:
+    v = viewer.js("() => window.isohypse.getView()")
+    t = v["target"]
+    viewer.set_view({"target": [t[0] + 2000, t[1] - 1500, t[2]], "distance": v["distance"] * 0.15})
+
+
+def _coarse_3d(viewer) -> None:
+    """Contours off: screen-space error alone picks coarse tiles far away, fine ones near."""
+    viewer.set_params({"contours": False})
+    v = viewer.js("() => window.isohypse.getView()")
+    viewer.set_view({"projection": "3d", "tilt": 75, "heading": 10, "distance": v["distance"] * 0.4})
+
+
 CASES: dict[str, tuple[str, Callable[[Any], None] | None]] = {
     "icosahedron_map": ("ico", None),
     "icosahedron_3d": ("ico", _icosahedron_3d),
     "icosahedron_contours_only": ("ico", _contours_only),
     "shediac_map": ("shediac", None),
     "shediac_oblique": ("shediac", _oblique),
+    "terrain_map": ("terrain", None),
+    "terrain_zoomed_map": ("terrain", _zoomed_map),
+    "terrain_zoomed_3d": ("terrain", _zoomed_3d),
+    "terrain_coarse_3d": ("terrain", _coarse_3d),
 }
 
 
@@ -97,6 +129,8 @@ def test_server_matches_browser(case: str, request, viewer, tiles_root, server_r
     viewer.open(f"/view/{dataset}")
     if setup is not None:
         setup(viewer)
+    # the map furniture (north arrow, scale bar, read-off) sits over the canvas: not part of the picture
+    viewer.page.add_style_tag(content="#view > :not(canvas#map) { visibility: hidden !important; }")
     browser = viewer.canvas_image()
     view = viewer.js("() => window.isohypse.getView()")
     params = viewer.js("() => window.isohypse.getParams()")
@@ -109,7 +143,8 @@ def test_server_matches_browser(case: str, request, viewer, tiles_root, server_r
         save_png(OUTPUT / f"parity-{case}.browser.png", browser)
         d = np.abs(server.astype(np.int16) - browser.astype(np.int16))
         save_png(OUTPUT / f"parity-{case}.diff.png", np.clip(d * 4, 0, 255).astype(np.uint8))
+    levels = sorted(set(server_renderer.last.levels))
     print(f"parity {case}: mean abs diff {np.round(mean, 2).tolist()} /255, "
-          f"{within:.2%} within {WITHIN}/255, {server_renderer.last.tiles} tiles")
+          f"{within:.2%} within {WITHIN}/255, {server_renderer.last.tiles} tiles of levels {levels}")
     assert mean.max() <= MAX_MEAN, f"{case}: mean absolute difference {mean.round(2)} > {MAX_MEAN}/255"
     assert within >= MIN_WITHIN, f"{case}: only {within:.2%} of pixels within {WITHIN}/255"

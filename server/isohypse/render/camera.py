@@ -155,7 +155,7 @@ def build_camera(
         Elevation range of the data (m).
     """
     w, h = max(1, int(width)), max(1, int(height))
-    tilt = 0.0 if v.projection == "map" else min(85.0, max(0.0, v.tilt))
+    tilt = 0.0 if v.projection == "map" else min(90.0, max(0.0, v.tilt))
     heading = ((v.heading % 360) + 360) % 360
     psi, t = heading * D2R, tilt * D2R
     tx, ty, tz = v.target
