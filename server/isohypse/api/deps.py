@@ -36,7 +36,9 @@ class Services:
     closers: list[Callable[[], Any]] = field(default_factory=list)
 
 
-def get_services(request: Request) -> Services:
+async def get_services(request: Request) -> Services:
+    # async on purpose: FastAPI runs plain-def dependencies in the thread pool,
+    # which cost a third of the time of a cached tile request.
     services: Services = request.app.state.services
     return services
 
