@@ -94,6 +94,8 @@ def test_upload_over_the_limit_is_413_and_leaves_nothing(tmp_path: Path) -> None
          "multipart"),
         ({"files": {"file": ("empty.ply", b"")}}, 422, "empty"),
         ({"files": {"file": ("a.ply", b"ply\n")}, "data": {"sea_level": "high"}}, 422, "sea_level"),
+        ({"files": {"file": ("notes.xyz123", b"hello, this is no surface")}}, 415, "not recognised"),
+        ({"files": {"file": ("fake.tif", b"GIF89a not a tiff")}}, 422, "fake.tif"),
     ],
 )
 def test_bad_uploads_get_one_line_4xx(tmp_path: Path, kwargs: dict, status: int, words: str) -> None:
@@ -125,7 +127,7 @@ def test_delete_removes_row_and_files(tmp_path: Path) -> None:
     settings = test_settings(tmp_path)
 
     async def check(client: httpx.AsyncClient, _app: object) -> None:
-        r = await client.post("/api/datasets", files={"file": ("junk.ply", b"not a ply file")})
+        r = await client.post("/api/datasets", files={"file": ("junk.ply", b"ply\nnot really\n")})
         dataset_id = r.json()["id"]
         assert (settings.data_dir / "uploads" / dataset_id).is_dir()
         r = await client.delete(f"/api/datasets/{dataset_id}")

@@ -19,7 +19,7 @@ from typing import Any, cast
 from fastapi import Request
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from ..errors import InputError, InvalidParameter, LimitExceeded
+from ..errors import InputError, InvalidParameter, IsohypseError, LimitExceeded
 from ..store import Dataset, Stores
 from ..store.files import UploadWriter, safe_filename
 
@@ -162,6 +162,20 @@ def _options(fields: dict[str, str]) -> dict[str, Any]:
     return options
 
 
+def _recognise(stores: Stores, dataset_id: str, filename: str) -> None:
+    """Refuse at once a file no reader takes (415) or that is not what its name says (422).
+
+    Only the name and the first bytes are looked at; the full read happens in
+    the build, whose errors fail the job with their message.
+    """
+    from ..readers import detect
+
+    try:
+        detect(stores.files.source_path(dataset_id, filename))
+    except IsohypseError as exc:
+        raise type(exc)(f"{filename}: {exc}") from None
+
+
 async def receive_upload(request: Request, stores: Stores, limit: int) -> Dataset:
     """Stream a ``multipart/form-data`` upload into a new queued dataset.
 
@@ -171,6 +185,8 @@ async def receive_upload(request: Request, stores: Stores, limit: int) -> Datase
         The body is larger than ``limit`` bytes (answered 413).
     InvalidParameter, InputError
         Not multipart, no ``file`` field, empty file, malformed fields.
+    UnsupportedFormat
+        No reader recognises the file by its name or content (answered 415).
     """
     ctype, params = parse_options_header(request.headers.get("content-type", ""))
     boundary = params.get(b"boundary")
@@ -216,6 +232,11 @@ async def receive_upload(request: Request, stores: Stores, limit: int) -> Datase
             await asyncio.to_thread(rx.writer.abort)
         raise
     assert rx.filename is not None
+    try:
+        await asyncio.to_thread(_recognise, stores, dataset_id, rx.filename)
+    except BaseException:
+        await asyncio.to_thread(stores.files.delete, dataset_id)
+        raise
     name = rx.fields.get("name") or rx.filename.rsplit(".", 1)[0] or rx.filename
     try:
         return await asyncio.to_thread(
