@@ -13,8 +13,9 @@ Prints one table per run. For each mesh (``../shared/bench/terrain.py
   max leaf error (vertical, horizontal);
 - the same mesh through ``npx gltfpack -cc`` (one level): seconds, bytes per
   triangle and its elevation step, measured by decoding its output;
-- for the 2M mesh: what oct-encoded normals (8 bit, meshopt OCTAHEDRAL
-  filter) would add per leaf triangle, had the tiles stored them.
+- for the 2M mesh: what oct-encoded normals (8 and 12 bit, meshopt
+  OCTAHEDRAL filter) would add per leaf triangle, had the tiles stored them;
+  and meshopt's simplifier against fast-simplification on one node.
 
     .venv/bin/python bench/bench_build.py [--sizes 125000,2000000,5000000] [--repeats 3] [--repeats-large 1]
 """
@@ -92,7 +93,7 @@ def run_child(args: list[str]) -> tuple[dict[str, Any], int]:
 
 def child(ply: str, out: str, workers: int) -> None:
     from isohypse.build import build
-    from isohypse.tiling.error import warm_up
+    from isohypse.tiling import warm_up
 
     warm_up()  # numba cache load is an import cost, not build work
     s = build(ply, out, workers=workers)
@@ -134,7 +135,7 @@ def gltfpack(ply: Path, tmp: Path) -> dict[str, Any]:
 
 
 def normals_cost(ply: Path) -> dict[str, float]:
-    """Bytes per leaf triangle that 8-bit oct-encoded normals would add to the leaves."""
+    """Bytes per leaf triangle that oct-encoded normals (8 and 12 bit) would add to the leaves."""
     from isohypse import readers
     from isohypse.tiling import TilingOptions, meshopt
     from isohypse.tiling.encode import order_tile
@@ -147,7 +148,7 @@ def normals_cost(ply: Path) -> dict[str, float]:
     dec = grid.local(grid.quantise(s.vertices))
     part = partition(dec, s.faces, o.tile_triangles)
     _, start, end = part.nodes(part.depth)
-    total = {8: 0, 10: 0}
+    total = {8: 0, 12: 0}
     for a, b in zip(start, end, strict=True):
         verts, local = order_tile(part.faces[a:b])
         p = dec[verts]
@@ -162,6 +163,44 @@ def normals_cost(ply: Path) -> dict[str, float]:
         for bits in total:
             total[bits] += len(meshopt.encode_vertices(meshopt.encode_filter_oct(g, bits)))
     return {f"oct{bits}_bytes_per_leaf_triangle": v / len(s.faces) for bits, v in total.items()}
+
+
+def simplifier_comparison(ply: Path) -> list[list[str]]:
+    """The first node above the leaves (4 leaves) of the mesh, to a quarter, both ways."""
+    import fast_simplification
+
+    from isohypse import readers
+    from isohypse.tiling import TilingOptions
+    from isohypse.tiling.error import vertical_error
+    from isohypse.tiling.partition import partition
+    from isohypse.tiling.quantise import make_grid
+    from isohypse.tiling.simplify import compact, simplify_node
+
+    s = readers.read(ply)
+    o = TilingOptions()
+    grid = make_grid(s.vertices, o.horizontal_step, o.vertical_step)
+    dec = grid.local(grid.quantise(s.vertices))
+    src = s.vertices - grid.origin
+    part = partition(dec, s.faces, o.tile_triangles)
+    level = max(0, part.depth - 1)
+    codes, start, end = part.nodes(level)
+    faces = part.faces[start[0] : end[0]]
+    used, local = compact(faces)
+    pts = src[used]
+    target = len(faces) // 4
+    rows = []
+    t = time.process_time()
+    out = simplify_node(dec, faces, target)
+    sec = time.process_time() - t
+    rows.append(["meshopt simplify, LOCK_BORDER", f"{len(faces):,}", f"{len(out):,}", f"{sec:.3f}", f"{vertical_error(dec, out, pts):.3f}", "subset of source vertices"])
+    p = dec[used]
+    p0 = p.min(axis=0)
+    t = time.process_time()
+    pv, pf = fast_simplification.simplify((p - p0).astype(np.float32), local.astype(np.int32), target_count=target, preserve_border=True)
+    sec = time.process_time() - t
+    err = vertical_error(pv.astype(np.float64) + p0, pf.astype(np.int64), pts)
+    rows.append(["fast-simplification, preserve_border", f"{len(faces):,}", f"{len(pf):,}", f"{sec:.3f}", f"{err:.3f}", "new vertex positions (off the grid)"])
+    return rows
 
 
 def fmt_case(n: int, w: int, runs: list[tuple[dict[str, Any], int]]) -> list[str]:
@@ -205,7 +244,9 @@ def main() -> None:
         return
     sizes = [int(s) for s in a.sizes.split(",")]
     workers = [int(w) for w in a.workers.split(",")]
-    rows, packs, extra = [], [], {}
+    rows, packs = [], []
+    extra: dict[str, float] = {}
+    simp: list[list[str]] = []
     with tempfile.TemporaryDirectory(prefix="isohypse-bench-build-") as tmpd:
         tmp = Path(tmpd)
         for n in sizes:
@@ -222,11 +263,15 @@ def main() -> None:
                 packs.append([f"{n:>9,}", f"{g['seconds']:.2f}", f"{g['bytes_per_triangle']:.3f}", f"{g['elevation_step_m']:.3f}"])
             if n == 2_000_000:
                 extra = normals_cost(ply)
+                simp = simplifier_comparison(ply)
     print(f"cpu: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end")
     print(table(HEADER, rows))
     if packs:
         print()
         print(table(["triangles", "gltfpack -cc s", "B/triangle", "elevation step m"], packs))
+    if simp:
+        print()
+        print(table(["simplifier (2M, one node)", "in", "out", "cpu s", "vertical error m", "vertices"], simp))
     if extra:
         print()
         print("normals, had the leaves stored them (2M): " + ", ".join(f"{k} {v:.3f}" for k, v in extra.items()))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import Delaunay
 
-from isohypse.tiling.partition import choose_depth, morton, partition, unmorton
+from isohypse.tiling.partition import choose_depth, fine_cells, morton, partition, unmorton
 
 
 def test_morton_round_trip() -> None:
@@ -63,10 +63,10 @@ def test_vertex_ranges_hold_each_vertex_once() -> None:
 def test_depth_bounds_root_and_fullest_leaf() -> None:
     rng = np.random.default_rng(4)
     uniform = rng.uniform(0, 1, (100_000, 2))
-    assert choose_depth(uniform, 0.0, 0.0, 1.0, 10_000) == 2  # 100k / 4^2 <= 10k
+    assert choose_depth(*fine_cells(uniform, 0.0, 0.0, 1.0), 10_000) == 2  # 100k / 4^2 <= 10k
     # A dense cluster forces deeper leaves than the average alone would.
     cluster = np.vstack([uniform[:20_000], rng.uniform(0, 0.01, (80_000, 2))])
-    d = choose_depth(cluster, 0.0, 0.0, 1.0, 10_000)
+    d = choose_depth(*fine_cells(cluster, 0.0, 0.0, 1.0), 10_000)
     k = 1 << d
     cells = np.bincount((cluster[:, 0] * k).astype(int) * k + (cluster[:, 1] * k).astype(int))
     assert d > 2 and cells.max() <= 20_000

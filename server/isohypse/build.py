@@ -29,9 +29,9 @@ import numpy as np
 
 from .errors import InputError
 from .surface import Surface
-from .tiling import TilingOptions
+from .tiling import TilingOptions, warm_up
 from .tiling.encode import encode_tile
-from .tiling.error import vertical_error, warm_up
+from .tiling.error import vertical_error
 from .tiling.partition import Partition, partition, unmorton
 from .tiling.quantise import Grid, make_grid
 from .tiling.simplify import simplify_node
@@ -324,6 +324,7 @@ def build(
     stages["prepare"] = time.perf_counter() - t
     rep.finish("prepare")
 
+    warm_up()  # numba kernels compiled or loaded once, before workers fork
     t = time.perf_counter()
     part = partition(decoded, faces, opts.tile_triangles)
     stages["partition"] = time.perf_counter() - t
@@ -332,7 +333,6 @@ def build(
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
-    warm_up()  # compile or load the numba kernel once, before workers fork
     runner = _Runner(
         workers,
         {
@@ -478,7 +478,8 @@ def _pyramid(
         runner.submit((2, level), _encode_task, level, code, tiles[key], final[key], str(path))
 
     def try_final(key: tuple[int, int]) -> None:
-        if key in final or key not in own:
+        # Own error complete (every chunk in) and every child final.
+        if key in final or key not in own or pending_chunks.get(key, 0) > 0:
             return
         ch = kids.get(key, [])
         if any(k not in final for k in ch):

@@ -14,4 +14,20 @@ One module per topic:
 
 from .options import TilingOptions
 
-__all__ = ["TilingOptions"]
+
+def warm_up() -> None:
+    """Compile, or load from numba's cache, the pipeline's kernels.
+
+    Called before worker processes fork so that they inherit the machine code.
+    """
+    import numpy as np
+
+    from .error import warm_up as error_warm_up
+    from .partition import partition
+
+    error_warm_up()
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    partition(v, np.array([[0, 1, 2]]), 16)
+
+
+__all__ = ["TilingOptions", "warm_up"]

@@ -160,20 +160,22 @@ def encode_index_sequence(indices: np.ndarray, vertex_count: int) -> bytes:
 
 
 def encode_filter_oct(normals: np.ndarray, bits: int = 8) -> np.ndarray:
-    """OCTAHEDRAL filter of unit vectors, 4 bytes each.
+    """OCTAHEDRAL filter of unit vectors: 4 bytes each up to 8 bits, else 8 bytes.
 
     Parameters
     ----------
     normals : (v, 3) float
         Unit vectors.
+    bits : int
+        Bits per component (2..16).
 
     Returns
     -------
-    (v, 4) uint8
+    (v, 4) uint8 or (v, 8) uint8
     """
+    stride = 4 if bits <= 8 else 8
     data = np.zeros((len(normals), 4), dtype=np.float32)
     data[:, :3] = normals
-    out = np.empty((len(normals), 4), dtype=np.uint8)
-    _lib.meshopt_encodeFilterOct(out.ctypes.data, len(normals), 4, bits, data.ctypes.data)
+    out = np.empty((len(normals), stride), dtype=np.uint8)
+    _lib.meshopt_encodeFilterOct(out.ctypes.data, len(normals), stride, bits, data.ctypes.data)
     return out
-

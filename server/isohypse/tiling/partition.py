@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 MAX_DEPTH = 14
@@ -127,7 +128,40 @@ class Partition:
         return self.x0 + int(ix[0]) * size, self.y0 + int(iy[0]) * size, size
 
 
-def choose_depth(centroids: np.ndarray, x0: float, y0: float, side: float, tile_triangles: int) -> int:
+@numba.njit(cache=True, nogil=True)
+def _fine_cells(v: np.ndarray, faces: np.ndarray, x0: float, y0: float, side: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    k = 1 << MAX_DEPTH
+    m = faces.shape[0]
+    ix = np.empty(m, dtype=np.int32)
+    iy = np.empty(m, dtype=np.int32)
+    f = k / side
+    for t in range(m):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        cx = (v[a, 0] + v[b, 0] + v[c, 0]) / 3.0
+        cy = (v[a, 1] + v[b, 1] + v[c, 1]) / 3.0
+        ix[t] = min(k - 1, max(0, int((cx - x0) * f)))
+        iy[t] = min(k - 1, max(0, int((cy - y0) * f)))
+    return ix, iy
+
+
+def fine_cells(centroids: np.ndarray, x0: float, y0: float, side: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cell of each centroid at :data:`MAX_DEPTH` (coarser levels: shift right).
+
+    Parameters
+    ----------
+    centroids : (m, 2) float64
+
+    Returns
+    -------
+    ix, iy : (m,) int32
+    """
+    k = 1 << MAX_DEPTH
+    ix = np.clip(((centroids[:, 0] - x0) / side * k).astype(np.int64), 0, k - 1)
+    iy = np.clip(((centroids[:, 1] - y0) / side * k).astype(np.int64), 0, k - 1)
+    return ix.astype(np.int32), iy.astype(np.int32)
+
+
+def choose_depth(ix: np.ndarray, iy: np.ndarray, tile_triangles: int) -> int:
     """Leaf level: deep enough for the root and the fullest leaf.
 
     The root, a quarter of the triangles per level up, must hold at most
@@ -136,22 +170,28 @@ def choose_depth(centroids: np.ndarray, x0: float, y0: float, side: float, tile_
 
     Parameters
     ----------
-    centroids : (m, 2) float64
-        Triangle centroids, x and y.
+    ix, iy : (m,) int32
+        Triangle cells at :data:`MAX_DEPTH` (:func:`fine_cells`).
     """
-    m = len(centroids)
+    m = len(ix)
     depth = 0
     while m / 4**depth > tile_triangles and depth < MAX_DEPTH:
         depth += 1
     while depth < MAX_DEPTH:
+        shift = MAX_DEPTH - depth
         k = 1 << depth
-        ix = np.clip(((centroids[:, 0] - x0) / side * k).astype(np.int64), 0, k - 1)
-        iy = np.clip(((centroids[:, 1] - y0) / side * k).astype(np.int64), 0, k - 1)
-        fullest = np.bincount(ix * k + iy).max()
+        fullest = np.bincount((ix >> shift).astype(np.int64) * k + (iy >> shift)).max()
         if fullest <= 2 * tile_triangles:
             break
         depth += 1
     return depth
+
+
+def _stable_order(keys: np.ndarray, top: int) -> np.ndarray:
+    """Stable argsort of non-negative keys below ``top``; 16-bit keys sort by radix."""
+    if top <= 65535:
+        return np.argsort(keys.astype(np.uint16), kind="stable")
+    return np.argsort(keys, kind="stable")
 
 
 def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> Partition:
@@ -174,17 +214,15 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> P
     # A hair larger so the north/east edge falls inside the last cell.
     side *= 1.0 + 1e-9
     x0, y0 = float(lo[0]), float(lo[1])
-    centroids = (xy[faces[:, 0]] + xy[faces[:, 1]] + xy[faces[:, 2]]) / 3.0
-    depth = choose_depth(centroids, x0, y0, side, tile_triangles)
-    k = 1 << depth
-    ix = np.clip(((centroids[:, 0] - x0) / side * k).astype(np.int64), 0, k - 1)
-    iy = np.clip(((centroids[:, 1] - y0) / side * k).astype(np.int64), 0, k - 1)
-    code = morton(ix, iy)
-    order = np.argsort(code, kind="stable")
+    fx, fy = _fine_cells(np.ascontiguousarray(vertices), np.ascontiguousarray(faces, dtype=np.int64), x0, y0, side)
+    depth = choose_depth(fx, fy, tile_triangles)
+    shift = MAX_DEPTH - depth
+    code = morton(fx >> shift, fy >> shift)
+    order = _stable_order(code, 4**depth)
     faces = faces[order]
     code = code[order]
     vertex_code = np.full(len(vertices), -1, dtype=np.int64)
     vertex_code[faces.ravel()] = np.repeat(code, 3)
-    vertex_order = np.argsort(vertex_code, kind="stable")
     # Unused vertices (code -1) sort first and fall outside every node range.
+    vertex_order = _stable_order(vertex_code + 1, 4**depth + 1)
     return Partition(depth, x0, y0, side, faces, code, vertex_code, vertex_order)
