@@ -17,6 +17,7 @@ import numpy.typing as npt
 import pytest
 
 from conftest import OUTPUT
+from isohypse.errors import InvalidParameter
 from isohypse.render.camera import CameraView, build_camera
 from isohypse.render.renderer import TerrainRenderer, encode_png
 from isohypse.render.service import RenderJob, RenderService
@@ -207,3 +208,16 @@ def test_every_level_of_detail_is_drawn_without_cracks(tmp_path: Path) -> None:
     assert magenta.sum() == 0, f"{magenta.sum()} background pixels show through seams"
     assert not np.all(far.astype(int) == (255, 0, 255), axis=2).all()
     assert math.isfinite(float(near.mean()))
+
+
+def test_a_scalar_field_replaces_elevation(tmp_path: Path, service: RenderService) -> None:
+    """f:slope tints and contours the field: another picture, and lines follow the field."""
+    folder = build_tileset(hill(65), tmp_path / "hill")
+    elev, _ = render(service, folder, "v1;p:m", 160, 160)
+    field, job = render(service, folder, "v1;p:m;f:slope,a", 160, 160)
+    assert job.params["field"] == "slope"
+    diff = np.abs(elev.astype(int) - field.astype(int)).max(axis=2)
+    assert (diff > 40).mean() > 0.2
+    # an unknown field is refused with the reason, not drawn as elevation
+    with pytest.raises(InvalidParameter, match="no field 'slopes'"):
+        service.job(folder, 10, 10, "v1;f:slopes,a")

@@ -109,29 +109,15 @@ class _GpuTile:
     """Buffers of one tile in one context."""
 
     def __init__(self, ctx: moderngl.Context, program: moderngl.Program, mesh: TileMesh) -> None:
-        pos = mesh.position
-        if mesh.normalized and pos.dtype.kind in "ui":
-            info = np.iinfo(pos.dtype)
-            # q / (2^b - 1) correctly rounded to float32: what GL's normalisation yields.
-            scale = float(info.max)
-            p32 = (pos.astype(np.float64) / scale)
-            if pos.dtype.kind == "i":
-                p32 = np.maximum(p32, -1.0)
-            p32 = p32.astype(np.float32)
-        else:
-            p32 = pos.astype(np.float32)
+        p32 = np.ascontiguousarray(mesh.position, dtype=np.float32)
         self.ctx = ctx
-        self.vbo_pos = ctx.buffer(np.ascontiguousarray(p32).tobytes())
+        self.vbo_pos = ctx.buffer(p32.tobytes())
         self.vbo_nrm = ctx.buffer(np.ascontiguousarray(mesh.normal, dtype=np.float32).tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         self.program = program
         self.fields: list[moderngl.Buffer] = []
-        for values, normalized in mesh.fields:
-            if normalized and values.dtype.kind in "ui":
-                f = (values.astype(np.float64) / float(np.iinfo(values.dtype).max)).astype(np.float32)
-            else:
-                f = values.astype(np.float32)
-            self.fields.append(ctx.buffer(np.ascontiguousarray(f).tobytes()))
+        for values, _normalized in mesh.fields:
+            self.fields.append(ctx.buffer(np.ascontiguousarray(values, dtype=np.float32).tobytes()))
         self.vaos: dict[int, moderngl.VertexArray] = {}
         self.count = int(mesh.indices.size)
         self.nbytes = self.vbo_pos.size + self.vbo_nrm.size + self.ibo.size + sum(b.size for b in self.fields)
@@ -181,6 +167,34 @@ class TerrainRenderer:
         self._gpu_used = 0
         self._fbos: OrderedDict[tuple[int, int], tuple[moderngl.Framebuffer, list[Any]]] = OrderedDict()
         self.last = RenderStats()
+
+    def warm_up(self) -> None:
+        """Draw one triangle with the real program and state, so that the driver's
+        lazy work (llvmpipe compiles shader variants at their first draw) is done
+        before the first request rather than during it."""
+        meta = {"bounds": [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], "elevation": {"min": 0.0, "max": 1.0}}
+        p = shading_params.default_params(meta)
+        v = shading_params.default_view(meta)
+        fbo = self._fbo(16, 16)
+        fbo.use()
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.CULL_FACE)
+        self.ctx.disable(moderngl.BLEND)
+        self.ctx.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
+        cam = build_camera(CameraView(tuple(v["target"]), v["distance"]), 16, 16, (0.0, 0.0, 0.0), 1.0, (0.0, 1.0), 1.0)
+        for name, val in uniforms.frame_uniforms(p, meta, _col(cam.projection), _col(cam.view), (16, 16)).items():
+            self._set(name, val)
+        rec = {"hScale": 1.0, "hOffset": 0.0, "geometricError": 0.0, "fields": []}
+        for name, val in uniforms.tile_uniforms(p, meta, rec, _col(cam.view)).items():
+            self._set(name, val)
+        pos = self.ctx.buffer(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 1]], dtype=np.float32).tobytes())
+        nrm = self.ctx.buffer(np.array([[0, 0, 1]] * 3, dtype=np.float32).tobytes())
+        vao = self.ctx.vertex_array(self.program, [(pos, "3f", "a_position"), (nrm, "3f", "a_normal")])
+        vao.render(moderngl.TRIANGLES)
+        fbo.read(components=3, alignment=1)
+        vao.release()
+        pos.release()
+        nrm.release()
 
     # ------------------------------------------------------------ resources
 

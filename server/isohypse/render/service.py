@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import InvalidParameter
 from ..shading import includes
 from ..shading.viewstate import decode_view_state, encode_view_state
 from .cache import PngCache, cache_key
@@ -61,6 +62,7 @@ class RenderJob:
 class _Worker:
     def __init__(self, store: TileStore, shaders_dir: Path) -> None:
         self.renderer = TerrainRenderer(store, shaders_dir=shaders_dir)
+        self.renderer.warm_up()
 
     def run(self, job: RenderJob) -> bytes:
         img = self.renderer.render(
@@ -138,6 +140,12 @@ class RenderService:
             v, p = state["view"], state["params"]
         else:
             v, p = default_view, default_params
+        field = p.get("field")
+        names = [f.get("name") for f in ts.meta.get("fields") or []]
+        if field is not None and field not in names:
+            # The viewer would quietly tint elevation instead; a request naming a field wants that field.
+            have = ", ".join(repr(n) for n in names) or "none"
+            raise InvalidParameter(f"f: dataset has no field {field!r} (fields: {have})")
         return RenderJob(ts, v, p, w, h, background)
 
     def key(self, job: RenderJob, dataset: str) -> str:

@@ -145,12 +145,16 @@ class TileMesh:
 
     Attributes
     ----------
-    position : (n, 3) uint16 or float32
-        ``POSITION`` as stored (``normalized`` says how GL reads it).
+    position : (n, 3) float32
+        ``POSITION`` as the shader receives it: a normalized integer ``q``
+        becomes ``q / (2^b - 1)`` correctly rounded to float32, which is what
+        GL's fixed-point normalisation yields (decoded here, off the GL thread).
     normalized : bool
+        Whether the stored attribute was a normalized integer.
     normal : (n, 3) float32
         Smooth data-space normals, unit length.
-    fields : list of (n,) arrays as stored, with their ``normalized`` flags
+    fields : list of ((n,) float32, bool)
+        ``_F0``, ``_F1``, ... as the shader receives them, and whether stored normalized.
     indices : (m, 3) uint32
     model : (4, 4) float64
         Stored attribute -> tileset frame (metres, z up, including the tile
@@ -189,7 +193,7 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
     """Decode a GLB of ``node`` into a :class:`TileMesh`."""
     g = read_glb(data)
     model = node.transform @ Y_UP_TO_Z_UP @ node_matrix(g)
-    pos = g.position.values
+    pos = g.position.as_float().astype(np.float32)
     # Data-space positions (metres, the tile frame): float64 before any exaggeration.
     world = g.positions_local()
     normal = smooth_normals(world, g.indices)
@@ -198,7 +202,7 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
         position=pos,
         normalized=g.position.normalized,
         normal=normal,
-        fields=[(f.values[:, 0], f.normalized) for f in g.fields],
+        fields=[(f.as_float()[:, 0].astype(np.float32), f.normalized) for f in g.fields],
         indices=g.indices,
         model=model,
         extras=g.extras,
