@@ -70,15 +70,25 @@ def main() -> None:
             page.evaluate("() => window.isohypse.ready")
             loads.append(time.perf_counter() - t0)
         size = page.evaluate("() => { const c = document.querySelector('canvas#map'); return [c.width, c.height]; }")
-        on, off, tris = [], [], []
-        for _ in range(a.rounds):
-            for contours, sink in ((True, on), (False, off)):
-                page.evaluate("(c) => window.isohypse.setParams({contours: c})", contours)
-                page.evaluate("() => window.isohypse.ready")
-                r = page.evaluate("(n) => window.isohypse.measureFrames(n)", a.frames)
-                sink.append(r["msPerFrame"])
-                tris.append(r["triangles"])
+        # On and off alternate inside one synchronous call: no animation frame runs in
+        # between, so the tiles renderer cannot swap tiles and both draw the same triangles.
+        rounds = page.evaluate("""([rounds, n]) => {
+            const api = window.isohypse, out = [];
+            for (let i = 0; i < rounds; i++) {
+                api.setParams({contours: true});
+                const on = api.measureFrames(n);
+                api.setParams({contours: false});
+                const off = api.measureFrames(n);
+                out.push([on.msPerFrame, off.msPerFrame, on.triangles, off.triangles]);
+            }
+            api.setParams({contours: true});
+            return out;
+        }""", [a.rounds, a.frames])
         browser.close()
+        on = [r[0] for r in rounds]
+        off = [r[1] for r in rounds]
+        tris = [r[2] for r in rounds]
+        assert all(r[2] == r[3] for r in rounds), "on and off drew different triangles"
 
     m_on, m_off = statistics.median(on), statistics.median(off)
     print(f"| canvas | triangles drawn | navigation to ready (median of {a.loads}) | ms/frame contours on | ms/frame contours off | on/off |")

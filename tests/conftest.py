@@ -45,3 +45,14 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Run tests/browser/ last.
+
+    Its session-scoped Playwright (sync API) keeps an event loop running in
+    the main thread until the session ends; ASGI tests that call asyncio.run
+    and modules that start their own sync Playwright must run before it.
+    """
+    browser_dir = Path(__file__).parent / "browser"
+    items.sort(key=lambda item: Path(str(item.path)).is_relative_to(browser_dir))

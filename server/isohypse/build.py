@@ -305,15 +305,11 @@ def build(
     stages["read"] = time.perf_counter() - t_start
     rep.finish("read")
 
+    warm_up()  # numba kernels compiled or loaded once, before workers fork
     t = time.perf_counter()
     vertices, faces, fields = _prepare(surface)
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
-    q = grid.quantise(vertices)
-    decoded = grid.local(q)
-    source_local = vertices - grid.origin
-    dev = np.abs(decoded - source_local)
-    vertical_dev = dev[:, 2]
-    horizontal_dev = float(np.hypot(dev[:, 0], dev[:, 1]).max())
+    q, decoded, source_local, vertical_dev, horizontal_dev = grid.quantise_all(vertices)
     field_names = list(fields)
     fq, faff, fmeta = [], [], []
     for k in field_names:
@@ -324,7 +320,6 @@ def build(
     stages["prepare"] = time.perf_counter() - t
     rep.finish("prepare")
 
-    warm_up()  # numba kernels compiled or loaded once, before workers fork
     t = time.perf_counter()
     part = partition(decoded, faces, opts.tile_triangles)
     stages["partition"] = time.perf_counter() - t

@@ -130,8 +130,18 @@ def project(lon: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, np.ndarray, d
     """
     lon = np.asarray(lon, dtype=np.float64)
     lat = np.asarray(lat, dtype=np.float64)
+    if not (np.isfinite(lon).all() and np.isfinite(lat).all()):
+        raise InputError("longitude/latitude contain NaN or infinite values")
+    if np.abs(lat).max() > 90.0 or np.abs(lon).max() > 360.0:
+        raise InputError(
+            f"longitude/latitude out of range: lon {lon.min():.6g}..{lon.max():.6g}, "
+            f"lat {lat.min():.6g}..{lat.max():.6g}"
+        )
     proj, epsg = choose_projection(lon, lat)
-    x, y = _transformer(GEOGRAPHIC, proj).transform(lon, lat)
+    try:
+        x, y = _transformer(GEOGRAPHIC, proj).transform(lon, lat)
+    except Exception as exc:  # pyproj's CRSError/ProjError: the extent cannot be projected
+        raise InputError(f"longitude/latitude cannot be projected: {str(exc)[:100]}") from None
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if not (np.isfinite(x).all() and np.isfinite(y).all()):

@@ -6,6 +6,7 @@ uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
 uniform float u_tierOffset[5];
 uniform float u_tierHalfWidth[5];
+uniform float u_tierHalfWidthK[5];  // u_tierHalfWidth^u_fadeK, so no pow per tier
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform float u_gradientExponent;
@@ -25,7 +26,7 @@ uniform vec2 u_viewport;
 float isoPixelsPerUnit(vec3 p, vec3 w) {
   float L = max(length(p), 1e-3) * 1e-3 / max(length(w), 1e-30);
   vec4 sP = u_projectionMatrix * vec4(p, 1.0);
-  vec4 sQ = u_projectionMatrix * vec4(p + L * w, 1.0);
+  vec4 sQ = sP + L * (u_projectionMatrix * vec4(w, 0.0));  // = M (P + L w)
   vec2 aP = sP.xy / sP.w;
   vec2 aQ = sQ.xy / sQ.w;
   return length((aQ - aP) * 0.5 * u_viewport) / L;
@@ -48,24 +49,27 @@ vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
   float perPx = u_valueSource == 0 ? sinT / max(isoPixelsPerUnit(viewPos, w), 1e-30) : fw;
   float measure = u_fadingMode == 0 ? perPx : fw;
   float slopeTerm = u_valueSource == 0 ? pow(max(sin2, 1e-12), u_gradientExponent) : 1.0;
+  float invPerPx = 1.0 / perPx;
+  // V_i = d_i slopeTerm / (measure V0), so V_i^k = d_i^k * vk: one pow per
+  // fragment instead of one per tier (the contours must stay cheap).
+  float vk = pow(max(slopeTerm / (measure * u_fadeV0), 1e-12), u_fadeK);
+  float minHalf = 0.5 * measure;
   for (int i = 4; i >= 0; --i) {
     if (u_tierEnabled[i] < 0.5) continue;
     float D = u_tierInterval[i];
     // A line is only as right as the tile under it.
     float fade = 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, u_tileError);
-    if (u_density.x > 0.5) fade *= smoothstep(u_density.y, u_density.z, D / perPx);
+    if (u_density.x > 0.5) fade *= smoothstep(u_density.y, u_density.z, D * invPerPx);
     if (fade <= 0.0) continue;
     float dg = u_tierHalfWidth[i] * slopeTerm;               // gradient compensation
-    // |aQ - aP| / V0 with Q on the band's edge: its half-width on screen, in
-    // pixels (not NDC, so that a thumbnail and a full-screen view show lines
-    // of the same weight).
-    float V = dg / measure / u_fadeV0;
-    float Vk = pow(max(V, 1e-12), u_fadeK);
+    // V^k, V = |aQ - aP| / V0 with Q on the band's edge: the band's
+    // half-width on screen in pixels (not NDC, so that a thumbnail and a
+    // full-screen view show lines of the same weight) over V0.
+    float Vk = max(u_tierHalfWidthK[i] * vk, 1e-12);
     float dEff = dg / Vk;
     float weight = min(1.0, Vk) * fade;
     // A line thinner than a pixel is drawn one pixel wide with its coverage
     // as weight, so it neither vanishes between pixel centres nor aliases.
-    float minHalf = 0.5 * measure;
     if (dEff < minHalf) {
       weight *= dEff / minHalf;
       dEff = minHalf;

@@ -111,9 +111,14 @@ def tileset(tiles_root) -> Callable[[str, Callable[[], Any]], str]:
     built: dict[str, str] = {}
 
     def get(dataset_id: str, make_source: Callable[[], Any], **kwargs: Any) -> str:
+        # One id asked for with other options would silently get the first
+        # caller's tiles (it happened): refuse.
+        key = repr(sorted(kwargs.items()))
         if dataset_id not in built:
             build(make_source(), tiles_root / dataset_id, **kwargs)
-            built[dataset_id] = dataset_id
+            built[dataset_id] = key
+        elif built[dataset_id] != key:
+            raise AssertionError(f"tileset id {dataset_id!r} already built with other options: {built[dataset_id]}")
         return dataset_id
 
     return get

@@ -48,11 +48,11 @@ def shediac(tileset) -> str:
 
 @pytest.fixture(scope="module")
 def terrain(tileset) -> str:
-    """test_viewer.py's several-level terrain far from the origin (same id, same options)."""
+    """A several-level terrain far from the origin (its own id: finer tolerances than test_viewer.py's)."""
     from isohypse.tiling import TilingOptions
 
     opts = TilingOptions(tile_triangles=1024, horizontal_tolerance=0.001, vertical_tolerance=0.0005)
-    return tileset("terrain", lambda: terrain_surface(24000, origin=(780000.0, 3260000.0)), options=opts)
+    return tileset("parity-terrain", lambda: terrain_surface(24000, origin=(780000.0, 3260000.0)), options=opts)
 
 
 @pytest.fixture(scope="module")

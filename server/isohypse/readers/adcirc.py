@@ -59,7 +59,7 @@ def _element_table(lines: list[bytes]) -> np.ndarray:
     n = len(lines)
     values = floats(b" ".join(lines), "element table")
     if values.size == 5 * n:
-        if (values != np.round(values)).any():
+        if not np.isfinite(values).all() or (values != np.round(values)).any():
             raise InputError("element table holds non-integer node ids")
         table = values.astype(np.int64).reshape(n, 5)
         if (table[:, 1] != 3).any():
@@ -156,6 +156,8 @@ def read_adcirc(path: Path, *, elevation_up: bool = False, name: str | None = No
     nodes = _node_table(lines[2 : 2 + nn])
     elems = _element_table(lines[2 + nn : 2 + nn + ne])
     ids = nodes[:, 0]
+    if not np.isfinite(ids).all():
+        raise InputError("ADCIRC node ids must be integers")
     if not np.array_equal(ids, np.arange(1, nn + 1, dtype=np.float64)):
         if (ids != np.round(ids)).any():
             raise InputError("ADCIRC node ids must be integers")

@@ -71,7 +71,9 @@ def grid_mesh(
     if rows > 1 and cols > 1:
         dx = (xx[0, 1] - xx[0, 0], yy[0, 1] - yy[0, 0])
         dy = (xx[1, 0] - xx[0, 0], yy[1, 0] - yy[0, 0])
-        if dx[0] * dy[1] - dx[1] * dy[0] < 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            flip = dx[0] * dy[1] - dx[1] * dy[0] < 0
+        if flip:
             b, d = d, b
     faces = np.empty((2 * a.size, 3), dtype=np.int64)
     faces[0::2, 0], faces[0::2, 1], faces[0::2, 2] = a, b, c

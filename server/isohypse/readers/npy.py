@@ -11,6 +11,7 @@ Nothing is unpickled; headers are checked against the stored size first.
 
 from __future__ import annotations
 
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,8 @@ def _header(fh: Any, stored: int, what: str) -> tuple[tuple[int, ...], np.dtype[
             shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
         else:
             shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-    except (ValueError, OSError, SyntaxError) as exc:
-        raise InputError(f"{what}: not a valid .npy header ({str(exc)[:80]})") from None
+    except Exception as exc:  # numpy parses the header with ast: any error means malformed
+        raise InputError(f"{what}: not a valid .npy header ({type(exc).__name__})") from None
     if dtype.hasobject:
         raise InputError(f"{what}: object arrays are not read (they need unpickling)")
     nbytes = int(np.prod(shape, dtype=np.float64)) * dtype.itemsize
@@ -50,7 +51,9 @@ def _load_npy(path: Path) -> np.ndarray:
     with open(path, "rb") as fh:
         _header(fh, size, ".npy")
     try:
-        return np.asarray(np.load(path, allow_pickle=False))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # old-format header notices
+            return np.asarray(np.load(path, allow_pickle=False))
     except (ValueError, OSError, EOFError) as exc:
         raise InputError(f"cannot read .npy: {str(exc).splitlines()[0][:120]}") from None
 
@@ -65,10 +68,11 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
                 key = info.filename[:-4]
                 with zf.open(info) as fh:
                     shape, dtype = _header(fh, info.file_size, f"{path.name}:{key}")
-                with zf.open(info) as fh:
+                with zf.open(info) as fh, warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
                     out[key] = np.asarray(np.lib.format.read_array(fh, allow_pickle=False))
-    except zipfile.BadZipFile:
-        raise InputError("npz archive is corrupt") from None
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError):
+        raise InputError("npz archive is corrupt or uses an unsupported compression") from None
     except (ValueError, OSError, EOFError) as exc:
         raise InputError(f"cannot read .npz member: {str(exc).splitlines()[0][:120]}") from None
     return out

@@ -34,7 +34,7 @@ def _table(matches: list[tuple[bytes, ...]], width: int, dtype: type, what: str)
     block = fortran_floats(b" ".join(t for m in matches for t in m))
     values = floats(block, what, expected=len(matches) * width)
     if dtype is np.int64:
-        if (values != np.round(values)).any():
+        if not np.isfinite(values).all() or (values != np.round(values)).any():
             raise InputError(f"{what}: node ids must be integers")
         return values.astype(np.int64).reshape(-1, width)
     return values.reshape(-1, width)
@@ -65,7 +65,7 @@ def read_2dm(path: Path, *, elevation_up: bool = False, name: str | None = None)
     if tris.shape[0] == 0:
         raise InputError("2DM file has no elements (zero faces)")
     ids = nd[:, 0]
-    if (ids != np.round(ids)).any():
+    if not np.isfinite(ids).all() or (ids != np.round(ids)).any():
         raise InputError("2DM node ids must be integers")
     order = np.argsort(ids, kind="stable")
     sorted_ids = ids[order].astype(np.int64)

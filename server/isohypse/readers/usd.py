@@ -25,7 +25,10 @@ MAX_LAYERS = 64
 
 def _tf_message(exc: Exception, path: Path) -> str:
     """The human part of a Tf error, on one line, without internal names or paths."""
-    text = " ".join(str(exc).split())
+    try:
+        text = " ".join(str(exc).split())
+    except Exception:  # Tf errors with undecodable bytes fail in __str__
+        return "corrupt or not valid USD"
     m = re.search(r" : '(.*)'$", text)
     if m:
         text = m.group(1)
@@ -189,7 +192,7 @@ def read_usd(path: Path, *, elevation_up: bool = False, name: str | None = None)
         raise
     except Tf.ErrorException as exc:
         raise InputError(f"cannot read USD: {_tf_message(exc, path)}") from None
-    except (RuntimeError, ValueError, TypeError) as exc:
+    except (RuntimeError, ValueError, TypeError, UnicodeError) as exc:
         raise InputError(f"cannot read USD: {_tf_message(exc, path)}") from None
     if not parts:
         raise InputError("USD stage holds no UsdGeom.Mesh with faces (zero faces)")

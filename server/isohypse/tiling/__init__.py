@@ -24,10 +24,12 @@ def warm_up() -> None:
 
     from .error import warm_up as error_warm_up
     from .partition import partition
+    from .quantise import make_grid
 
     error_warm_up()
     v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
     partition(v, np.array([[0, 1, 2]]), 16)
+    make_grid(v, 0.1, 0.001).quantise_all(v)
 
 
 __all__ = ["TilingOptions", "warm_up"]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 UINT16_SPAN = 65535
@@ -43,6 +44,51 @@ class Grid:
     def local(self, q: np.ndarray) -> np.ndarray:
         """(n, 3) int64 grid integers to (n, 3) float64 tileset-local positions (m)."""
         return q * self.step
+
+    def quantise_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """Everything the build needs from the grid, in one compiled pass.
+
+        Parameters
+        ----------
+        vertices : (n, 3) float64
+            Projected-frame positions.
+
+        Returns
+        -------
+        q : (n, 3) int64
+            Grid integers.
+        decoded : (n, 3) float64
+            Their tileset-local positions.
+        source_local : (n, 3) float64
+            The source positions in the same frame.
+        vertical_dev : (n,) float64
+            ``|decoded z - source z|``.
+        horizontal_max : float
+            Largest horizontal distance between decoded and source.
+        """
+        return _quantise_all(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step)
+
+
+@numba.njit(cache=True, nogil=True)
+def _quantise_all(v: np.ndarray, origin: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled
+    n = v.shape[0]
+    q = np.empty((n, 3), dtype=np.int64)
+    dec = np.empty((n, 3))
+    src = np.empty((n, 3))
+    vdev = np.empty(n)
+    hmax = 0.0
+    for i in range(n):
+        for k in range(3):
+            s = v[i, k] - origin[k]
+            qi = np.rint(s / step[k])
+            q[i, k] = np.int64(qi)
+            dec[i, k] = qi * step[k]
+            src[i, k] = s
+        vdev[i] = abs(dec[i, 2] - src[i, 2])
+        dx = dec[i, 0] - src[i, 0]
+        dy = dec[i, 1] - src[i, 1]
+        hmax = max(hmax, np.sqrt(dx * dx + dy * dy))
+    return q, dec, src, vdev, hmax
 
 
 def make_grid(vertices: np.ndarray, horizontal_step: float, vertical_step: float) -> Grid:

@@ -175,10 +175,16 @@ export class TerrainShading {
       fovDeg: FOV_DEG,
       exaggeration: this.params.exaggeration,
     };
-    const box = (tile.boundingVolume as { box?: number[] }).box;
-    const slope = box
-      ? slopeFromBox(2 * Math.hypot(box[3], box[4], box[5]), 2 * Math.hypot(box[6], box[7], box[8]), 2 * Math.hypot(box[9], box[10], box[11]))
-      : 1;
+    // The tile's own slope statistic once its content is in (the children, whose
+    // need is judged here, are about as steep), else the bounding box's.
+    type Sloped = Tile & { isohypseSlope?: number };
+    let slope = (tile as Sloped).isohypseSlope ?? (tile.parent as Sloped | null)?.isohypseSlope;
+    if (slope === undefined) {
+      const box = (tile.boundingVolume as { box?: number[] }).box;
+      slope = box
+        ? slopeFromBox(2 * Math.hypot(box[3], box[4], box[5]), 2 * Math.hypot(box[6], box[7], box[8]), 2 * Math.hypot(box[9], box[10], box[11]))
+        : 1;
+    }
     return refinementError(camera, { geometricError: tile.geometricError, distance, slope }, this.tiers, this.params);
   }
 }

@@ -9,7 +9,7 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, smoothNormals, tileRecord } from "./quantised";
+import { localPositions, medianSlope, smoothNormals, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 
@@ -32,6 +32,7 @@ export interface ViewerEvents {
 }
 
 const IDLE_FRAMES = 4;
+const LOADING_DRAW_MS = 250;
 
 interface Waiter {
   frames: number;
@@ -54,6 +55,7 @@ export class Viewer {
   private failure: Error | null = null;
   private lastProgress = -1;
   private running = true;
+  private lastDraw = 0;
 
   constructor(readonly canvas: HTMLCanvasElement, private readonly events: Partial<ViewerEvents> = {}) {
     this.renderer = new WebGLRenderer({ canvas, antialias: false, alpha: true, powerPreference: "high-performance" });
@@ -138,6 +140,7 @@ export class Viewer {
       geom.setAttribute("a_position", pos);
       const normals = smoothNormals(localPositions(mesh), geom.index ? geom.index.array : null);
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
+      (tile as Tile & { isohypseSlope?: number }).isohypseSlope = medianSlope(normals);
       const fieldIndex = this.shading.fieldIndex;
       const field = fieldIndex >= 0 ? geom.getAttribute(`_f${fieldIndex}`) : undefined;
       if (field) geom.setAttribute("a_field", field);
@@ -195,9 +198,13 @@ export class Viewer {
     this.syncCamera();
     tiles.update();
     const idle = tiles.idle;
-    if (wasDirty || !idle || this.dirty) {
+    // Draw when something changed; while tiles stream, at most every
+    // LOADING_DRAW_MS, so that a slow frame (software GL) does not starve parsing.
+    const now = performance.now();
+    if (this.dirty && (idle || now - this.lastDraw >= LOADING_DRAW_MS)) {
       this.dirty = false;
       this.draw();
+      this.lastDraw = performance.now();
     }
     const progress = tiles.loadProgress;
     if (progress !== this.lastProgress || idle) {
@@ -205,7 +212,7 @@ export class Viewer {
       this.events.progress?.(progress, idle);
     }
     // ready: idle over several consecutive frames in which nothing changed
-    for (const w of this.waiters) w.frames = idle && !wasDirty ? w.frames + 1 : 0;
+    for (const w of this.waiters) w.frames = idle && !wasDirty && !this.dirty ? w.frames + 1 : 0;
     const done = this.waiters.filter((w) => w.frames >= IDLE_FRAMES);
     this.waiters = this.waiters.filter((w) => w.frames < IDLE_FRAMES);
     done.forEach((w) => w.resolve());
