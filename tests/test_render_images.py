@@ -123,7 +123,14 @@ def test_icosahedron_three_thick_red_lines_at_minus1_0_plus1(service: RenderServ
         # every red pixel lies on a level line (quantisation and the line width allow some slack)
         assert red.sum() > 0
         assert np.nanmax(np.where(red, off, 0.0)) < 0.2, "a red pixel lies between levels"
-        assert not np.any(red & ~np.isfinite(h)), "red outside the surface"
+        # rasterisation and this ray cast may disagree on a silhouette pixel: one pixel of slack
+        on = np.isfinite(h)
+        near = on.copy()
+        near[1:] |= on[:-1]
+        near[:-1] |= on[1:]
+        near[:, 1:] |= on[:, :-1]
+        near[:, :-1] |= on[:, 1:]
+        assert not np.any(red & ~near), "red outside the surface"
         counts = {k: int((red & (level == k) & (off < 0.2)).sum()) for k in (-1, 0, 1)}
         assert all(c > 40 for c in counts.values()), counts
         # far from any level there is no red

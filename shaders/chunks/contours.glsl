@@ -33,9 +33,9 @@ float isoPixelsPerUnit(vec3 p, vec3 w) {
 }
 
 // Composes the tiers 5 -> 1 over a premultiplied colour. n: unit data-frame
-// normal (true slope); viewPos: view-space position. Must be called in
-// uniform control flow (it takes a derivative).
-vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
+// smooth normal; nFace: the triangle's own (true slope); viewPos: view-space
+// position. Must be called in uniform control flow (it takes derivatives).
+vec4 isoContours(vec4 color, float value, vec3 n, vec3 nFace, vec3 viewPos) {
   float fw = max(fwidth(value), 1e-30);
   float nz = clamp(n.z, -1.0, 1.0);
   float sin2 = max(1.0 - nz * nz, 0.0);
@@ -43,12 +43,17 @@ vec4 isoContours(vec4 color, float value, vec3 n, vec3 viewPos) {
   // Uphill unit direction in the surface, across the lines: -(n x (n x z)).
   vec3 across = sin2 > 1e-8 ? (vec3(0.0, 0.0, 1.0) - nz * n) / sqrt(sin2) : vec3(0.0, 1.0, 0.0);
   vec3 w = u_dataToView * vec3(across.xy, across.z * u_exaggeration);
-  // Value change per pixel across the lines, from the smooth normal and the
-  // projection: continuous across triangles, unlike fwidth of a rough mesh.
-  // A field other than elevation has no smooth gradient here: fwidth it is.
+  // Density fading: value change per pixel across the lines from the smooth
+  // normal and the projection, continuous across triangles (fwidth of a
+  // rough mesh would switch tiers per triangle). A field other than
+  // elevation has no smooth gradient here: fwidth it is.
   float perPx = u_valueSource == 0 ? sinT / max(isoPixelsPerUnit(viewPos, w), 1e-30) : fw;
-  float measure = u_fadingMode == 0 ? perPx : fw;
-  float slopeTerm = u_valueSource == 0 ? pow(max(sin2, 1e-12), u_gradientExponent) : 1.0;
+  // The band itself lies on the triangle: its size on screen follows the
+  // triangle's own gradient (exact for a linear h), and so does d_g.
+  float perPxFace = max(length(vec2(dFdx(value), dFdy(value))), 1e-30);
+  float measure = u_fadingMode == 0 ? perPxFace : fw;
+  float nzF = clamp(nFace.z, -1.0, 1.0);
+  float slopeTerm = u_valueSource == 0 ? pow(max(1.0 - nzF * nzF, 1e-12), u_gradientExponent) : 1.0;
   float invPerPx = 1.0 / perPx;
   // V_i = d_i slopeTerm / (measure V0), so V_i^k = d_i^k * vk: one pow per
   // fragment instead of one per tier (the contours must stay cheap).

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from isohypse.shading import levels, lut, tiers, uniforms
-from isohypse.shading.params import default_params, merge_params
+from isohypse.shading.params import default_mapping_kind, default_params, merge_params
 
 OUT = Path(__file__).with_name("shading_core.json")
 
@@ -53,6 +53,11 @@ def main() -> None:
     cases: list[dict[str, Any]] = []
     for lo, hi in [(-1.618, 1.618), (-22.4, 8.2), (0, 1000), (0, 999.9), (0, 0), (0, 0.05), (5, 3), (-4000, 10)]:
         cases.append({"fn": "autoBaseInterval", "args": [lo, hi], "result": tiers.auto_base_interval(lo, hi)})
+    hist = {"edges": [0, 1], "counts": [1]}
+    for lo, hi, sea, h in [(-22.4, 8.2, 0, hist), (300, 400, 0, hist), (300, 400, 0, None), (-50, -1, 0, hist),
+                           (0, 10, 0, hist), (5, 10, 6, hist)]:
+        m = {"bounds": [[0, 0, lo], [1, 1, hi]], "elevation": {"min": lo, "max": hi}, "seaLevel": sea, "histogram": h}
+        cases.append({"fn": "defaultMappingKind", "args": [m], "result": default_mapping_kind(m)})
     for name in PATCHES:
         p = params_for(name)
         m = lut.make_mapping(p, META)

@@ -2,7 +2,7 @@
 // Python twins (tests/vectors/make_shading_core.py): both sides must agree.
 import { describe, expect, it } from "vitest";
 import vectors from "../../tests/vectors/shading_core.json";
-import { defaultParams, mergeParams, type DatasetMeta, type DeepPartial, type Params } from "../src/core/params";
+import { defaultMappingKind, defaultParams, mergeParams, type DatasetMeta, type DeepPartial, type Params } from "../src/core/params";
 import { bandEdges, legendTicks, makeMapping, tToValue, valueToT } from "../src/core/lut";
 import { autoBaseInterval, drawableTiers, resolveTiers, visibleTiers } from "../src/core/tiers";
 import { allowedVerticalError, needsRefinement, refinementError, type LodCamera, type LodTile } from "../src/core/levels";
@@ -37,7 +37,7 @@ describe("the TypeScript core computes what the Python twin computes", () => {
   const cases = vectors.cases as Case[];
   it("has vectors for every function", () => {
     const fns = new Set(cases.map((c) => c.fn));
-    for (const f of ["autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms"]) {
+    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms"]) {
       expect(fns.has(f), f).toBe(true);
     }
   });
@@ -49,6 +49,9 @@ describe("the TypeScript core computes what the Python twin computes", () => {
       switch (c.fn) {
         case "autoBaseInterval":
           close(autoBaseInterval(args[0] as number, args[1] as number), c.result);
+          break;
+        case "defaultMappingKind":
+          expect(defaultMappingKind(args[0] as DatasetMeta)).toBe(c.result);
           break;
         case "resolveTiers":
           close(tiers, c.result);

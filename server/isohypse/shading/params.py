@@ -79,6 +79,16 @@ def default_tiers() -> list[dict[str, Any]]:
     ]
 
 
+def default_mapping_kind(meta: Meta) -> str:
+    """``linear``, or ``histogram`` for a surface wholly on one side of sea level (``defaultMappingKind``)."""
+    lo, hi = elevation_range(meta)
+    sea = meta.get("seaLevel")
+    sea = float(sea) if sea is not None else 0.0
+    hist = meta.get("histogram")
+    one_sided = lo >= sea or hi <= sea
+    return "histogram" if one_sided and hist and len(hist.get("counts") or []) > 0 else "linear"
+
+
 def default_params(meta: Meta) -> Params:
     """Default shading parameters for a dataset (same as ``defaultParams``)."""
     sea = meta.get("seaLevel")
@@ -87,7 +97,7 @@ def default_params(meta: Meta) -> Params:
         "exaggeration": default_exaggeration(meta),
         "field": None,
         "pivot": None,
-        "mapping": {"kind": "linear", "power": 1.0, "scale": 0.25},
+        "mapping": {"kind": default_mapping_kind(meta), "power": 1.0, "scale": 0.25},
         "lut": {"preset": "classic", "stepped": True, "colors": None},
         "baseInterval": None,
         "contours": True,

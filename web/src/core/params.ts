@@ -232,6 +232,19 @@ export function defaultTiers(): [Tier, Tier, Tier, Tier, Tier] {
   return [t[0], t[1], t[2], t[3], t[4]];
 }
 
+/**
+ * The default tint mapping: linear for a surface that crosses sea level;
+ * histogram-equalised for one that lies wholly on one side (an inland DEM at
+ * 300-400 m would otherwise use only the top two land colours), when the
+ * tileset carries a histogram.
+ */
+export function defaultMappingKind(meta: DatasetMeta): MappingKind {
+  const [lo, hi] = elevationRange(meta);
+  const sea = meta.seaLevel ?? 0;
+  const oneSided = lo >= sea || hi <= sea;
+  return oneSided && meta.histogram && meta.histogram.counts.length > 0 ? "histogram" : "linear";
+}
+
 /** Default parameters for a dataset. */
 export function defaultParams(meta: DatasetMeta): Params {
   return {
@@ -239,7 +252,7 @@ export function defaultParams(meta: DatasetMeta): Params {
     exaggeration: defaultExaggeration(meta),
     field: null,
     pivot: null,
-    mapping: { kind: "linear", power: 1, scale: 0.25 },
+    mapping: { kind: defaultMappingKind(meta), power: 1, scale: 0.25 },
     lut: { preset: "classic", stepped: true, colors: null },
     baseInterval: null,
     contours: true,

@@ -5,10 +5,13 @@ import type { DatasetMeta, Params } from "../core/params";
 import { LUT_SIZE, legendTicks, lutColors, makeMapping, valueToT } from "../core/lut";
 import { resolveTiers } from "../core/tiers";
 
-function fmt(x: number): string {
+/** A tick or interval as a map prints it: 1000 and 0.005, not 1.00e+3 or 0.00500. */
+export function fmt(x: number): string {
   if (x === 0) return "0";
   const a = Math.abs(x);
-  return a >= 1000 || a < 0.01 ? x.toPrecision(3) : String(+x.toPrecision(4));
+  if (a >= 1e6 || a < 1e-4) return x.toExponential(2);
+  if (a >= 1000) return String(Math.round(x));
+  return String(+x.toPrecision(4));
 }
 
 export class Legend {
