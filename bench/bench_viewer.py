@@ -2,9 +2,10 @@
 
 Prints one table: navigation to ``window.isohypse.ready`` over loopback, then
 milliseconds per frame with contours on and off measured alternately in the
-same page (medians of rounds, ratio side by side), and triangles drawn.
+same page (per measurement the fastest of its frames, then medians over the
+rounds, and the median of the per-round on/off ratios), and triangles drawn.
 
-    .venv/bin/python bench/bench_viewer.py [--triangles 2000000] [--rounds 5] [--frames 5]
+    .venv/bin/python bench/bench_viewer.py [--triangles 2000000] [--rounds 7] [--frames 6]
 
 The terrain is ``../shared/bench/terrain.py --triangles N --origin 780000,3260000``
 (written to bench/out/, built to bench/out/tiles/ once and reused).
@@ -30,8 +31,8 @@ from browser.static_server import StaticServer  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--triangles", type=int, default=2_000_000)
-    ap.add_argument("--rounds", type=int, default=5, help="on/off alternations")
-    ap.add_argument("--frames", type=int, default=5, help="frames per measurement")
+    ap.add_argument("--rounds", type=int, default=7, help="on/off alternations")
+    ap.add_argument("--frames", type=int, default=6, help="frames per measurement")
     ap.add_argument("--loads", type=int, default=3, help="navigations timed to ready")
     ap.add_argument("--view", default="", help="view state for the measured view (default: whole surface)")
     a = ap.parse_args()
@@ -79,7 +80,8 @@ def main() -> None:
                 const on = api.measureFrames(n);
                 api.setParams({contours: false});
                 const off = api.measureFrames(n);
-                out.push([on.msPerFrame, off.msPerFrame, on.triangles, off.triangles]);
+                // the fastest frame of each: the machine is shared, its noise only adds time
+                out.push([Math.min(...on.frames), Math.min(...off.frames), on.triangles, off.triangles]);
             }
             api.setParams({contours: true});
             return out;
@@ -91,13 +93,14 @@ def main() -> None:
         assert all(r[2] == r[3] for r in rounds), "on and off drew different triangles"
 
     m_on, m_off = statistics.median(on), statistics.median(off)
-    print(f"| canvas | triangles drawn | navigation to ready (median of {a.loads}) | ms/frame contours on | ms/frame contours off | on/off |")
+    ratio = statistics.median(x / y for x, y in zip(on, off, strict=True))
+    print(f"| canvas | triangles drawn | navigation to ready (median of {a.loads}) | ms/frame contours on | "
+          f"ms/frame contours off | on/off (median of per-round ratios) |")
     print("|---|---|---|---|---|---|")
     print(f"| {size[0]}x{size[1]} | {int(statistics.median(tris)):,} | {statistics.median(loads):.2f} s | "
-          f"{m_on:.1f} | {m_off:.1f} | {m_on / m_off:.3f} |")
+          f"{m_on:.1f} | {m_off:.1f} | {ratio:.3f} |")
     print(f"\nper round on:  {', '.join(f'{x:.1f}' for x in on)}\nper round off: {', '.join(f'{x:.1f}' for x in off)}",
           file=sys.stderr)
-
 
 if __name__ == "__main__":
     main()

@@ -18,23 +18,12 @@ in vec3 v_viewPosition;
 in vec3 v_normal;
 in float v_value;
 in float v_h;
+in vec4 v_contourScale;
 
 out vec4 o_color;
 
 void main() {
   vec3 n = normalize(v_normal);
-  // The true (per-triangle) normal: h is linear on each triangle, so a band
-  // |r| < d_g has the ground width d only if d_g follows the face's slope.
-  // Sized from the smooth normal, bands spread over whole flat triangles
-  // beside a steep vertex (the coasts of coarse grids turned solid red).
-  // Horizontal steps from the view position, the vertical one from v_h,
-  // which keeps tile-local precision.
-  mat3 viewToData = transpose(u_dataToView);
-  vec3 ex = viewToData * dFdx(v_viewPosition);
-  vec3 ey = viewToData * dFdy(v_viewPosition);
-  vec3 nf = cross(vec3(ex.xy, dFdx(v_h)), vec3(ey.xy, dFdy(v_h)));
-  float nfLength = length(nf);
-  vec3 nFace = nfLength > 0.0 ? nf * (sign(nf.z) >= 0.0 ? 1.0 : -1.0) / nfLength : n;
   vec3 tint = isoLut(isoLutIndex(v_value));
   // Relief shading sees the drawn surface: exaggeration steepens the normal
   // (inverse transpose of diag(1, 1, E)).
@@ -44,7 +33,7 @@ void main() {
   vec3 lit = isoLight(tint, nView, viewDir, v_h < 0.0);
   vec4 color = vec4(lit * u_opacity, u_opacity);  // premultiplied
   // Uniform branch: with contours off the tier loop costs nothing.
-  if (u_contours == 1) color = isoContours(color, v_value, n, nFace, v_viewPosition);
+  if (u_contours == 1) color = isoContours(color, v_value, v_contourScale);
   if (color.a <= 0.0) discard;  // contours only: keep depth clear between lines
   o_color = vec4(color.rgb / color.a, color.a);
 }

@@ -15,11 +15,17 @@ uniform float u_hOffset;
 uniform int u_valueSource;        // 0: elevation, 1: field
 uniform float u_fieldScale;
 uniform float u_fieldOffset;
+uniform mat3 u_dataToView;
+uniform float u_exaggeration;
+uniform int u_contours;
+
+#include <contour_scale>
 
 out vec3 v_viewPosition;
 out vec3 v_normal;
 out float v_value;
 out float v_h;
+out vec4 v_contourScale;  // isoContourScale: (perPx, bandPx, slopeTerm, vk)
 
 void main() {
   vec4 viewPosition = u_modelViewMatrix * vec4(a_position, 1.0);
@@ -31,5 +37,6 @@ void main() {
   // float32 world matrix (3,260,000 m in float32 has a 0.25 m step).
   v_h = u_hScale * a_position.y + u_hOffset;
   v_value = u_valueSource == 0 ? v_h : u_fieldScale * a_field + u_fieldOffset;
+  v_contourScale = u_contours == 1 ? isoContourScale(a_normal, viewPosition.xyz) : vec4(1.0);
   gl_Position = u_projectionMatrix * viewPosition;
 }

@@ -1,7 +1,8 @@
 // Five contour tiers (shading.md 3-5): smoothed lines, gradient compensation,
 // visibility fading (paper or screen mode), density and level-of-detail fading.
 // Needs u_projectionMatrix, u_dataToView, u_exaggeration, u_valueSource declared
-// by the including stage.
+// by the including stage; the vertex stage supplies isoContourScale.
+#include <contour_scale>
 uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
 uniform float u_tierOffset[5];
@@ -9,82 +10,73 @@ uniform float u_tierHalfWidth[5];
 uniform float u_tierHalfWidthK[5];  // u_tierHalfWidth^u_fadeK, so no pow per tier
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
-uniform float u_gradientExponent;
-uniform int u_fadingMode;       // 0 paper, 1 screen
-uniform float u_fadeV0;        // pixels
-uniform float u_fadeK;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
 uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
 uniform float u_tileError;
-uniform vec2 u_viewport;
 
-// Pixels on screen per unit of view-space length along w, at view-space point
-// p: the paper's projection of P and Q = P + L w to normalised device
-// coordinates, for orthographic and perspective alike. L is a small fraction
-// of the depth so that aQ - aP keeps float32 precision, and the result is
-// scaled back linearly (the band offsets are small against the depth).
-float isoPixelsPerUnit(vec3 p, vec3 w) {
-  float L = max(length(p), 1e-3) * 1e-3 / max(length(w), 1e-30);
-  vec4 sP = u_projectionMatrix * vec4(p, 1.0);
-  vec4 sQ = sP + L * (u_projectionMatrix * vec4(w, 0.0));  // = M (P + L w)
-  vec2 aP = sP.xy / sP.w;
-  vec2 aQ = sQ.xy / sQ.w;
-  return length((aQ - aP) * 0.5 * u_viewport) / L;
+// Coverage 0..1 of up to four tiers at a fragment: interval D, offset o,
+// half-thickness d, d^k and enabled flag per tier; invPerPx, invMeasure,
+// bandPx, vk of the fragment as in isoContours.
+vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 d, vec4 dK, vec4 on,
+                    float invPerPx, float invMeasure, float bandPx, float vk) {
+  // A line is only as right as the tile under it.
+  vec4 fade = on * (1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, vec4(u_tileError)));
+  // (smoothstep is undefined for equal edges, which the view state allows)
+  float densityTop = max(u_density.z, u_density.y + 1e-6);
+  fade *= u_density.x > 0.5 ? smoothstep(vec4(u_density.y), vec4(densityTop), D * invPerPx) : vec4(1.0);
+  // V^k, V = |aQ - aP| / V0 with Q on the band's edge: the band's
+  // half-width on screen in pixels (not NDC, so that a thumbnail and a
+  // full-screen view show lines of the same weight) over V0.
+  vec4 Vk = max(dK * vk, 1e-12);
+  vec4 halfPx = d * bandPx / Vk;  // d_eff = d_g / V^k, in pixels
+  // A line thinner than a pixel is drawn one pixel wide with its coverage
+  // as weight, so it neither vanishes between pixel centres nor aliases.
+  vec4 weight = min(vec4(1.0), Vk) * fade * min(vec4(1.0), 2.0 * halfPx);
+  halfPx = max(halfPx, 0.5);
+  // Smoothing s, never under one pixel: anti-aliasing at any zoom.
+  vec4 s = max(u_smoothing * halfPx, 1.0);
+  vec4 x = value - o;
+  vec4 r = x - D * round(x / D);
+  return (1.0 - smoothstep(halfPx - 0.5 * s, halfPx + 0.5 * s, abs(r) * invMeasure)) * weight;
 }
 
-// Composes the tiers 5 -> 1 over a premultiplied colour. n: unit data-frame
-// smooth normal; nFace: the triangle's own (true slope); viewPos: view-space
-// position. Must be called in uniform control flow (it takes derivatives).
-vec4 isoContours(vec4 color, float value, vec3 n, vec3 nFace, vec3 viewPos) {
+// Composes the tiers 5 -> 1 over a premultiplied colour. value: what is
+// contoured; scale: isoContourScale of the vertex stage, interpolated. Must
+// be called in uniform control flow (it takes derivatives).
+vec4 isoContours(vec4 color, float value, vec4 scale) {
+  // The bands lie on the triangle, where the value is linear: the distance of
+  // a fragment to a level, in pixels, is |r| over the value's screen gradient,
+  // exactly. (Compared in value units with a band sized from the smooth
+  // normal, bands spread over whole flat triangles beside a steep vertex: the
+  // coasts of coarse grids turned solid red.)
   float fw = max(fwidth(value), 1e-30);
-  float nz = clamp(n.z, -1.0, 1.0);
-  float sin2 = max(1.0 - nz * nz, 0.0);
-  float sinT = max(sqrt(sin2), 1e-4);
-  // Uphill unit direction in the surface, across the lines: -(n x (n x z)).
-  vec3 across = sin2 > 1e-8 ? (vec3(0.0, 0.0, 1.0) - nz * n) / sqrt(sin2) : vec3(0.0, 1.0, 0.0);
-  vec3 w = u_dataToView * vec3(across.xy, across.z * u_exaggeration);
-  // Density fading: value change per pixel across the lines from the smooth
-  // normal and the projection, continuous across triangles (fwidth of a
-  // rough mesh would switch tiers per triangle). A field other than
+  float grad = max(length(vec2(dFdx(value), dFdy(value))), 1e-30);
+  bool elevation = u_valueSource == 0;
+  bool paper = elevation && u_fadingMode == 0;
+  // Density fading: the smooth measure, continuous across triangles (fwidth
+  // of a rough mesh would switch tiers per triangle). A field other than
   // elevation has no smooth gradient here: fwidth it is.
-  float perPx = u_valueSource == 0 ? sinT / max(isoPixelsPerUnit(viewPos, w), 1e-30) : fw;
-  // The band itself lies on the triangle: its size on screen follows the
-  // triangle's own gradient (exact for a linear h), and so does d_g.
-  float perPxFace = max(length(vec2(dFdx(value), dFdy(value))), 1e-30);
-  float measure = u_fadingMode == 0 ? perPxFace : fw;
-  float nzF = clamp(nFace.z, -1.0, 1.0);
-  float slopeTerm = u_valueSource == 0 ? pow(max(1.0 - nzF * nzF, 1e-12), u_gradientExponent) : 1.0;
-  float invPerPx = 1.0 / perPx;
-  // V_i = d_i slopeTerm / (measure V0), so V_i^k = d_i^k * vk: one pow per
-  // fragment instead of one per tier (the contours must stay cheap).
-  float vk = pow(max(slopeTerm / (measure * u_fadeV0), 1e-12), u_fadeK);
-  float minHalf = 0.5 * measure;
-  for (int i = 4; i >= 0; --i) {
-    if (u_tierEnabled[i] < 0.5) continue;
-    float D = u_tierInterval[i];
-    // A line is only as right as the tile under it.
-    float fade = 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, u_tileError);
-    if (u_density.x > 0.5) fade *= smoothstep(u_density.y, u_density.z, D * invPerPx);
-    if (fade <= 0.0) continue;
-    float dg = u_tierHalfWidth[i] * slopeTerm;               // gradient compensation
-    // V^k, V = |aQ - aP| / V0 with Q on the band's edge: the band's
-    // half-width on screen in pixels (not NDC, so that a thumbnail and a
-    // full-screen view show lines of the same weight) over V0.
-    float Vk = max(u_tierHalfWidthK[i] * vk, 1e-12);
-    float dEff = dg / Vk;
-    float weight = min(1.0, Vk) * fade;
-    // A line thinner than a pixel is drawn one pixel wide with its coverage
-    // as weight, so it neither vanishes between pixel centres nor aliases.
-    if (dEff < minHalf) {
-      weight *= dEff / minHalf;
-      dEff = minHalf;
-    }
-    // Smoothing s, never under one pixel: anti-aliasing at any zoom.
-    float s = max(u_smoothing * dEff, measure);
-    float x = value - u_tierOffset[i];
-    float r = x - D * round(x / D);
-    float W = (1.0 - smoothstep(dEff - 0.5 * s, dEff + 0.5 * s, abs(r))) * weight;
-    color = vec4(mix(color.rgb, u_tierColor[i], W), mix(color.a, 1.0, W));
-  }
+  float invPerPx = 1.0 / (elevation ? scale.x : fw);
+  float invMeasure = 1.0 / (paper ? grad : fw);
+  // Pixels per unit of half-thickness d, and (that / V0)^k.
+  float bandPx = paper ? scale.y : (elevation ? scale.z : 1.0) * invMeasure;
+  float vk = paper ? scale.w : pow(max(bandPx / u_fadeV0, 1e-12), u_fadeK);
+  // Tiers 1-4 as a vec4 and tier 5 alone, without a loop or branches:
+  // software GL (SwiftShader) paid a third of the frame for a loop indexing
+  // the uniform arrays dynamically, and runs masked-off branches anyway.
+  vec4 D = vec4(u_tierInterval[0], u_tierInterval[1], u_tierInterval[2], u_tierInterval[3]);
+  vec4 o = vec4(u_tierOffset[0], u_tierOffset[1], u_tierOffset[2], u_tierOffset[3]);
+  vec4 d = vec4(u_tierHalfWidth[0], u_tierHalfWidth[1], u_tierHalfWidth[2], u_tierHalfWidth[3]);
+  vec4 dK = vec4(u_tierHalfWidthK[0], u_tierHalfWidthK[1], u_tierHalfWidthK[2], u_tierHalfWidthK[3]);
+  vec4 on = vec4(u_tierEnabled[0], u_tierEnabled[1], u_tierEnabled[2], u_tierEnabled[3]);
+  vec4 W = isoTierWeights(value, D, o, d, dK, on, invPerPx, invMeasure, bandPx, vk);
+  float W5 = isoTierWeights(value, vec4(u_tierInterval[4]), vec4(u_tierOffset[4]), vec4(u_tierHalfWidth[4]),
+                            vec4(u_tierHalfWidthK[4]), vec4(u_tierEnabled[4]), invPerPx, invMeasure, bandPx, vk).x;
+  // Coarser tiers draw over finer ones: 5, 4, ..., 1.
+  color = vec4(mix(color.rgb, u_tierColor[4], W5), mix(color.a, 1.0, W5));
+  color = vec4(mix(color.rgb, u_tierColor[3], W.w), mix(color.a, 1.0, W.w));
+  color = vec4(mix(color.rgb, u_tierColor[2], W.z), mix(color.a, 1.0, W.z));
+  color = vec4(mix(color.rgb, u_tierColor[1], W.y), mix(color.a, 1.0, W.y));
+  color = vec4(mix(color.rgb, u_tierColor[0], W.x), mix(color.a, 1.0, W.x));
   return color;
 }

@@ -274,8 +274,8 @@ def test_panel_applies_at_once(viewer, ico):
     page.wait_for_function("() => window.isohypse.getParams().tiers[0].enabled === false")
     page.select_option("select[name=mapping]", "histogram")
     page.wait_for_function("() => window.isohypse.getParams().mapping.kind === 'histogram'")
-    # the legend follows: tier 1 greyed out
-    assert page.locator("#legend .tiers .off").count() == 2
+    # the legend follows (on its next update): tier 1 greyed out, swatch and label
+    page.wait_for_function("() => document.querySelectorAll('#legend .tiers .off').length === 2", timeout=10_000)
 
 
 def test_missing_tileset_shows_a_clear_error(viewer):
