@@ -119,6 +119,9 @@ def start_page_uploads_and_follows(browser, base: str, ready_id: str, upload: Pa
     assert row.get_attribute("data-status") == "ready"
     assert row.locator("a.title").get_attribute("href") == f"/view/{ready_id}"
     assert "ready" in row.locator(".status .text").inner_text()
+    # its thumbnail, rendered by the server, is shown once loaded
+    row.locator(".thumb:not(.loading) img").wait_for(timeout=60_000)
+    assert row.locator(".thumb img").evaluate("(i) => i.naturalWidth") == 240
     page.set_input_files("#file", str(upload))
     page.fill("#name", "Uploaded from the page")
     page.click("#upload-button")

@@ -83,21 +83,24 @@ export class DatasetList {
     if (full) {
       li.replaceChildren();
       // Shown once the picture has loaded; a missing thumbnail (404, or no
-      // renderer on this server) leaves no empty box behind.
-      const thumb = el("div", "thumb");
-      thumb.hidden = true;
+      // renderer on this server) leaves no empty box behind. Invisible, not
+      // display:none, while loading: a lazy image that takes no room never
+      // loads.
+      const thumb = el("div", "thumb loading");
       if (d.status === "ready") {
         const img = el("img", "");
         img.alt = "";
         img.loading = "lazy";
         img.onload = () => {
-          thumb.hidden = false;
+          thumb.classList.remove("loading");
         };
         img.onerror = () => {
           thumb.remove();
         };
         img.src = `${d.links.thumbnail}?w=240&h=160`;
         thumb.append(img);
+      } else {
+        thumb.hidden = true;  // no picture before the tiles exist
       }
       const body = el("div", "body");
       const title = el("a", "title", d.name);
