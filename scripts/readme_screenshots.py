@@ -20,8 +20,8 @@ import httpx
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from conftest import free_port  # noqa: E402
 from browser.conftest import chromium_args  # noqa: E402
+from conftest import free_port  # noqa: E402
 from service_support import server  # noqa: E402
 
 IMAGES = REPO / "docs" / "images"

@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-echo "== ruff"; .venv/bin/ruff check server tests bench
+echo "== ruff"; .venv/bin/ruff check server tests bench scripts
 echo "== mypy"; .venv/bin/mypy
 echo "== eslint"; npx eslint web/src web/test
 echo "== tsc"; npx tsc --noEmit -p tsconfig.json
