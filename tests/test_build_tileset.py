@@ -347,3 +347,30 @@ def test_summary_figures_match_disk(built: dict[str, Any]) -> None:
                 "max_leaf_error_m", "seconds", "elevation_min", "elevation_max"):
         assert key in d
     assert not list(built["out"].parent.glob(".tileset.*")), "no temporary folders left"
+
+
+def test_every_tile_records_its_median_slope(built: dict[str, Any], surface: Surface, tmp_path: Path) -> None:
+    """Refinement in both renderers reads it; it must describe the tile's own triangles."""
+    from isohypse.render.tileset import Tileset
+    from isohypse.tiling.tileset import median_slope
+
+    nodes = [n for _, n in walk(built["doc"]["root"])]
+    slopes = [n["extras"]["isohypse"]["slope"] for n in nodes]
+    assert all(s > 0 for s in slopes)
+    whole = median_slope(surface.vertices, surface.faces)
+    assert 0.5 * whole < float(np.median(slopes)) < 2 * whole
+    # the server renderer reads the same numbers
+    ts = Tileset(built["out"])
+    stack, read = [ts.root], []
+    while stack:
+        n = stack.pop()
+        read.append(n.slope)
+        stack += n.children
+    assert sorted(read) == pytest.approx(sorted(slopes))
+    # a plane of known slope: 0.3 rise over run, whatever the triangles
+    x, y = np.meshgrid(np.linspace(0, 90, 31), np.linspace(0, 60, 21))
+    v = np.c_[x.ravel(), y.ravel(), 0.3 * x.ravel()]
+    i = np.arange(31 * 21).reshape(21, 31)[:-1, :-1].ravel()
+    f = np.r_[np.c_[i, i + 1, i + 32], np.c_[i, i + 32, i + 31]]
+    assert median_slope(v, f) == pytest.approx(0.3, rel=0.03)
+    assert median_slope(v * [1, 1, 0], f) < 1e-5

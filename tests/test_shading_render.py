@@ -317,26 +317,38 @@ def test_density_fading_is_continuous_across_triangles(page: Any) -> None:
     """On a mesh whose triangles tilt differently (zigzag) but whose smooth
     normals agree, a tier at the edge of density fading fades by the same
     amount everywhere: no triangle-shaped dashes (lessons.md)."""
-    # Lines of D = 0.1875 lie 6 px apart here: half way through the 4..8 px fade.
-    # A half-thickness of 10 D covers everything, so the image shows the fade weight itself.
+    # Lines of D = 0.1875 lie 6 px apart on the smooth ramp: half way through
+    # the 4..8 px fade. Thin lines (about a pixel), so that they are not
+    # crowded by their own width.
+    tier = {"interval": 0.1875, "offset": 0.0, "halfThickness": 0.02}
     patch = {
-        "tiers": [{"interval": 0.1875, "offset": 0.0, "halfThickness": 2.0}] + [{"enabled": False}] * 4,
+        "tiers": [tier] + [{"enabled": False}] * 4,
         "fading": {"mode": "paper", "v0": 1.0, "k": 0.0},
         "gradientExponent": 0.0,
     }
+    n = 16
     try:
-        page.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh(16, zigzag=0.02))
-        img = render(page, patch)
+        page.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh(n, zigzag=0.02))
+        faded = render(page, patch)
+        full = render(page, {**patch, "density": {"enabled": False, "minPx": 4, "maxPx": 8}})
         plain = render(page, {"contours": False})
     finally:
         page.evaluate("([p, n]) => window.setMesh(p, n)", ramp_mesh())
-    a = img[8:-8, 8:-8, :3].astype(float)
-    b = plain[8:-8, 8:-8, :3].astype(float)
     c = np.array([224.0, 16.0, 16.0])
-    w = ((a - b) * (c - b)).sum(axis=2) / np.maximum(((c - b) ** 2).sum(axis=2), 1e-9)
-    valid = ((c - b) ** 2).sum(axis=2) > 2000  # surface colour far enough from the line colour
-    assert 0.4 < float(np.median(w[valid])) < 0.6
-    assert float(np.percentile(w[valid], 99) - np.percentile(w[valid], 1)) < 0.06
+
+    def coverage(img: np.ndarray) -> np.ndarray:
+        a, b = img[8:-8, :, :3].astype(float), plain[8:-8, :, :3].astype(float)
+        w = np.clip(((a - b) * (c - b)).sum(axis=2) / np.maximum(((c - b) ** 2).sum(axis=2), 1e-9), 0, 1)
+        # per quad column (its triangles tilt one way or the other), inner part only
+        step = SIZE // n
+        return np.array([w[:, i * step + 2 : (i + 1) * step - 2].sum() for i in range(n)])
+
+    on, off = coverage(faded), coverage(full)
+    ratio = on[off > 10] / off[off > 10]  # columns that hold a line
+    assert len(ratio) >= n // 2
+    # the zigzag changes how many lines each column holds, not how much they fade
+    assert 0.35 < float(np.median(ratio)) < 0.65, ratio
+    assert float(ratio.max() - ratio.min()) < 0.08, ratio
 
 
 def test_perspective_view_renders_without_holes(page: Any) -> None:

@@ -35,7 +35,14 @@ from .tiling.error import vertical_error
 from .tiling.partition import Partition, partition, unmorton
 from .tiling.quantise import Grid, make_grid
 from .tiling.simplify import simplify_node
-from .tiling.tileset import TileRecord, base_interval, histogram, tileset_dict, write_tileset
+from .tiling.tileset import (
+    TileRecord,
+    base_interval,
+    histogram,
+    median_slope,
+    tileset_dict,
+    write_tileset,
+)
 
 Progress = Callable[[float, str], None]
 
@@ -149,7 +156,8 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
     )
     Path(path).write_bytes(enc.glb)
     rel = f"tiles/{level}/{x}_{y}.glb"
-    rec = TileRecord(level, code, x, y, float(error), enc.local_min, enc.local_max, rel, enc.triangles, len(enc.glb))
+    rec = TileRecord(level, code, x, y, float(error), enc.local_min, enc.local_max, rel, enc.triangles, len(enc.glb),
+                     median_slope(_SHARED["decoded"], faces))
     stats = {
         "kind": enc.kind,
         "position_bytes": enc.position_bytes,

@@ -7,7 +7,8 @@ uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
 uniform float u_tierOffset[5];
 uniform float u_tierHalfWidth[5];
-uniform float u_tierHalfWidthK[5];  // u_tierHalfWidth^u_fadeK, so no pow per tier
+uniform float u_tierHalfWidthK[5];
+uniform float u_tierSpacing[5];   // distance to the nearest line of an interleaved tier  // u_tierHalfWidth^u_fadeK, so no pow per tier
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
@@ -15,15 +16,10 @@ uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
 uniform float u_tileError;
 
 // Coverage 0..1 of up to four tiers at a fragment: interval D, offset o,
-// half-thickness d, d^k and enabled flag per tier; invPerPx, invMeasure,
-// bandPx, vk of the fragment as in isoContours.
-vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 d, vec4 dK, vec4 on,
+// half-thickness d, d^k, line spacing and enabled flag per tier; invPerPx,
+// invMeasure, bandPx, vk of the fragment as in isoContours.
+vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 d, vec4 dK, vec4 spacing, vec4 on,
                     float invPerPx, float invMeasure, float bandPx, float vk) {
-  // A line is only as right as the tile under it.
-  vec4 fade = on * (1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, vec4(u_tileError)));
-  // (smoothstep is undefined for equal edges, which the view state allows)
-  float densityTop = max(u_density.z, u_density.y + 1e-6);
-  fade *= u_density.x > 0.5 ? smoothstep(vec4(u_density.y), vec4(densityTop), D * invPerPx) : vec4(1.0);
   // V^k, V = |aQ - aP| / V0 with Q on the band's edge: the band's
   // half-width on screen in pixels (not NDC, so that a thumbnail and a
   // full-screen view show lines of the same weight) over V0.
@@ -31,8 +27,19 @@ vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 d, vec4 dK, vec4 on,
   vec4 halfPx = d * bandPx / Vk;  // d_eff = d_g / V^k, in pixels
   // A line thinner than a pixel is drawn one pixel wide with its coverage
   // as weight, so it neither vanishes between pixel centres nor aliases.
-  vec4 weight = min(vec4(1.0), Vk) * fade * min(vec4(1.0), 2.0 * halfPx);
+  vec4 weight = on * min(vec4(1.0), Vk) * min(vec4(1.0), 2.0 * halfPx);
   halfPx = max(halfPx, 0.5);
+  // A line is only as right as the tile under it.
+  weight *= 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, vec4(u_tileError));
+  // Density: a tier fades out as its lines (with those interleaved with it)
+  // crowd closer than maxPx..minPx on screen, or than four..two of their
+  // own widths (thick lines zoomed in would otherwise fill the surface).
+  // (smoothstep is undefined for equal edges, which the view state allows.)
+  float densityTop = max(u_density.z, u_density.y + 1e-6);
+  vec4 apartPx = spacing * invPerPx;
+  weight *= u_density.x > 0.5
+    ? smoothstep(vec4(u_density.y), vec4(densityTop), apartPx) * smoothstep(vec4(2.0), vec4(4.0), apartPx / (2.0 * halfPx))
+    : vec4(1.0);
   // Smoothing s, never under one pixel: anti-aliasing at any zoom.
   vec4 s = max(u_smoothing * halfPx, 1.0);
   vec4 x = value - o;
@@ -68,10 +75,12 @@ vec4 isoContours(vec4 color, float value, vec4 scale) {
   vec4 o = vec4(u_tierOffset[0], u_tierOffset[1], u_tierOffset[2], u_tierOffset[3]);
   vec4 d = vec4(u_tierHalfWidth[0], u_tierHalfWidth[1], u_tierHalfWidth[2], u_tierHalfWidth[3]);
   vec4 dK = vec4(u_tierHalfWidthK[0], u_tierHalfWidthK[1], u_tierHalfWidthK[2], u_tierHalfWidthK[3]);
+  vec4 spacing = vec4(u_tierSpacing[0], u_tierSpacing[1], u_tierSpacing[2], u_tierSpacing[3]);
   vec4 on = vec4(u_tierEnabled[0], u_tierEnabled[1], u_tierEnabled[2], u_tierEnabled[3]);
-  vec4 W = isoTierWeights(value, D, o, d, dK, on, invPerPx, invMeasure, bandPx, vk);
+  vec4 W = isoTierWeights(value, D, o, d, dK, spacing, on, invPerPx, invMeasure, bandPx, vk);
   float W5 = isoTierWeights(value, vec4(u_tierInterval[4]), vec4(u_tierOffset[4]), vec4(u_tierHalfWidth[4]),
-                            vec4(u_tierHalfWidthK[4]), vec4(u_tierEnabled[4]), invPerPx, invMeasure, bandPx, vk).x;
+                            vec4(u_tierHalfWidthK[4]), vec4(u_tierSpacing[4]), vec4(u_tierEnabled[4]),
+                            invPerPx, invMeasure, bandPx, vk).x;
   // Coarser tiers draw over finer ones: 5, 4, ..., 1.
   color = vec4(mix(color.rgb, u_tierColor[4], W5), mix(color.a, 1.0, W5));
   color = vec4(mix(color.rgb, u_tierColor[3], W.w), mix(color.a, 1.0, W.w));

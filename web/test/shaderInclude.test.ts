@@ -55,7 +55,10 @@ describe("the real terrain program", () => {
   it("gives the same text as the Python resolver would (chunk bodies verbatim)", () => {
     for (const [path, text] of Object.entries(shaders)) {
       if (!path.includes("/chunks/")) continue;
-      expect(fragment).toContain(text.replace(/\n$/, ""));
+      // a chunk that includes another appears as the pieces around its #include lines
+      for (const piece of text.replace(/\n$/, "").split(/^#include <[^>]+>$/m)) {
+        if (piece.trim()) expect(fragment).toContain(piece.replace(/^\n|\n$/g, ""));
+      }
     }
   });
 

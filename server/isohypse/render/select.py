@@ -100,7 +100,9 @@ def view_error(node: TileNode, frame: Frame) -> float:
     else:
         distance = box_distance(node, frame.eye_tileset)
         base = math.inf if distance == 0 else e / (distance * frame.sse_denominator)
-    lod_tile = {"geometricError": e, "distance": distance, "slope": tile_slope(node)}
+    # as the viewer: the tile's recorded slope statistic, else its box's
+    slope = node.slope if node.slope > 0 else tile_slope(node)
+    lod_tile = {"geometricError": e, "distance": distance, "slope": slope}
     ours = levels.refinement_error(frame.lod_camera, lod_tile, frame.tiers, frame.params)
     return max(base, ours)
 

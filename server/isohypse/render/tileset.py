@@ -10,6 +10,7 @@ recently used ones in memory, shared by every render worker.
 from __future__ import annotations
 
 import json
+import math
 import os
 import threading
 from collections import OrderedDict
@@ -31,6 +32,12 @@ Y_UP_TO_Z_UP = np.array(
 )
 
 
+def _slope(t: dict[str, Any]) -> float:
+    """``extras.isohypse.slope`` of a tile JSON object, 0 when absent or not a positive number."""
+    x = ((t.get("extras") or {}).get("isohypse") or {}).get("slope")
+    return float(x) if isinstance(x, int | float) and math.isfinite(x) and x > 0 else 0.0
+
+
 @dataclass
 class TileNode:
     """One tile of the tree.
@@ -48,6 +55,8 @@ class TileNode:
     children : list of TileNode
     depth : int
         0 at the root.
+    slope : float
+        The build's median slope of the tile (``extras.isohypse.slope``), 0 if absent.
     """
 
     box: npt.NDArray[np.float64]
@@ -57,6 +66,7 @@ class TileNode:
     children: list[TileNode] = field(default_factory=list)
     depth: int = 0
     refine: str = "REPLACE"
+    slope: float = 0.0
 
     def corners(self) -> npt.NDArray[np.float64]:
         """The 8 corners of the bounding box in the tileset frame, (8, 3)."""
@@ -126,6 +136,7 @@ class Tileset:
             content=content,
             depth=depth,
             refine=str(t.get("refine", "REPLACE")).upper(),
+            slope=_slope(t),
         )
         node.children = [self._node(c, transform, depth + 1) for c in t.get("children", [])]
         return node

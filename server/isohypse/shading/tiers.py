@@ -81,9 +81,26 @@ def resolve_tiers(params: Params, meta: Meta) -> list[dict[str, Any]]:
                 "offset": float(tier["offset"] if tier["offset"] is not None else row["offset"] * B),
                 "color": hex_to_rgb(tier["color"]),
                 "halfThickness": float(half),
+                "spacing": float(interval),
             }
         )
+    for t in out:
+        t["spacing"] = line_spacing(out, t)
     return out
+
+
+def line_spacing(tiers: list[dict[str, Any]], t: dict[str, Any]) -> float:
+    """Distance between tier ``t``'s lines and those of enabled tiers of equal interval (``lineSpacing``)."""
+    D = t["interval"]
+    spacing = D
+    for u in tiers:
+        if u is t or not u["enabled"] or not t["enabled"] or abs(u["interval"] - D) > 1e-9 * D:
+            continue
+        delta = (((u["offset"] - t["offset"]) % D) + D) % D
+        delta = min(delta, D - delta)
+        if delta > 1e-9 * D:
+            spacing = min(spacing, delta)
+    return float(spacing)
 
 
 def smoothstep(e0: float, e1: float, x: float) -> float:
@@ -115,7 +132,7 @@ def finest_interval_in_view(
     for t in tiers:
         if not t["enabled"]:
             continue
-        spacing = (t["interval"] / max(slope, 1e-6)) * px_per_metre
+        spacing = (t["spacing"] / max(slope, 1e-6)) * px_per_metre
         if density["enabled"] and spacing <= density["minPx"]:
             continue
         if best is None or t["interval"] < best:

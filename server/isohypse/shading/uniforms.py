@@ -105,6 +105,7 @@ def frame_uniforms(
         "u_tierInterval": [t["interval"] for t in tiers],
         "u_tierOffset": [t["offset"] for t in tiers],
         "u_tierHalfWidth": [t["halfThickness"] for t in tiers],
+        "u_tierSpacing": [t["spacing"] for t in tiers],
         "u_tierHalfWidthK": [math.pow(t["halfThickness"], params["fading"]["k"]) for t in tiers],
         "u_tierColor": [c for t in tiers for c in t["color"]],
         "u_smoothing": float(params["smoothing"]),

@@ -47,6 +47,7 @@ class TileRecord:
     uri: str
     triangles: int
     bytes: int
+    slope: float = 0.0
 
 
 def base_interval(zmin: float, zmax: float) -> float:
@@ -74,6 +75,47 @@ def histogram(values: np.ndarray, bins: int = HISTOGRAM_BINS) -> dict[str, list[
         hi = lo + 1.0
     counts, edges = np.histogram(values, bins=bins, range=(lo, hi))
     return {"edges": [float(e) for e in edges], "counts": [int(c) for c in counts]}
+
+
+def median_slope(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Horizontal-area-weighted median slope (rise over run) of a tile.
+
+    Refinement judges by it which contour tiers a tile's children can show
+    (lines ``D`` apart in height lie ``D / slope`` apart on the ground); the
+    viewer and the server renderer both read it from ``tileset.json``, so
+    they refine alike. A bounding box's height over its side errs far low on
+    rough terrain and refined everything to the leaves.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    faces : (m, 3) int
+
+    Returns
+    -------
+    float
+        The slope below which half of the tile's horizontal area lies.
+    """
+    # A statistic: every k-th face of at most ~250k is plenty (and cheap).
+    f = faces[:: max(1, len(faces) // 250_000)]
+    x, y, z = (np.ascontiguousarray(vertices[:, k]) for k in range(3))
+    i0, i1, i2 = f[:, 0], f[:, 1], f[:, 2]
+    ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
+    ux, uy, uz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
+    vx, vy, vz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    area2 = np.abs(nz)  # twice the horizontal area
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan = np.hypot(nx, ny) / area2
+    ok = np.isfinite(tan) & (area2 > 0)
+    # log10 of the slope in 0.01-decade bins from 1e-6 to 1e3
+    idx = np.clip(((np.log10(np.clip(tan[ok], 1e-6, 1e3)) + 6.0) * 100.0).astype(np.int64), 0, 899)
+    acc = np.bincount(idx, weights=area2[ok], minlength=900)
+    total = acc.sum()
+    if not total > 0:
+        return 0.0
+    k = int(np.searchsorted(np.cumsum(acc), 0.5 * total))
+    return float(10.0 ** ((k + 0.5) / 100.0 - 6.0))
 
 
 def _box(lo: np.ndarray, hi: np.ndarray) -> list[float]:
@@ -112,6 +154,8 @@ def tileset_dict(records: list[TileRecord], origin: np.ndarray, extras: dict[str
             "refine": "REPLACE",
             "content": {"uri": r.uri},
         }
+        if r.slope > 0:
+            d["extras"] = {"isohypse": {"slope": float(r.slope)}}
         if kids:
             d["children"] = [k[0] for k in kids]
         return d, lo, hi

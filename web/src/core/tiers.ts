@@ -25,6 +25,13 @@ export interface ResolvedTier {
   offset: number;
   color: [number, number, number];
   halfThickness: number;
+  /**
+   * Smallest distance in value between this tier's lines and the lines of
+   * any enabled tier of the same interval (the tier itself included): the
+   * spacing that density fading judges. Tiers 3 and 4 of the defaults
+   * interleave, so each has lines every B/20, not B/10.
+   */
+  spacing: number;
 }
 
 /** `10^e` computed the same way in both languages (exact for integer e). */
@@ -65,7 +72,7 @@ export function resolveTiers(params: Params, meta: DatasetMeta): ResolvedTier[] 
   const B = resolveBaseInterval(params, meta);
   const extent = horizontalExtent(meta);
   const isField = params.field !== null && !!meta.fields?.some((f) => f.name === params.field);
-  return params.tiers.map((tier, i) => {
+  const resolved = params.tiers.map((tier, i) => {
     const row = TIER_TABLE[i];
     const interval = tier.interval ?? row.interval * B;
     const half =
@@ -77,8 +84,24 @@ export function resolveTiers(params: Params, meta: DatasetMeta): ResolvedTier[] 
       offset: tier.offset ?? row.offset * B,
       color: hexToRgb(tier.color),
       halfThickness: half,
+      spacing: interval,
     };
   });
+  resolved.forEach((t) => (t.spacing = lineSpacing(resolved, t)));
+  return resolved;
+}
+
+/** `ResolvedTier.spacing` of tier `t` among `tiers` (only tiers of equal interval interleave). */
+export function lineSpacing(tiers: Omit<ResolvedTier, "spacing">[], t: Omit<ResolvedTier, "spacing">): number {
+  const D = t.interval;
+  let spacing = D;
+  for (const u of tiers) {
+    if (u === t || !u.enabled || !t.enabled || Math.abs(u.interval - D) > 1e-9 * D) continue;
+    let delta = (((u.offset - t.offset) % D) + D) % D;
+    delta = Math.min(delta, D - delta);
+    if (delta > 1e-9 * D) spacing = Math.min(spacing, delta);
+  }
+  return spacing;
 }
 
 /** Hermite smoothstep, as GLSL defines it. */
@@ -105,8 +128,9 @@ export function visibleTiers(tiers: ResolvedTier[], e: number): number[] {
 /**
  * The finest interval among enabled tiers whose lines are not density-faded
  * away: on a slope `slope` (rise over run) seen at `pxPerMetre` pixels per
- * metre, lines of interval `D` lie `D / slope * pxPerMetre` pixels apart,
- * and a tier shows while that is above `minPx`. `null` if none shows.
+ * metre, lines `spacing` apart in value lie `spacing / slope * pxPerMetre`
+ * pixels apart, and a tier shows while that is above `minPx`. `null` if
+ * none shows.
  *
  * @param density `params.density`; when disabled every enabled tier counts
  */
@@ -119,7 +143,7 @@ export function finestIntervalInView(
   let best: number | null = null;
   for (const t of tiers) {
     if (!t.enabled) continue;
-    const spacing = (t.interval / Math.max(slope, 1e-6)) * pxPerMetre;
+    const spacing = (t.spacing / Math.max(slope, 1e-6)) * pxPerMetre;
     if (density.enabled && spacing <= density.minPx) continue;
     if (best === null || t.interval < best) best = t.interval;
   }

@@ -100,6 +100,7 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_tierInterval: tiers.map((t) => t.interval),
     u_tierOffset: tiers.map((t) => t.offset),
     u_tierHalfWidth: tiers.map((t) => t.halfThickness),
+    u_tierSpacing: tiers.map((t) => t.spacing),
     u_tierHalfWidthK: tiers.map((t) => Math.pow(t.halfThickness, params.fading.k)),
     u_tierColor: tiers.flatMap((t) => t.color),
     u_smoothing: params.smoothing,

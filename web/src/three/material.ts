@@ -175,10 +175,9 @@ export class TerrainShading {
       fovDeg: FOV_DEG,
       exaggeration: this.params.exaggeration,
     };
-    // The tile's own slope statistic once its content is in (the children, whose
-    // need is judged here, are about as steep), else the bounding box's.
-    type Sloped = Tile & { isohypseSlope?: number };
-    let slope = (tile as Sloped).isohypseSlope ?? (tile.parent as Sloped | null)?.isohypseSlope;
+    // The build's median slope of the tile (tileset.json, so the server
+    // renderer refines alike), else the bounding box's.
+    let slope = tileSlope(tile);
     if (slope === undefined) {
       const box = (tile.boundingVolume as { box?: number[] }).box;
       slope = box
@@ -187,4 +186,10 @@ export class TerrainShading {
     }
     return refinementError(camera, { geometricError: tile.geometricError, distance, slope }, this.tiers, this.params);
   }
+}
+
+/** `extras.isohypse.slope` of a tile (docs/contracts.md §3), or undefined. */
+function tileSlope(tile: Tile): number | undefined {
+  const s = (tile as Tile & { extras?: { isohypse?: { slope?: unknown } } }).extras?.isohypse?.slope;
+  return typeof s === "number" && Number.isFinite(s) && s > 0 ? s : undefined;
 }

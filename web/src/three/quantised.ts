@@ -158,22 +158,3 @@ export function heightOnTriangle(
   const h = (i: number) => rec.hScale * qy(i) + rec.hOffset;
   return { z: w0 * h(a) + w1 * h(b) + w2 * h(c), w: [w0, w1, w2] };
 }
-
-/**
- * Typical slope (rise over run) of a tile: the median over its vertices of
- * tan(slope) from the smooth normals. Refinement uses it to judge which
- * tiers show on the tile's children (a bounding box's dz / dxy is far too
- * low on rough terrain and would refine everything to the leaves).
- */
-export function medianSlope(normals: Float32Array): number {
-  const n = normals.length / 3;
-  if (n === 0) return 0;
-  const step = Math.max(1, Math.floor(n / 2048)); // a sample is enough
-  const s: number[] = [];
-  for (let i = 0; i < n; i += step) {
-    const nz = Math.abs(normals[3 * i + 2]);
-    s.push(nz > 1e-6 ? Math.sqrt(Math.max(0, 1 - nz * nz)) / nz : 1e6);
-  }
-  s.sort((a, b) => a - b);
-  return s[Math.floor(s.length / 2)];
-}

@@ -9,7 +9,7 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, medianSlope, smoothNormals, tileRecord } from "./quantised";
+import { localPositions, smoothNormals, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 
@@ -140,7 +140,6 @@ export class Viewer {
       geom.setAttribute("a_position", pos);
       const normals = smoothNormals(localPositions(mesh), geom.index ? geom.index.array : null);
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
-      (tile as Tile & { isohypseSlope?: number }).isohypseSlope = medianSlope(normals);
       const fieldIndex = this.shading.fieldIndex;
       const field = fieldIndex >= 0 ? geom.getAttribute(`_f${fieldIndex}`) : undefined;
       if (field) geom.setAttribute("a_field", field);
