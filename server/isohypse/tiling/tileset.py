@@ -96,15 +96,15 @@ def median_slope(vertices: np.ndarray, faces: np.ndarray) -> float:
     float
         The slope below which half of the tile's horizontal area lies.
     """
-    # A statistic: every k-th face of at most ~250k is plenty (and cheap).
-    f = faces[:: max(1, len(faces) // 250_000)]
-    x, y, z = (np.ascontiguousarray(vertices[:, k]) for k in range(3))
-    i0, i1, i2 = f[:, 0], f[:, 1], f[:, 2]
-    ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
-    ux, uy, uz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
-    vx, vy, vz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
-    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    area2 = np.abs(nz)  # twice the horizontal area
+    # A statistic: every k-th face, some 8,000 of them, is plenty (and cheap).
+    f = faces[:: max(1, len(faces) // 8192)]
+    # rows gathered per face: the cost follows the tile, not the whole surface
+    a = vertices[f[:, 0]]
+    u = vertices[f[:, 1]] - a
+    v = vertices[f[:, 2]] - a
+    nx = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    ny = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    area2 = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])  # twice the horizontal area
     with np.errstate(divide="ignore", invalid="ignore"):
         tan = np.hypot(nx, ny) / area2
     ok = np.isfinite(tan) & (area2 > 0)
