@@ -278,6 +278,30 @@ def test_panel_applies_at_once(viewer, ico):
     page.wait_for_function("() => document.querySelectorAll('#legend .tiers .off').length === 2", timeout=10_000)
 
 
+def test_lut_editor_recolours_one_band_and_keeps_it_in_the_link(viewer, ico):
+    viewer.open(f"/view/{ico}")
+    page = viewer.page
+    viewer.set_params({"contours": False, "lut": {"stepped": True}, "land": {"specular": 0}, "water": {"specular": 0}})
+    magenta = (255, 0, 255)
+    assert colour_mask(viewer.canvas_image(), magenta, 60).sum() == 0
+    # the top land band (index 19: the peaks) becomes magenta
+    page.locator("input[name=lut-color-19]").evaluate(
+        "(el) => { el.value = '#ff00ff'; el.dispatchEvent(new Event('input', {bubbles: true})); }")
+    page.wait_for_function("() => (window.isohypse.getParams().lut.colors || [])[19] === '#ff00ff'")
+    viewer.ready()
+    assert colour_mask(viewer.canvas_image(), magenta, 60).sum() > 200
+    colors = viewer.js("() => window.isohypse.getParams().lut.colors")
+    assert len(colors) == 20 and colors[18] != "#ff00ff"
+    # the link carries the custom LUT: a fresh page opened from it shows the same colours
+    state = viewer.js("() => window.isohypse.getState()")
+    assert "ff00ff" in state
+    viewer.open(f"/view/{ico}#{state}")
+    assert viewer.js("() => window.isohypse.getParams().lut.colors[19]") == "#ff00ff"
+    # and "Preset colours" goes back
+    page.click("button[name=lut-reset]")
+    page.wait_for_function("() => window.isohypse.getParams().lut.colors === null")
+
+
 def test_missing_tileset_shows_a_clear_error(viewer):
     viewer.allow("Failed to load resource")
     viewer.open("/view/no-such-dataset", wait=False)

@@ -1,6 +1,7 @@
 // The parameter panel: five tier rows and every shading parameter. Every input
 // applies at once through onChange(partial); update(params) refreshes it.
 import type { DeepPartial, Params } from "../core/params";
+import { LUT_SIZE, lutColors } from "../core/lut";
 
 export interface PanelOptions {
   /** LUT preset names. */
@@ -35,6 +36,7 @@ function fmt(x: number): string {
 export class Panel {
   private readonly bindings: Binding[] = [];
   private readonly projButtons: Record<string, HTMLButtonElement> = {};
+  private current: Params | null = null;
 
   constructor(private readonly form: HTMLFormElement, private readonly o: PanelOptions) {
     form.addEventListener("submit", (e) => e.preventDefault());
@@ -114,8 +116,30 @@ export class Panel {
       this.num("atan scale", (p) => p.mapping.scale, (v) => ({ mapping: { scale: v } }), "any", "scale"),
       this.select("LUT", this.o.presets.map((n): [string, string] => [n, n]), (p) => p.lut.preset, (v) => ({ lut: { preset: v, colors: null } }), "lut"),
       this.check("Stepped bands", (p) => p.lut.stepped, (v) => ({ lut: { stepped: v } }), "stepped"),
+      this.lutEditor(),
       this.range("Surface opacity", 0, 1, 0.01, (p) => p.opacity, (v) => ({ opacity: v }), "opacity"),
     );
+  }
+
+  /** The 20 LUT colours, deep sea to peaks; editing one makes the LUT custom (kept in the link). */
+  private lutEditor(): HTMLDivElement {
+    const half = LUT_SIZE / 2;
+    const row = (from: number, label: string) => {
+      const cells: HTMLElement[] = [];
+      for (let i = from; i < from + half; i++) {
+        const el = h("input", { type: "color", name: `lut-color-${i}`, title: `${label} ${i - from + 1}` }) as HTMLInputElement;
+        this.bind(el, "color", (p) => lutColors(p)[i], ((v: string) => {
+          const colors = lutColors(this.current ?? ({ lut: { preset: "classic", colors: null } } as Params));
+          colors[i] = v.toLowerCase();
+          return { lut: { colors } };
+        }) as never);
+        cells.push(el);
+      }
+      return h("div", { class: "lut-row", title: label }, ...cells);
+    };
+    const reset = h("button", { type: "button", name: "lut-reset", title: "back to the preset's colours" }, "Preset colours");
+    reset.addEventListener("click", () => this.o.onChange({ lut: { colors: null } } as DeepPartial<Params>));
+    return h("div", { class: "lut-editor" }, row(0, "bathymetric"), row(half, "hypsometric"), reset);
   }
 
   private tierGroup(): HTMLFieldSetElement {
@@ -175,6 +199,7 @@ export class Panel {
 
   /** Show `params` (inputs being edited keep what the user typed). */
   update(params: Params, projection: "map" | "3d"): void {
+    this.current = params;
     const derived = this.o.derived();
     for (const b of this.bindings) {
       if (document.activeElement === b.el && b.kind !== "bool") continue;
