@@ -7,29 +7,19 @@ const D2R = Math.PI / 180;
 
 // three.js strips scale from a camera's view matrix ("glTF conform"); ours
 // carries the exaggeration on purpose, so invert the full world matrix.
-class ScaledOrthographicCamera extends OrthographicCamera {
-  updateMatrixWorld(force?: boolean): void {
-    Object3D.prototype.updateMatrixWorld.call(this, force);
-    this.matrixWorldInverse.copy(this.matrixWorld).invert();
-  }
-
-  updateWorldMatrix(updateParents: boolean, updateChildren: boolean): void {
-    Object3D.prototype.updateWorldMatrix.call(this, updateParents, updateChildren);
-    this.matrixWorldInverse.copy(this.matrixWorld).invert();
-  }
+function scaled<T extends Camera>(camera: T): T {
+  const c = camera as T & { updateMatrixWorld(force?: boolean): void };
+  c.updateMatrixWorld = (force?: boolean) => {
+    Object3D.prototype.updateMatrixWorld.call(c, force);
+    c.matrixWorldInverse.copy(c.matrixWorld).invert();
+  };
+  c.updateWorldMatrix = (updateParents: boolean, updateChildren: boolean) => {
+    Object3D.prototype.updateWorldMatrix.call(c, updateParents, updateChildren);
+    c.matrixWorldInverse.copy(c.matrixWorld).invert();
+  };
+  return camera;
 }
 
-class ScaledPerspectiveCamera extends PerspectiveCamera {
-  updateMatrixWorld(force?: boolean): void {
-    Object3D.prototype.updateMatrixWorld.call(this, force);
-    this.matrixWorldInverse.copy(this.matrixWorld).invert();
-  }
-
-  updateWorldMatrix(updateParents: boolean, updateChildren: boolean): void {
-    Object3D.prototype.updateWorldMatrix.call(this, updateParents, updateChildren);
-    this.matrixWorldInverse.copy(this.matrixWorld).invert();
-  }
-}
 const tmpLook = new Matrix4();
 
 /**
@@ -42,8 +32,8 @@ const tmpLook = new Matrix4();
  * camera arrive in the true (unexaggerated) world frame.
  */
 export class CameraRig {
-  readonly ortho: OrthographicCamera = new ScaledOrthographicCamera(-1, 1, 1, -1, 0.1, 10);
-  readonly persp: PerspectiveCamera = new ScaledPerspectiveCamera(FOV_DEG, 1, 0.1, 10);
+  readonly ortho: OrthographicCamera = scaled(new OrthographicCamera(-1, 1, 1, -1, 0.1, 10));
+  readonly persp: PerspectiveCamera = scaled(new PerspectiveCamera(FOV_DEG, 1, 0.1, 10));
   private readonly scaler = new Object3D();
 
   constructor() {
