@@ -81,3 +81,17 @@ def test_continent_sized_surfaces_get_a_coarser_grid_that_still_fits() -> None:
     t = quantise_tile(grid.quantise(v), grid)
     assert t.kind == "exp"
     assert np.abs(decode_tile(t) - (v - grid.origin)).max() <= grid.step[0] / 2 + 1e-9
+
+
+def test_quantise_all_is_rint_of_the_offset_over_the_step_to_the_bit() -> None:
+    rng = np.random.default_rng(11)
+    v = np.c_[rng.uniform(780000, 790000, 5000), rng.uniform(3260000, 3270000, 5000), rng.uniform(-60, 40, 5000)]
+    grid = make_grid(v, 0.05, 0.00195)
+    v[:10] = grid.origin + (np.arange(10)[:, None] + 0.5) * grid.step  # exact ties
+    q, decoded, source_local, vertical_dev, horizontal_max = grid.quantise_all(v)
+    assert np.array_equal(q, np.rint((v - grid.origin) / grid.step).astype(np.int64))
+    assert np.array_equal(grid.quantise(v), q)
+    assert np.array_equal(decoded, grid.local(q))
+    assert np.array_equal(source_local, v - grid.origin)
+    assert np.array_equal(vertical_dev, np.abs(decoded[:, 2] - source_local[:, 2]))
+    assert horizontal_max == float(np.hypot(*(decoded - source_local)[:, :2].T).max())

@@ -144,22 +144,18 @@ def orient_ccw(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int
     y = np.ascontiguousarray(vertices[:, 1])
     cw = np.empty(faces.shape[0], dtype=bool)
     step = 1 << 20
-    with np.errstate(over="ignore", invalid="ignore"):
-        _cw_chunks(x, y, faces, cw, step)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge coordinates: judged by the error checks
+        for lo in range(0, faces.shape[0], step):
+            f = faces[lo : lo + step]
+            i0, i1, i2 = f[:, 0], f[:, 1], f[:, 2]
+            xa, ya = x.take(i0), y.take(i0)
+            cross = (x.take(i1) - xa) * (y.take(i2) - ya) - (y.take(i1) - ya) * (x.take(i2) - xa)
+            cw[lo : lo + step] = cross < 0
     n = int(cw.sum())
     if n:
         faces = faces.copy()
         faces[cw] = faces[cw][:, ::-1]
     return faces, n
-
-
-def _cw_chunks(x: np.ndarray, y: np.ndarray, faces: np.ndarray, cw: np.ndarray, step: int) -> None:
-    for lo in range(0, faces.shape[0], step):
-        f = faces[lo : lo + step]
-        i0, i1, i2 = f[:, 0], f[:, 1], f[:, 2]
-        xa, ya = x.take(i0), y.take(i0)
-        cross = (x.take(i1) - xa) * (y.take(i2) - ya) - (y.take(i1) - ya) * (x.take(i2) - xa)
-        cw[lo : lo + step] = cross < 0
 
 
 def drop_unused(

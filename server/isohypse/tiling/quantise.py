@@ -38,8 +38,11 @@ class Grid:
     step: np.ndarray
 
     def quantise(self, vertices: np.ndarray) -> np.ndarray:
-        """(n, 3) float64 projected positions to (n, 3) int64 grid integers."""
-        return np.rint((vertices - self.origin) / self.step).astype(np.int64)
+        """(n, 3) float64 projected positions to (n, 3) int64 grid integers.
+
+        The rounding of :meth:`quantise_all`, so tests and the build agree to the bit.
+        """
+        return self.quantise_all(vertices)[0]
 
     def local(self, q: np.ndarray) -> np.ndarray:
         """(n, 3) int64 grid integers to (n, 3) float64 tileset-local positions (m)."""
