@@ -91,7 +91,8 @@ def seed_demo(stores: Stores, scratch: Path) -> list[str]:
             raise
         finally:
             local.unlink(missing_ok=True)
-        repo.create(dataset_id, name=name, filename=filename, size_bytes=size, origin="demo")
+        repo.create(dataset_id, name=name, filename=filename, size_bytes=size, origin="demo",
+                    visibility="public")
         ids.append(dataset_id)
     repo.set_state(SEEDED_KEY, ",".join(ids))
     return ids

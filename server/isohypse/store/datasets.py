@@ -54,6 +54,7 @@ class Dataset:
     summary: dict[str, Any] | None
     options: dict[str, Any]
     origin: str
+    visibility: str
     attempt: int
     created_at: str | None
     updated_at: str | None
@@ -74,6 +75,7 @@ class Dataset:
             summary=row.summary,
             options=dict(row.options or {}),
             origin=row.origin,
+            visibility=row.visibility or "private",
             attempt=int(row.attempt),
             created_at=_iso(row.created_at),
             updated_at=_iso(row.updated_at),
@@ -124,6 +126,7 @@ class DatasetRepository:
         size_bytes: int,
         options: dict[str, Any] | None = None,
         origin: str = "upload",
+        visibility: str = "private",
     ) -> Dataset:
         now = _now()
         row = DatasetRow(
@@ -138,6 +141,7 @@ class DatasetRepository:
             summary=None,
             options=options or {},
             origin=origin,
+            visibility=visibility,
             attempt=0,
             created_at=now,
             updated_at=now,

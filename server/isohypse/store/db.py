@@ -50,6 +50,8 @@ def make_engine(url: str, *, pool: bool = True) -> Engine:
             # WAL lets the server read while a worker writes progress.
             cur.execute("PRAGMA journal_mode=WAL")
             cur.execute("PRAGMA synchronous=NORMAL")
+            # marks, replies, views and keys go with their dataset (ON DELETE CASCADE)
+            cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=30000")
             cur.close()
 
