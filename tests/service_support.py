@@ -35,7 +35,9 @@ def make_web_dir(root: Path) -> Path:
 
 
 def test_settings(tmp: Path, **kw: Any) -> Settings:
+    """Settings of a test app; ``public`` unless the test is about keys (``public=False``)."""
     kw.setdefault("demo", False)
+    kw.setdefault("public", True)
     kw.setdefault("workers", 1)
     kw.setdefault("web_dir", make_web_dir(tmp) if not (tmp / "web").exists() else tmp / "web")
     return load_settings(data_dir=tmp / "data", **kw)
@@ -98,16 +100,20 @@ def parse_sse(text: str) -> list[tuple[str, dict[str, Any]]]:
 
 
 class ServerProcess:
-    """``isohypse serve`` on a free port; ``base`` is its URL."""
+    """``isohypse serve`` on a free port; ``base`` is its URL.
+
+    ``--public`` unless ``private``: tests about keys start it private.
+    """
 
     def __init__(self, data_dir: Path, port: int, extra: list[str] | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, private: bool = False) -> None:
         self.data_dir = data_dir
         self.port = port
         self.base = f"http://127.0.0.1:{port}"
         self.log = data_dir.parent / f"server-{port}-{int(time.time() * 1000)}.log"
         cmd = [sys.executable, "-m", "isohypse", "serve", "--host", "127.0.0.1",
-               "--port", str(port), "--data-dir", str(data_dir), *(extra or [])]
+               "--port", str(port), "--data-dir", str(data_dir), *(extra or []),
+               *([] if private else ["--public"])]
         self._log_fh = open(self.log, "wb")  # noqa: SIM115
         self.proc = subprocess.Popen(
             cmd, cwd=REPO, stdout=self._log_fh, stderr=subprocess.STDOUT,

@@ -27,6 +27,10 @@ class NotFound(IsohypseError):
     """A dataset, tile or other named thing does not exist."""
 
 
+class Forbidden(IsohypseError):
+    """The caller may see this dataset but not do this (e.g. write with a view link)."""
+
+
 class Conflict(IsohypseError):
     """The request does not fit the current state (e.g. dataset not ready)."""
 

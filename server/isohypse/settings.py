@@ -42,6 +42,14 @@ class Settings(BaseSettings):
     web_dir : Path
         The built web app (``web/dist``) served at ``/``, ``/view/{id}`` and
         ``/assets``.
+    admin_token : str or None
+        Operator token: sent like a key, it sees and manages every dataset.
+    public : bool
+        Everything open to everyone (one user on their own machine); off by
+        default, when a dataset is visible only with a key for it.
+    trusted_user_header : str or None
+        Name of a header set by a single sign-on proxy in front of the
+        service; when set, authors' names are taken from it (and only from it).
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -54,16 +62,28 @@ class Settings(BaseSettings):
     workers: int = Field(default=1, ge=1, le=64)
     demo: bool = True
     web_dir: Path = DEFAULT_WEB_DIR
+    admin_token: str | None = Field(default=None, repr=False)
+    public: bool = False
+    trusted_user_header: str | None = None
 
     @field_validator("data_dir", "web_dir")
     @classmethod
     def _absolute(cls, value: Path) -> Path:
         return value.expanduser().resolve()
 
-    @field_validator("database_url")
+    @field_validator("database_url", "trusted_user_header")
     @classmethod
     def _empty_is_default(cls, value: str | None) -> str | None:
         return value or None
+
+    @field_validator("admin_token")
+    @classmethod
+    def _strong_token(cls, value: str | None) -> str | None:
+        if not value:
+            return None
+        if len(value) < 16:
+            raise ValueError("the operator token must have at least 16 characters")
+        return value
 
     @property
     def max_upload_bytes(self) -> int:

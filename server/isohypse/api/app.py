@@ -4,7 +4,7 @@
 job runner, caches) through its lifespan; nothing is module-level, so tests
 can run several apps side by side. Routes are the ``router`` objects listed
 in :data:`ROUTERS`, each included behind the one access check
-(:func:`isohypse.api.deps.authorize`).
+(:func:`isohypse.api.access.authorize`).
 """
 
 from __future__ import annotations
@@ -22,9 +22,10 @@ from ..jobs import JobRunner
 from ..settings import Settings
 from ..store import open_stores
 from . import errors
+from .access import authorize
 from .content import ContentCache
-from .deps import Services, authorize
-from .routes import datasets, events, health, thumbnails, tiles, web
+from .deps import Services
+from .routes import datasets, events, health, shares, thumbnails, tiles, web
 
 log = logging.getLogger("isohypse.api")
 
@@ -32,6 +33,7 @@ log = logging.getLogger("isohypse.api")
 ROUTERS = [
     health.router,
     datasets.router,
+    shares.router,
     events.router,
     tiles.router,
     thumbnails.router,

@@ -1,9 +1,8 @@
 """What every route depends on: the services of this app and the access check.
 
 Routes get :class:`Services` through ``Depends(get_services)`` (it lives on
-``app.state``, one per app: no module-level state). Every router is included
-with ``Depends(authorize)`` by :mod:`isohypse.api.app`, so access control is
-added in exactly one place.
+``app.state``, one per app: no module-level state). Access is decided in
+:mod:`isohypse.api.access`, whose ``authorize`` every router is included with.
 """
 
 from __future__ import annotations
@@ -41,15 +40,6 @@ async def get_services(request: Request) -> Services:
     # which cost a third of the time of a cached tile request.
     services: Services = request.app.state.services
     return services
-
-
-async def authorize(request: Request) -> None:
-    """The access check every route passes through. Today everyone may do everything.
-
-    To restrict access, inspect ``request`` (headers, session) here and raise
-    an HTTPException (401/403).
-    """
-    return None
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]

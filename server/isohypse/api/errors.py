@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse
 
 from ..errors import (
     Conflict,
+    Forbidden,
     InputError,
     InvalidParameter,
     IsohypseError,
@@ -26,6 +27,7 @@ STATUS: dict[type[IsohypseError], int] = {
     InvalidParameter: 422,
     LimitExceeded: 413,
     NotFound: 404,
+    Forbidden: 403,
     Conflict: 409,
     IsohypseError: 400,
 }

@@ -14,6 +14,8 @@ class Links(BaseModel):
     tileset: str = Field(description="3D Tiles entry point (served once ready).")
     events: str = Field(description="Server-sent events of progress and status.")
     thumbnail: str = Field(description="PNG preview (once the dataset is ready).")
+    share: str | None = Field(default=None, description=(
+        "The owner's link with the key in its fragment (upload answer only)."))
 
 
 class DatasetOut(BaseModel):
@@ -27,6 +29,10 @@ class DatasetOut(BaseModel):
     error: str | None = Field(description="Why the build failed (status failed).")
     summary: dict[str, Any] | None = Field(description="BuildSummary (status ready).")
     origin: str = Field(description="'upload' or 'demo'.")
+    visibility: Literal["private", "public"] = Field(
+        description="'public': anyone may view (demo datasets); 'private': only with a key.")
+    role: Literal["public", "view", "edit", "owner", "admin"] | None = Field(
+        default=None, description="The caller's role on this dataset.")
     created_at: str | None
     updated_at: str | None
     started_at: str | None
@@ -34,7 +40,7 @@ class DatasetOut(BaseModel):
     links: Links
 
     @classmethod
-    def of(cls, ds: Dataset) -> DatasetOut:
+    def of(cls, ds: Dataset, role: str | None = None) -> DatasetOut:
         return cls(
             id=ds.id,
             name=ds.name,
@@ -46,6 +52,8 @@ class DatasetOut(BaseModel):
             error=ds.error,
             summary=ds.summary,
             origin=ds.origin,
+            visibility=ds.visibility,  # type: ignore[arg-type]
+            role=role,  # type: ignore[arg-type]
             created_at=ds.created_at,
             updated_at=ds.updated_at,
             started_at=ds.started_at,
@@ -59,6 +67,11 @@ class DatasetOut(BaseModel):
         )
 
 
+class UploadOut(DatasetOut):
+    owner_key: str = Field(description=(
+        "The owner key, shown this once: keep it (the start page keeps it in the browser)."))
+
+
 class DatasetList(BaseModel):
     datasets: list[DatasetOut]
 
@@ -68,3 +81,40 @@ class Health(BaseModel):
     version: str
     workers: int
     building: list[str]
+
+
+class ShareOut(BaseModel):
+    id: str
+    role: Literal["view", "edit", "owner"]
+    label: str
+    created_at: str | None
+    expires_at: str | None
+    revoked_at: str | None
+    active: bool
+
+
+class ShareCreated(ShareOut):
+    key: str = Field(description="The key, shown this once.")
+    link: str = Field(description="Viewer link with the key in its fragment.")
+
+
+class ShareList(BaseModel):
+    shares: list[ShareOut]
+
+
+class ShareIn(BaseModel):
+    role: Literal["view", "edit"]
+    label: str = Field(min_length=1, max_length=200)
+    expires_in_s: int | None = Field(default=None, ge=60, le=10 * 365 * 86400)
+
+
+class SignedUrlIn(BaseModel):
+    path: str = Field(max_length=4000, description=(
+        "What to open, relative to the dataset: 'thumbnail.png?w=800&h=600&view=...' "
+        "or 'tiles/' (prefix of tileset.json and its tiles)."))
+    expires_in_s: int = Field(default=3600, ge=60, le=7 * 86400)
+
+
+class SignedUrlOut(BaseModel):
+    url: str
+    expires_at: str

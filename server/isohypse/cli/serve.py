@@ -21,6 +21,16 @@ import click
               help="Conversion worker processes [ISOHYPSE_WORKERS, 1].")
 @click.option("--no-demo", "no_demo", is_flag=True, default=False,
               help="Do not build the demo datasets at the first start [ISOHYPSE_DEMO=false].")
+@click.option("--admin-token", default=None,
+              help="Operator token that sees and manages every dataset (at least 16 characters; "
+                   "prefer the environment, a flag shows in the process list) "
+                   "[ISOHYPSE_ADMIN_TOKEN, none].")
+@click.option("--public", "public", is_flag=True, default=False,
+              help="Everything open to everyone: for one user on their own machine "
+                   "[ISOHYPSE_PUBLIC=true; default private: datasets need a key].")
+@click.option("--trusted-user-header", default=None,
+              help="Header a single sign-on proxy sets to the user's name; authors are taken "
+                   "from it [ISOHYPSE_TRUSTED_USER_HEADER, off].")
 def serve(
     host: str | None,
     port: int | None,
@@ -29,6 +39,9 @@ def serve(
     max_upload_mb: int | None,
     workers: int | None,
     no_demo: bool,
+    admin_token: str | None,
+    public: bool,
+    trusted_user_header: str | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -46,10 +59,14 @@ def serve(
         max_upload_mb=max_upload_mb,
         workers=workers,
         demo=False if no_demo else None,
+        admin_token=admin_token,
+        public=True if public else None,
+        trusted_user_header=trusted_user_header,
     )
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    mode = "public: everything open" if settings.public else "private: datasets need a key"
     click.echo(f"isohypse: serving http://{settings.host}:{settings.port}/ "
-               f"(data in {settings.data_dir})", err=True)
+               f"(data in {settings.data_dir}; {mode})", err=True)
     uvicorn.run(
         create_app(settings),
         host=settings.host,

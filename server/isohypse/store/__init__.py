@@ -12,14 +12,19 @@ from ..settings import Settings
 from .datasets import Dataset, DatasetRepository
 from .db import make_engine, migrate
 from .files import FileStore, LocalFileStore
+from .shares import Share, ShareRepository
 
-__all__ = ["Dataset", "DatasetRepository", "FileStore", "LocalFileStore", "Stores", "open_stores"]
+__all__ = [
+    "Dataset", "DatasetRepository", "FileStore", "LocalFileStore", "Share", "ShareRepository",
+    "Stores", "open_stores",
+]
 
 
 @dataclass
 class Stores:
     datasets: DatasetRepository
     files: FileStore
+    shares: ShareRepository
 
     def close(self) -> None:
         self.datasets.engine.dispose()
@@ -35,4 +40,4 @@ def open_stores(settings: Settings, *, run_migrations: bool = False, pool: bool 
     engine = make_engine(settings.resolved_database_url, pool=pool)
     if run_migrations:
         migrate(engine)
-    return Stores(datasets=DatasetRepository(engine), files=files)
+    return Stores(datasets=DatasetRepository(engine), files=files, shares=ShareRepository(engine))

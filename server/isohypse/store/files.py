@@ -24,13 +24,13 @@ from typing import Protocol
 
 from ..errors import InvalidParameter, NotFound
 
-_ID = re.compile(r"^[0-9a-f]{32}$")
+ID_RE = re.compile(r"^[0-9a-f]{32}$")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
 
 
 def check_id(dataset_id: str) -> str:
     """``dataset_id`` if it is a well-formed id (32 hex digits), else NotFound."""
-    if not _ID.match(dataset_id):
+    if not ID_RE.match(dataset_id):
         raise NotFound(f"no dataset {dataset_id!r}")
     return dataset_id
 

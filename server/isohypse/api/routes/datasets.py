@@ -7,9 +7,9 @@ import asyncio
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
-from ...store.files import check_id
+from ..access import PrincipalDep, forget_access, requires, visible_datasets
 from ..deps import ServicesDep
-from ..models import DatasetList, DatasetOut
+from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
 
 router = APIRouter(tags=["datasets"])
@@ -18,41 +18,52 @@ router = APIRouter(tags=["datasets"])
 @router.post(
     "/api/datasets",
     status_code=202,
-    response_model=DatasetOut,
-    openapi_extra=UPLOAD_OPENAPI,
+    response_model=UploadOut,
+    openapi_extra={**UPLOAD_OPENAPI, **requires("create")},
     responses={413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB"},
                422: {"description": "No file, empty file or malformed fields"}},
 )
 async def upload_dataset(request: Request, services: ServicesDep) -> JSONResponse:
-    """Upload one surface (form field ``file``); it is queued for conversion."""
+    """Upload one surface (form field ``file``); it is queued for conversion.
+
+    The answer carries the owner key, this once.
+    """
     ds = await receive_upload(request, services.stores, services.settings.max_upload_bytes)
+    _share, key = await asyncio.to_thread(
+        services.stores.shares.create, ds.id, role="owner", label="owner")
     services.jobs.wake()
-    body = DatasetOut.of(ds)
+    out = DatasetOut.of(ds, role="owner")
+    out.links.share = f"/view/{ds.id}#key={key}"
+    body = UploadOut(**out.model_dump(), owner_key=key)
     return JSONResponse(body.model_dump(), status_code=202,
-                        headers={"Location": f"/api/datasets/{ds.id}"})
+                        headers={"Location": f"/api/datasets/{ds.id}", "Cache-Control": "no-store"})
 
 
-@router.get("/api/datasets", response_model=DatasetList)
-async def list_datasets(services: ServicesDep) -> DatasetList:
-    rows = await asyncio.to_thread(services.stores.datasets.list_all)
-    return DatasetList(datasets=[DatasetOut.of(d) for d in rows])
+@router.get("/api/datasets", response_model=DatasetList, openapi_extra=requires("list"))
+async def list_datasets(services: ServicesDep, principal: PrincipalDep) -> DatasetList:
+    """The datasets the caller's keys open (all of them for the operator), newest first."""
+    rows = await asyncio.to_thread(visible_datasets, services, principal)
+    return DatasetList(datasets=[DatasetOut.of(d, role) for d, role in rows])
 
 
 @router.get("/api/datasets/{dataset_id}", response_model=DatasetOut,
-            responses={404: {"description": "No such dataset"}})
-async def get_dataset(dataset_id: str, services: ServicesDep) -> DatasetOut:
-    check_id(dataset_id)
-    return DatasetOut.of(await asyncio.to_thread(services.stores.datasets.require, dataset_id))
+            responses={404: {"description": "No such dataset"}},
+            openapi_extra=requires("view"))
+async def get_dataset(dataset_id: str, services: ServicesDep,
+                      principal: PrincipalDep) -> DatasetOut:
+    ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
+    return DatasetOut.of(ds, principal.role)
 
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204,
-               responses={404: {"description": "No such dataset"}})
+               responses={404: {"description": "No such dataset"},
+                          403: {"description": "Not the owner"}},
+               openapi_extra=requires("owner"))
 async def delete_dataset(dataset_id: str, services: ServicesDep) -> Response:
-    """Delete a dataset, its upload and its tiles; a running build is stopped."""
-    check_id(dataset_id)
+    """Delete a dataset, its upload, tiles, keys and marks; a running build is stopped."""
     repo = services.stores.datasets
-    await asyncio.to_thread(repo.require, dataset_id)
     await asyncio.to_thread(repo.delete, dataset_id)
+    forget_access(services)
     await services.jobs.cancel(dataset_id)
     services.content.forget(dataset_id)
     await asyncio.to_thread(services.stores.files.delete, dataset_id)

@@ -18,6 +18,7 @@ from fastapi.responses import StreamingResponse
 
 from ...store.datasets import TERMINAL
 from ...store.files import check_id
+from ..access import requires
 from ..deps import Services, ServicesDep
 from ..models import DatasetOut
 
@@ -61,6 +62,7 @@ async def _stream(services: Services, dataset_id: str) -> AsyncIterator[str]:
     responses={200: {"content": {"text/event-stream": {}},
                      "description": "Events `progress`, then `ready` or `failed`"},
                404: {"description": "No such dataset"}},
+    openapi_extra=requires("view"),
 )
 async def dataset_events(dataset_id: str, services: ServicesDep) -> StreamingResponse:
     check_id(dataset_id)

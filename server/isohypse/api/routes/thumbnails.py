@@ -19,6 +19,7 @@ from fastapi import APIRouter, Query, Request, Response
 from ...errors import Conflict, NotFound
 from ...render.cache import PngCache
 from ...store.files import check_id
+from ..access import requires
 from ..deps import Services, ServicesDep
 
 if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
@@ -52,6 +53,7 @@ def render_service(services: Services) -> RenderService:
                409: {"description": "Dataset not ready"},
                413: {"description": "Too many renders queued"},
                422: {"description": "Size over 4096 or malformed view state (reason in detail)"}},
+    openapi_extra=requires("view"),
 )
 async def thumbnail(
     dataset_id: str,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
+from ..access import requires
 from ..content import IMMUTABLE, respond
 from ..deps import ServicesDep
 
@@ -22,6 +23,7 @@ router = APIRouter(tags=["tiles"])
                304: {"description": "Not modified"},
                404: {"description": "No such dataset or file"},
                409: {"description": "Dataset not ready"}},
+    openapi_extra=requires("view"),
 )
 async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep) -> Response:
     entry = await services.content.tile(dataset_id, path)
@@ -29,4 +31,4 @@ async def tile(dataset_id: str, path: str, request: Request, services: ServicesD
 
 
 router.add_api_route("/tiles/{dataset_id}/{path:path}", tile, methods=["HEAD"],
-                     include_in_schema=False)
+                     include_in_schema=False, openapi_extra=requires("view"))

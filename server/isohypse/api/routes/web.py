@@ -10,6 +10,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, Response
 
 from ...errors import NotFound
+from ..access import requires
 from ..content import IMMUTABLE, REVALIDATE, respond
 from ..deps import Services, ServicesDep
 
@@ -25,24 +26,24 @@ async def _page(services: Services, request: Request, name: str) -> Response:
     return respond(request, entry, REVALIDATE)
 
 
-@router.api_route("/", methods=["GET", "HEAD"])
+@router.api_route("/", methods=["GET", "HEAD"], openapi_extra=requires("public"))
 async def start_page(request: Request, services: ServicesDep) -> Response:
     return await _page(services, request, "index.html")
 
 
-@router.api_route("/view/{dataset_id}", methods=["GET", "HEAD"])
+@router.api_route("/view/{dataset_id}", methods=["GET", "HEAD"], openapi_extra=requires("public"))
 async def viewer_page(dataset_id: str, request: Request, services: ServicesDep) -> Response:
     # Served for any id: the page itself reports a missing dataset.
     return await _page(services, request, "view.html")
 
 
-@router.api_route("/assets/{path:path}", methods=["GET", "HEAD"])
+@router.api_route("/assets/{path:path}", methods=["GET", "HEAD"], openapi_extra=requires("public"))
 async def asset(path: str, request: Request, services: ServicesDep) -> Response:
     entry = await services.content.local_file(services.settings.web_dir / "assets", path)
     return respond(request, entry, IMMUTABLE)
 
 
-@router.api_route("/{name}", methods=["GET", "HEAD"])
+@router.api_route("/{name}", methods=["GET", "HEAD"], openapi_extra=requires("public"))
 async def top_level_file(name: str, request: Request, services: ServicesDep) -> Response:
     """Files Vite copies from ``web/public`` to the top of ``web/dist`` (favicon...)."""
     if name.endswith(".html"):
