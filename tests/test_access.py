@@ -276,3 +276,28 @@ def test_trusted_user_header_and_display_names(tmp_path: Path) -> None:
     sso = {"trusted_user_header": "X-Remote-User"}
     assert name_of({"X-Remote-User": "maria", "X-Isohypse-User": "mallory"}, **sso) == "maria"
     assert name_of({"X-Isohypse-User": "mallory"}, **sso) == "anonymous"
+
+
+def test_cli_share_prints_a_working_link(private_server: ServerProcess, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    base = private_server.base
+    up = upload(base, write_grid(tmp_path / "cli.asc", 8), name="cli")
+    cmd = [sys.executable, "-m", "isohypse", "share", up["id"], "--edit", "--label", "field team",
+           "--expires-in", "7d", "--data-dir", str(private_server.data_dir), "--base-url", base]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    link = done.stdout.strip()
+    assert link.startswith(f"{base}/view/{up['id']}#key=ihk_")
+    key = link.split("#key=", 1)[1]
+    got = httpx.get(f"{base}/api/datasets/{up['id']}", headers=bearer(key)).json()
+    assert got["role"] == "edit"
+    assert "field team" in done.stderr and key not in done.stderr
+    for bad in (["nothex", "--label", "x"], [uuid.uuid4().hex, "--label", "x"],
+                [up["id"], "--label", "x", "--expires-in", "soon"]):
+        done = subprocess.run([sys.executable, "-m", "isohypse", "share", *bad, "--data-dir",
+                               str(private_server.data_dir)], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+        assert "Traceback" not in done.stderr
