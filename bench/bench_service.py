@@ -100,8 +100,11 @@ def cli_build(mesh: Path, out: Path) -> tuple[float, float]:
     return wall, float(m.group(1)) if m else float("nan")
 
 
-def service_build(srv: Server, mesh: Path) -> tuple[float, float, str, list[float]]:
-    """(upload-to-ready seconds, build() seconds, dataset id, health latencies in ms)."""
+def service_build(srv: Server, mesh: Path) -> tuple[float, float, str, str, list[float]]:
+    """(upload-to-ready seconds, build() seconds, dataset id, owner key, health latencies in ms).
+
+    The server runs as users run it: private, so every request carries the owner key.
+    """
     latencies: list[float] = []
     stop = threading.Event()
 
@@ -118,11 +121,13 @@ def service_build(srv: Server, mesh: Path) -> tuple[float, float, str, list[floa
         r = httpx.post(f"{srv.base}/api/datasets", files={"file": (mesh.name, fh)}, timeout=600)
     r.raise_for_status()
     dataset_id = r.json()["id"]
+    key = r.json()["owner_key"]
     poller = threading.Thread(target=poll_health, daemon=True)
     poller.start()
     final: dict = {}
     name = ""
-    with httpx.stream("GET", f"{srv.base}/api/datasets/{dataset_id}/events", timeout=600) as ev:
+    with httpx.stream("GET", f"{srv.base}/api/datasets/{dataset_id}/events", timeout=600,
+                      headers=auth(key)) as ev:
         for line in ev.iter_lines():
             if line.startswith("event:"):
                 name = line[6:].strip()
@@ -133,11 +138,15 @@ def service_build(srv: Server, mesh: Path) -> tuple[float, float, str, list[floa
     poller.join()
     if final.get("status") != "ready":
         raise SystemExit(f"service build failed: {final}")
-    return elapsed, float(final["summary"]["seconds"]), dataset_id, latencies
+    return elapsed, float(final["summary"]["seconds"]), dataset_id, key, latencies
 
 
-def tile_paths(srv: Server, dataset_id: str) -> list[str]:
-    tileset = httpx.get(f"{srv.base}/tiles/{dataset_id}/tileset.json").json()
+def auth(key: str) -> dict[str, str]:
+    return {"Authorization": f"Bearer {key}"}
+
+
+def tile_paths(srv: Server, dataset_id: str, key: str) -> list[str]:
+    tileset = httpx.get(f"{srv.base}/tiles/{dataset_id}/tileset.json", headers=auth(key)).json()
     paths = [f"/tiles/{dataset_id}/tileset.json"]
 
     def walk(tile: dict) -> None:
@@ -149,7 +158,7 @@ def tile_paths(srv: Server, dataset_id: str) -> list[str]:
     walk(tileset["root"])
     with httpx.Client(base_url=srv.base) as c:  # warm the server's cache
         for p in paths:
-            c.get(p, headers={"Accept-Encoding": "gzip"}).raise_for_status()
+            c.get(p, headers={"Accept-Encoding": "gzip", **auth(key)}).raise_for_status()
     return paths
 
 
@@ -158,7 +167,7 @@ paths = {%s}
 i = 0
 request = function()
   i = i %% #paths + 1
-  return wrk.format("GET", paths[i], {["Accept-Encoding"] = "gzip"})
+  return wrk.format("GET", paths[i], {["Accept-Encoding"] = "gzip", ["Authorization"] = %s})
 end
 """
 
@@ -170,9 +179,9 @@ def _ms(text: str) -> float:
     return value / 1000 if unit == "us" else value * 1000 if unit == "s" else value
 
 
-def load_wrk(base: str, paths: list[str], seconds: int) -> dict:
+def load_wrk(base: str, paths: list[str], seconds: int, key: str) -> dict:
     with tempfile.NamedTemporaryFile("w", suffix=".lua", delete=False) as fh:
-        fh.write(WRK_LUA % ", ".join(json.dumps(p) for p in paths))
+        fh.write(WRK_LUA % (", ".join(json.dumps(p) for p in paths), json.dumps(f"Bearer {key}")))
         script = fh.name
     try:
         res = subprocess.run(["wrk", "-t2", "-c64", f"-d{seconds}s", "--latency", "-s", script,
@@ -193,7 +202,8 @@ def load_wrk(base: str, paths: list[str], seconds: int) -> dict:
             "errors": errors}
 
 
-async def _load_python(base: str, paths: list[str], seconds: int, conns: int = 64) -> dict:
+async def _load_python(base: str, paths: list[str], seconds: int, key: str,
+                       conns: int = 64) -> dict:
     latencies: list[float] = []
     errors = 0
     end = time.perf_counter() + seconds
@@ -207,7 +217,7 @@ async def _load_python(base: str, paths: list[str], seconds: int, conns: int = 6
                 i = (i + 1) % len(paths)
                 t = time.perf_counter()
                 try:
-                    r = await client.get(paths[i], headers={"Accept-Encoding": "gzip"})
+                    r = await client.get(paths[i], headers={"Accept-Encoding": "gzip", **auth(key)})
                     if r.status_code != 200:
                         errors += 1
                 except httpx.HTTPError:
@@ -236,12 +246,12 @@ def main() -> None:
     srv = Server(work / "data")
     try:
         cli_walls, cli_builds, svc_walls, svc_builds, health = [], [], [], [], []
-        dataset_id = ""
+        dataset_id, key = "", ""
         for _ in range(args.runs):
             wall, inner = cli_build(mesh, work / "cli-out")
             cli_walls.append(wall)
             cli_builds.append(inner)
-            wall, inner, dataset_id, lat = service_build(srv, mesh)
+            wall, inner, dataset_id, key, lat = service_build(srv, mesh)
             svc_walls.append(wall)
             svc_builds.append(inner)
             health += lat
@@ -268,11 +278,11 @@ def main() -> None:
             print(f"\n`/api/health` while building: {len(health)} requests, median "
                   f"{health[len(health) // 2]:.1f} ms, max {health[-1]:.1f} ms\n")
 
-        paths = tile_paths(srv, dataset_id)
+        paths = tile_paths(srv, dataset_id, key)
         if args.python_load or shutil.which("wrk") is None:
-            result = asyncio.run(_load_python(srv.base, paths, args.seconds))
+            result = asyncio.run(_load_python(srv.base, paths, args.seconds, key))
         else:
-            result = load_wrk(srv.base, paths, args.seconds)
+            result = load_wrk(srv.base, paths, args.seconds, key)
         print(f"Cached tile GETs ({len(paths)} URLs cycled, {args.seconds} s, loopback)\n")
         print("| load tool | req/s | p50 ms | p99 ms | requests | errors |")
         print("|---|---|---|---|---|---|")
