@@ -132,7 +132,10 @@ def test_private_by_default_and_keys(private_server: ServerProcess, tmp_path: Pa
     mine = httpx.get(f"{base}/api/datasets", headers={"X-Isohypse-Key": f"{owner},junk"}).json()
     assert [(d["id"], d["role"]) for d in mine["datasets"]] == [(ds, "owner")]
     assert "owner_key" not in httpx.get(f"{base}/api/datasets/{ds}", headers=bearer(owner)).json()
-    assert httpx.get(f"{base}/tiles/{ds}/tileset.json", headers=bearer(owner)).status_code == 200
+    tiles = httpx.get(f"{base}/tiles/{ds}/tileset.json", headers=bearer(owner))
+    assert tiles.status_code == 200
+    # a shared cache must not keep what only a key opens
+    assert tiles.headers["cache-control"].startswith("private")
 
     view = share(base, ds, owner, "view")
     assert view["link"] == f"/view/{ds}#key={view['key']}"

@@ -24,6 +24,9 @@ from ..store import Stores
 from ..store.files import check_id, safe_relpath
 
 IMMUTABLE = "public, max-age=31536000, immutable"
+#: The same for a private dataset: a shared cache (proxy, CDN) must not keep
+#: what only a key opens, since "public" would let it answer anyone.
+IMMUTABLE_PRIVATE = "private, max-age=31536000, immutable"
 REVALIDATE = "no-cache"
 
 CONTENT_TYPES = {

@@ -19,7 +19,7 @@ from fastapi import APIRouter, Query, Request, Response
 from ...errors import Conflict, NotFound
 from ...render.cache import PngCache
 from ...store.files import check_id
-from ..access import requires
+from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
 
 if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
@@ -59,6 +59,7 @@ async def thumbnail(
     dataset_id: str,
     request: Request,
     services: ServicesDep,
+    principal: PrincipalDep,
     w: int = Query(320, description="width in pixels, 1..4096"),
     h: int = Query(240, description="height in pixels, 1..4096"),
     view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...)"),
@@ -75,7 +76,8 @@ async def thumbnail(
     cache = PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails")
     key = svc.key(job, dataset_id)
     etag = f'"{key[:32]}"'
-    headers = {"ETag": etag, "Cache-Control": "public, max-age=300"}
+    shared = "public" if principal.role == "public" else "private"
+    headers = {"ETag": etag, "Cache-Control": f"{shared}, max-age=300"}
     if request.headers.get("if-none-match") == etag:
         return Response(status_code=304, headers=headers)
     png = await asyncio.to_thread(cache.get, key)

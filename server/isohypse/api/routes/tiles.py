@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
-from ..access import requires
-from ..content import IMMUTABLE, respond
+from ..access import PrincipalDep, requires
+from ..content import IMMUTABLE, IMMUTABLE_PRIVATE, respond
 from ..deps import ServicesDep
 
 router = APIRouter(tags=["tiles"])
@@ -25,9 +25,10 @@ router = APIRouter(tags=["tiles"])
                409: {"description": "Dataset not ready"}},
     openapi_extra=requires("view"),
 )
-async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep) -> Response:
+async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep,
+               principal: PrincipalDep) -> Response:
     entry = await services.content.tile(dataset_id, path)
-    return respond(request, entry, IMMUTABLE)
+    return respond(request, entry, IMMUTABLE if principal.role == "public" else IMMUTABLE_PRIVATE)
 
 
 router.add_api_route("/tiles/{dataset_id}/{path:path}", tile, methods=["HEAD"],
