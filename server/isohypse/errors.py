@@ -6,6 +6,10 @@ the CLI maps them all to exit code 2. Anything else is a bug and may show a
 traceback.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 
 class IsohypseError(Exception):
     """Base of all errors caused by input, configuration or requests."""
@@ -32,7 +36,15 @@ class Forbidden(IsohypseError):
 
 
 class Conflict(IsohypseError):
-    """The request does not fit the current state (e.g. dataset not ready)."""
+    """The request does not fit the current state (e.g. dataset not ready).
+
+    ``current`` is the record as stored when a write named a stale version
+    (the API answers it beside the message, so the client can show both).
+    """
+
+    def __init__(self, message: str = "", *, current: dict[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.current = current
 
 
 class InvalidParameter(IsohypseError):

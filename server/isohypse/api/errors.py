@@ -42,8 +42,11 @@ def status_for(exc: IsohypseError) -> int:
 
 
 def error_response(exc: IsohypseError) -> JSONResponse:
+    body: dict[str, object] = {"detail": str(exc) or type(exc).__name__, "error": type(exc).__name__}
+    if isinstance(exc, Conflict) and exc.current is not None:
+        body["current"] = exc.current
     return JSONResponse(
-        {"detail": str(exc) or type(exc).__name__, "error": type(exc).__name__},
+        body,
         status_code=status_for(exc),
         headers={"Cache-Control": "no-store"},
     )

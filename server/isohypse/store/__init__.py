@@ -9,14 +9,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..settings import Settings
+from .annotations import AnnotationRepository
 from .datasets import Dataset, DatasetRepository
 from .db import make_engine, migrate
 from .files import FileStore, LocalFileStore
 from .shares import Share, ShareRepository
 
 __all__ = [
-    "Dataset", "DatasetRepository", "FileStore", "LocalFileStore", "Share", "ShareRepository",
-    "Stores", "open_stores",
+    "AnnotationRepository", "Dataset", "DatasetRepository", "FileStore", "LocalFileStore",
+    "Share", "ShareRepository", "Stores", "open_stores",
 ]
 
 
@@ -25,6 +26,7 @@ class Stores:
     datasets: DatasetRepository
     files: FileStore
     shares: ShareRepository
+    annotations: AnnotationRepository
 
     def close(self) -> None:
         self.datasets.engine.dispose()
@@ -40,4 +42,5 @@ def open_stores(settings: Settings, *, run_migrations: bool = False, pool: bool 
     engine = make_engine(settings.resolved_database_url, pool=pool)
     if run_migrations:
         migrate(engine)
-    return Stores(datasets=DatasetRepository(engine), files=files, shares=ShareRepository(engine))
+    return Stores(datasets=DatasetRepository(engine), files=files, shares=ShareRepository(engine),
+                  annotations=AnnotationRepository(engine))
