@@ -25,7 +25,8 @@ from . import errors
 from .access import authorize
 from .content import ContentCache
 from .deps import Services
-from .routes import datasets, events, health, shares, thumbnails, tiles, web
+from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
+from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
 
 log = logging.getLogger("isohypse.api")
 
@@ -37,6 +38,9 @@ ROUTERS = [
     events.router,
     tiles.router,
     thumbnails.router,
+    annotation_routes.router,
+    views.router,
+    changes.router,
     web.router,
 ]
 

@@ -47,7 +47,17 @@ def _now() -> datetime:
 def _iso(value: datetime) -> str:
     if value.tzinfo is None:  # SQLite hands back naive datetimes; they were UTC
         value = value.replace(tzinfo=UTC)
-    return value.isoformat()
+    return value.astimezone(UTC).isoformat()
+
+
+def _parse_time(value: Any) -> datetime | None:
+    if not isinstance(value, str):
+        return None
+    try:
+        t = datetime.fromisoformat(value)
+    except ValueError:
+        return None
+    return (t if t.tzinfo else t.replace(tzinfo=UTC)).astimezone(UTC)
 
 
 def _new_id() -> str:
@@ -297,17 +307,26 @@ class AnnotationRepository:
         return self.create_marks(dataset_id, [mark], author=author, share_id=share_id)[0]
 
     def create_marks(self, dataset_id: str, marks: Sequence[MarkIn], *, author: str,
-                     share_id: str | None = None) -> list[Mark]:
-        """Store several marks in one transaction (a GeoJSON import): all or none."""
+                     share_id: str | None = None,
+                     provenance: Sequence[dict[str, Any]] | None = None) -> list[Mark]:
+        """Store several marks in one transaction (a GeoJSON import): all or none.
+
+        ``provenance[i]`` may give mark ``i`` the ``author``, ``created_at`` and
+        ``updated_at`` (ISO 8601) an imported file recorded; the change log
+        still names ``author``, who imported it.
+        """
         out: list[Mark] = []
         with self._write(dataset_id) as s:
             now = _now()
-            for m in marks:
+            for i, m in enumerate(marks):
+                given = provenance[i] if provenance is not None else {}
+                created = _parse_time(given.get("created_at")) or now
                 row = AnnotationRow(
                     id=_new_id(), dataset_id=dataset_id, kind=m.kind, coordinates=m.coordinates,
                     title=m.title, note=m.note, category=m.category, properties=m.properties,
-                    author=_author(author), share_id=share_id, created_at=now, updated_at=now,
-                    version=1,
+                    author=_author(given.get("author") or author), share_id=share_id,
+                    created_at=created,
+                    updated_at=_parse_time(given.get("updated_at")) or created, version=1,
                 )
                 s.add(row)
                 mark = Mark.from_row(row)
