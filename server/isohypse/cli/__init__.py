@@ -22,6 +22,7 @@ COMMANDS = {
     "serve": "isohypse.cli.serve:serve",
     "render": "isohypse.cli.render:render",
     "share": "isohypse.cli.share:share",
+    "annotations": "isohypse.cli.annotations:annotations_group",
 }
 
 
