@@ -284,8 +284,9 @@ def test_two_editors_of_one_mark(repos: tuple[DatasetRepository, AnnotationRepos
         outcome: dict[str, object] = {}
         start = threading.Barrier(2)
 
-        def edit(who: str, mark_id: str = m.id, out: dict[str, object] = outcome) -> None:
-            start.wait(30)
+        def edit(who: str, mark_id: str = m.id, out: dict[str, object] = outcome,
+                 gate: threading.Barrier = start) -> None:
+            gate.wait(30)
             try:
                 out[who] = repo.update_mark(ds, mark_id, 1, {"note": f"by {who}"}, author=who)
             except Conflict as exc:

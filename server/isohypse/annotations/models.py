@@ -224,7 +224,10 @@ def one_line(exc: ValidationError) -> str:
     msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
     if err.get("type") == "json_invalid":
         return f"body is not valid JSON ({err.get('ctx', {}).get('error', 'malformed')})"
-    return f"{where}: {msg}" if where else f"body: {msg}"
+    if where:
+        return f"{where}: {msg}"
+    # A check of the whole mark (kind against vertex count) speaks for itself.
+    return msg if err.get("type") == "value_error" else f"body: {msg}"
 
 
 def parse_value(model: type[M], value: Any) -> M:
