@@ -1,0 +1,209 @@
+"""Live changes: how fast a change reaches 100 open viewers, and what it costs the database.
+
+    .venv/bin/python bench/bench_collab.py [--viewers 100] [--changes 50] [--gap-ms 100]
+
+A real ``isohypse serve --public`` on loopback (SQLite in a temporary data
+directory). ``--viewers`` clients stream ``/api/datasets/{id}/changes`` of one
+dataset; one writer makes ``--changes`` marks, one every ``--gap-ms``
+(``spaced``), then the same number back to back (``burst``). For each
+change and viewer the delivery time is measured from the moment the write's
+HTTP answer reached the writer ("ack") and from the moment the request was
+sent ("sent") to the moment that viewer parsed the event. Viewers and the
+writer run in this one process, on the same cores as the server, so the
+figures include the client side's scheduling.
+
+The query rate is the change hub's own count of change-log reads (it logs
+``change hub: {...}`` when the server stops), over the time the streams were
+open; runs with 1 and with ``--viewers`` viewers show that it does not grow
+with the viewers.
+
+Prints one markdown table, for BENCHMARKS.md ("Collaboration").
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import re
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+ISOHYPSE = [sys.executable, "-m", "isohypse"]
+MAX_VIEWERS = 500
+MAX_CHANGES = 1000
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    """``isohypse serve --public`` on a free loopback port, its log in a file."""
+
+    def __init__(self, root: Path) -> None:
+        self.port = free_port()
+        self.base = f"http://127.0.0.1:{self.port}"
+        self.log = root / f"server-{self.port}.log"
+        self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(
+            [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
+             "--data-dir", str(root / "data"), "--no-demo", "--public", "--workers", "1"],
+            cwd=REPO, stdout=self._fh, stderr=subprocess.STDOUT, start_new_session=True)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{self.base}/api/health", timeout=1).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        self.stop()
+        raise SystemExit(f"server did not start:\n{self.log.read_text()[-2000:]}")
+
+    def stop(self) -> dict[str, Any] | None:
+        """Stop the server; the hub's statistics from its log (None if it logged none)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._fh.close()
+        found = re.findall(r"change hub: (\{.*\})", self.log.read_text(errors="replace"))
+        return json.loads(found[-1]) if found else None
+
+
+def dataset(base: str, root: Path) -> str:
+    n = 16
+    rows = "\n".join(" ".join(f"{(i * j) % 7:.1f}" for j in range(n)) for i in range(n))
+    grid = root / "grid.asc"
+    grid.write_text(f"ncols {n}\nnrows {n}\nxllcorner 0\nyllcorner 0\ncellsize 10\n{rows}\n")
+    with open(grid, "rb") as fh:
+        r = httpx.post(f"{base}/api/datasets", files={"file": (grid.name, fh)}, timeout=60)
+    r.raise_for_status()
+    return str(r.json()["id"])
+
+
+async def viewer(client: httpx.AsyncClient, url: str, received: dict[str, float],
+                 hello: list[int]) -> None:
+    """Stream one viewer's events; ``received[mark id]`` = when its ``mark.created`` was parsed."""
+    async with client.stream("GET", url) as r:
+        r.raise_for_status()
+        event, data = None, ""
+        async for line in r.aiter_lines():
+            if line.startswith("event:"):
+                event = line[6:].strip()
+            elif line.startswith("data:"):
+                data = line[5:].strip()
+            elif line == "":
+                if event == "hello":
+                    hello.append(1)
+                elif event == "change":
+                    received[json.loads(data)["id"]] = time.perf_counter()
+                event, data = None, ""
+
+
+async def run(base: str, ds: str, viewers: int, changes: int, gap_s: float) -> dict[str, Any]:
+    api = f"{base}/api/datasets/{ds}"
+    limits = httpx.Limits(max_connections=viewers + 10, max_keepalive_connections=viewers + 10)
+    got: list[dict[str, float]] = [{} for _ in range(viewers)]
+    hellos: list[int] = []
+    writes: list[tuple[str, str, float, float]] = []  # (mode, mark id, sent, ack)
+    opened = time.perf_counter()
+    async with httpx.AsyncClient(limits=limits, timeout=httpx.Timeout(30, read=None)) as vc, \
+            httpx.AsyncClient(timeout=30) as wc:
+        tasks = [asyncio.create_task(viewer(vc, f"{api}/changes", got[i], hellos))
+                 for i in range(viewers)]
+        deadline = time.monotonic() + 60
+        while len(hellos) < viewers and time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
+        if len(hellos) < viewers:
+            raise SystemExit(f"only {len(hellos)} of {viewers} viewers connected")
+        for mode, gap in (("spaced", gap_s), ("burst", 0.0)):
+            for i in range(changes):
+                sent = time.perf_counter()
+                r = await wc.post(f"{api}/annotations", json={
+                    "kind": "point", "coordinates": [[i, i, 0.0]], "title": f"{mode} {i}"})
+                ack = time.perf_counter()
+                r.raise_for_status()
+                writes.append((mode, r.json()["id"], sent, ack))
+                if gap:
+                    await asyncio.sleep(gap)
+        wait_until = time.monotonic() + 30
+        while time.monotonic() < wait_until and min(len(g) for g in got) < len(writes):
+            await asyncio.sleep(0.05)
+        streamed = time.perf_counter() - opened
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+    out: dict[str, Any] = {"streamed_s": streamed, "missing": 0}
+    for mode in ("spaced", "burst"):
+        ack_ms, sent_ms = [], []
+        for m, mark_id, sent, ack in writes:
+            if m != mode:
+                continue
+            for g in got:
+                t = g.get(mark_id)
+                if t is None:
+                    out["missing"] += 1
+                    continue
+                ack_ms.append((t - ack) * 1000)
+                sent_ms.append((t - sent) * 1000)
+        out[mode] = {"ack": ack_ms, "sent": sent_ms}
+    return out
+
+
+def pct(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, max(0, int(round(q * (len(s) - 1)))))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--viewers", type=int, default=100)
+    ap.add_argument("--changes", type=int, default=50, help="changes per mode (spaced, burst)")
+    ap.add_argument("--gap-ms", type=float, default=100.0)
+    args = ap.parse_args()
+    viewers = max(1, min(MAX_VIEWERS, args.viewers))
+    changes = max(1, min(MAX_CHANGES, args.changes))
+    rows = []
+    for n in sorted({1, viewers}):
+        with tempfile.TemporaryDirectory(prefix="isohypse-bench-collab-") as tmp:
+            root = Path(tmp)
+            srv = Server(root)
+            try:
+                ds = dataset(srv.base, root)
+                result = asyncio.run(run(srv.base, ds, n, changes, args.gap_ms / 1000))
+            finally:
+                stats = srv.stop()
+        polls = stats["polls"] if stats else float("nan")
+        rate = polls / result["streamed_s"] if stats else float("nan")
+        for mode in ("spaced", "burst"):
+            ack, sent = result[mode]["ack"], result[mode]["sent"]
+            rows.append((n, mode, len(sent), statistics.median(ack), pct(ack, 0.99), max(ack),
+                         statistics.median(sent), pct(sent, 0.99), rate, result["missing"]))
+    print(f"\nLive changes: {changes} marks per mode (spaced: one every {args.gap_ms:g} ms; "
+          "burst: back to back), SQLite, loopback\n")
+    print("| viewers | mode | deliveries | ack->event median ms | p99 ms | max ms "
+          "| sent->event median ms | p99 ms | change-log queries/s | missing |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for n, mode, count, med, p99, mx, smed, sp99, rate, missing in rows:
+        print(f"| {n} | {mode} | {count:,} | {med:.1f} | {p99:.1f} | {mx:.1f} | {smed:.1f} "
+              f"| {sp99:.1f} | {rate:.1f} | {missing} |")
+
+
+if __name__ == "__main__":
+    main()
