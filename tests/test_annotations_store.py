@@ -348,3 +348,34 @@ def test_limits_of_the_schema() -> None:
         parse_body(ViewIn, b'{"name": "n", "state": "camera please"}')
     with pytest.raises(InvalidParameter, match="not valid JSON"):
         parse_body(ViewIn, b'{"name": ')
+
+
+def test_api_on_postgres(tmp_path: Path, postgres_url: str) -> None:
+    """Marks through the app over PostgreSQL, text it cannot hold refused in one line."""
+    import httpx
+
+    from service_support import run_with_client, test_settings
+
+    settings = test_settings(tmp_path, database_url=postgres_url)
+
+    async def check(c: httpx.AsyncClient, app: object) -> None:
+        stores = app.state.services.stores  # type: ignore[attr-defined]
+        ds = _dataset(stores.datasets)
+        base = f"/api/datasets/{ds}/annotations"
+        body = {"kind": "polygon", "title": "marsh ✓", "coordinates": POLYGON["coordinates"],
+                "properties": {"nul inside json": "a\u0000b", "n": [1, 2.5]}}
+        r = await c.post(base, json=body)
+        assert r.status_code == 201, r.text
+        m = r.json()
+        assert m["properties"] == body["properties"] and m["title"] == "marsh ✓"
+        r = await c.post(base, json={**body, "title": "a\u0000b"})
+        assert r.status_code == 422 and r.json()["detail"] == "title: must not contain NUL characters"
+        assert (await c.patch(f"{base}/{m['id']}", json={"version": 1, "note": "x"})).status_code == 200
+        r = await c.patch(f"{base}/{m['id']}", json={"version": 1, "note": "y"})
+        assert r.status_code == 409 and r.json()["current"]["note"] == "x"
+        listed = (await c.get(base)).json()
+        assert [a["id"] for a in listed["annotations"]] == [m["id"]] and listed["seq"] > 0
+        assert (await c.delete(f"/api/datasets/{ds}")).status_code == 204
+        assert stores.annotations.list_marks(ds) == []
+
+    run_with_client(settings, check)
