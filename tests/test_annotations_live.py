@@ -270,3 +270,73 @@ def test_hub_drops_a_slow_viewer_and_keeps_the_others(tmp_path: Path) -> None:
 
     asyncio.run(main())
     engine.dispose()
+
+
+def test_hub_ends_streams_of_revoked_keys(tmp_path: Path) -> None:
+    engine = make_engine(f"sqlite:///{tmp_path / 'hub.db'}")
+    migrate(engine)
+    datasets, repo = DatasetRepository(engine), AnnotationRepository(engine)
+    ds = uuid.uuid4().hex
+    datasets.create(ds, name="d", filename="d.asc", size_bytes=1)
+    active = {"s-view", "s-edit"}
+    asked: list[list[str]] = []
+
+    def active_shares(hashes: list[str]) -> set[str]:
+        asked.append(hashes)
+        return set(active)
+
+    async def main() -> None:
+        hub = ChangeHub(repo, poll_s=0.05, recheck_s=0.1, active_shares=active_shares)
+        view = hub.stream(ds, share_id="s-view", key_hashes=("h-view",))
+        edit = hub.stream(ds, share_id="s-edit", key_hashes=("h-edit", "h-other"))
+        operator = hub.stream(ds)  # no key: the operator or a public dataset, never rechecked
+        for s in (view, edit, operator):
+            await anext(s)
+            await anext(s)
+        active.discard("s-view")
+        assert [t async for t in view] == [], "the revoked key's stream ends"
+        assert sorted(asked[-1]) == ["h-edit", "h-other", "h-view"], "one query for every stream"
+        await asyncio.to_thread(repo.create_mark, ds, MarkIn.model_validate(POINT), author="w")
+        assert (await asyncio.wait_for(anext(edit), 10)).startswith("id:")
+        assert (await asyncio.wait_for(anext(operator), 10)).startswith("id:")
+        await hub.close()
+        assert [t async for t in edit] == [] and [t async for t in operator] == []
+
+    asyncio.run(main())
+    engine.dispose()
+
+
+def test_revoked_link_stops_streaming(tmp_path: Path) -> None:
+    """Private server: a view link streams; revoked, its stream ends and a reconnect is 404."""
+    web = tmp_path / "web"
+    (web / "assets").mkdir(parents=True)
+    (web / "view.html").write_text("<!doctype html><title>viewer</title>")
+    (web / "index.html").write_text("<!doctype html><title>start</title>")
+    srv = ServerProcess(tmp_path / "data", free_port(), extra=["--no-demo"], private=True,
+                        env={"ISOHYPSE_WEB_DIR": str(web)})
+    try:
+        base = srv.base
+        n = 6
+        grid = tmp_path / "g.asc"
+        grid.write_text(f"ncols {n}\nnrows {n}\nxllcorner 0\nyllcorner 0\ncellsize 10\n"
+                        + "\n".join(" ".join("1.0" for _ in range(n)) for _ in range(n)) + "\n")
+        with open(grid, "rb") as fh:
+            up = httpx.post(f"{base}/api/datasets", files={"file": (grid.name, fh)}).json()
+        ds, owner = up["id"], up["owner_key"]
+        api = f"{base}/api/datasets/{ds}"
+        auth = {"Authorization": f"Bearer {owner}"}
+        view = httpx.post(f"{api}/shares", headers=auth, json={"role": "view", "label": "look"}).json()
+        assert httpx.get(f"{api}/changes").status_code == 404, "no key: as if it did not exist"
+        s = Stream(f"{api}/changes", {"Authorization": f"Bearer {view['key']}"})
+        try:
+            assert s.next()[0] == "hello" and s.status == 200
+            assert httpx.post(f"{api}/annotations", headers=auth, json=POINT).status_code == 201
+            assert s.changes(1)[0]["kind"] == "mark.created"
+            assert httpx.delete(f"{api}/shares/{view['id']}", headers=auth).status_code == 204
+            assert s.ended.wait(20), "the stream of a revoked link must end"
+            again = httpx.get(f"{api}/changes", headers={"Authorization": f"Bearer {view['key']}"})
+            assert again.status_code == 404
+        finally:
+            s.close()
+    finally:
+        srv.stop()

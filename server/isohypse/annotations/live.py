@@ -10,6 +10,11 @@ ends) rather than holding up the others, and its browser reconnects with
 
 Writes of other processes sharing the database (another server) are seen at
 the next tick, since the table, not this process, is the source of truth.
+
+A stream opened with a key is ended when that key is revoked or expires:
+every ``recheck_s`` the hub asks, in one query for all streams, which of
+their keys are still active (a reconnect then gets 404, as every request of
+a revoked key does).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import contextlib
 import json
 import logging
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -31,6 +36,9 @@ log = logging.getLogger("isohypse.annotations")
 #: Queue items besides ``(seq, event text)``.
 _DELETED = "deleted"
 _CLOSED = "closed"
+
+#: ``active_shares(key hashes) -> ids of the shares among them still active``.
+ActiveShares = Callable[[list[str]], set[str]]
 
 
 def sse(event: str, data: dict[str, Any], event_id: int | None = None) -> str:
@@ -48,6 +56,8 @@ def change_event(change: Change) -> str:
 class _Subscriber:
     queue: asyncio.Queue[tuple[int, str] | str]
     dropped: bool = False
+    share_id: str | None = None  # the key it streams with; None: operator or public dataset
+    key_hashes: tuple[str, ...] = ()
 
 
 @dataclass(eq=False)
@@ -73,11 +83,20 @@ class ChangeHub:
         Idle time after which a stream sends a comment (proxies close silent streams).
     batch : int
         Most changes read per query.
+    active_shares : callable, optional
+        Which keys are still active (see :data:`ActiveShares`); streams of
+        keys not among them end. None: streams are never rechecked.
+    recheck_s : float
+        How often keys of open streams are rechecked.
     """
 
     def __init__(self, repo: AnnotationRepository, *, poll_s: float = 0.2, queue_size: int = 512,
-                 keepalive_s: float = 15.0, batch: int = 1000) -> None:
+                 keepalive_s: float = 15.0, batch: int = 1000,
+                 active_shares: ActiveShares | None = None, recheck_s: float = 2.0) -> None:
         self.repo = repo
+        self.active_shares = active_shares
+        self.recheck_s = recheck_s
+        self._checked = time.monotonic()
         self.poll_s = poll_s
         self.queue_size = queue_size
         self.keepalive_s = keepalive_s
@@ -127,9 +146,30 @@ class ChangeHub:
                     gone = self._channels.pop(dataset_id, None)
                     if gone is not None:
                         self._fan_out(gone, _DELETED)
+            if self.active_shares is not None and time.monotonic() - self._checked >= self.recheck_s:
+                await self._recheck_keys(self.active_shares)
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(self.poll_s):
                     await self._wake.wait()
+
+    async def _recheck_keys(self, active_shares: ActiveShares) -> None:
+        self._checked = time.monotonic()
+        keyed = [(ch, sub) for ch in self._channels.values() for sub in ch.subs
+                 if sub.share_id is not None]
+        if not keyed:
+            return
+        hashes = sorted({h for _, sub in keyed for h in sub.key_hashes})
+        try:
+            active = await asyncio.to_thread(active_shares, hashes)
+        except Exception:  # keep streaming; the next recheck tries again
+            log.exception("could not recheck the keys of open streams")
+            return
+        for ch, sub in keyed:
+            if sub.share_id not in active:
+                ch.subs.discard(sub)
+                sub.dropped = True
+                with contextlib.suppress(asyncio.QueueFull):
+                    sub.queue.put_nowait(_CLOSED)
 
     def _fan_out(self, ch: _Channel, item: tuple[int, str] | str) -> None:
         for sub in list(ch.subs):
@@ -155,18 +195,22 @@ class ChangeHub:
 
     # -- streams ------------------------------------------------------------------
 
-    async def stream(self, dataset_id: str, since: int | None = None) -> AsyncIterator[str]:
+    async def stream(self, dataset_id: str, since: int | None = None, *,
+                     share_id: str | None = None,
+                     key_hashes: tuple[str, ...] = ()) -> AsyncIterator[str]:
         """The ``text/event-stream`` of one viewer.
 
         ``retry``, then ``hello`` with the current seq, then every change
         after ``since`` (the current end when None) in seq order, keepalive
         comments while idle; ends after ``dataset.deleted``, when the viewer
-        falls too far behind, or at shutdown.
+        falls too far behind, when its key ``share_id`` (one of
+        ``key_hashes``) is no longer active, or at shutdown.
         """
         if self._closed:
             return
         ch = await self._channel(dataset_id)
-        sub = _Subscriber(queue=asyncio.Queue(self.queue_size))
+        sub = _Subscriber(queue=asyncio.Queue(self.queue_size), share_id=share_id,
+                          key_hashes=tuple(key_hashes))
         # Subscribe before reading the backlog: every change past ``current``
         # reaches the queue, every one up to it comes from the table.
         ch.subs.add(sub)
@@ -193,7 +237,7 @@ class ChangeHub:
                     yield ": keepalive\n\n"
                     continue
                 if item == _CLOSED:
-                    return
+                    return  # shutdown, or the key was revoked
                 if item == _DELETED:
                     yield sse("change", {
                         "seq": sent, "kind": DATASET_DELETED, "id": dataset_id,

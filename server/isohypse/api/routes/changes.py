@@ -15,7 +15,7 @@ from fastapi.responses import StreamingResponse
 
 from ...annotations.live import ChangeHub
 from ...errors import InvalidParameter
-from ..access import requires
+from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
 
 router = APIRouter(tags=["annotations"])
@@ -27,7 +27,13 @@ def change_hub(services: Services) -> ChangeHub:
     """The app's hub, made on first use (inside the app's loop) and closed at shutdown."""
     hub = services.extensions.get(HUB_KEY)
     if hub is None:
-        hub = services.extensions[HUB_KEY] = ChangeHub(services.stores.annotations)
+        shares = services.stores.shares
+
+        def active_shares(hashes: list[str]) -> set[str]:
+            return {s.id for s in shares.active_by_hash(hashes)}
+
+        hub = services.extensions[HUB_KEY] = ChangeHub(services.stores.annotations,
+                                                       active_shares=active_shares)
         services.closers.append(hub.close)
     assert isinstance(hub, ChangeHub)
     return hub
@@ -50,13 +56,16 @@ def _seq(value: str | None, what: str) -> int | None:
                      "description": "`hello`, then `change` events"}},
 )
 async def dataset_changes(dataset_id: str, request: Request, services: ServicesDep,
-                          since: str | None = None) -> StreamingResponse:
+                          principal: PrincipalDep, since: str | None = None) -> StreamingResponse:
+    """Live changes; a stream opened with a key ends within seconds of its revocation."""
     start = _seq(request.headers.get("last-event-id"), "Last-Event-ID")
     if start is None:
         start = _seq(since, "since")
     await asyncio.to_thread(services.stores.datasets.require, dataset_id)
     return StreamingResponse(
-        change_hub(services).stream(dataset_id, start),
+        change_hub(services).stream(
+            dataset_id, start, share_id=None if principal.admin else principal.share_id,
+            key_hashes=principal.key_hashes),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
     )
