@@ -129,10 +129,16 @@ def test_bodies_are_checked_and_text_kept_verbatim(tmp_path: Path) -> None:
             assert r.json()["error"] == "InvalidParameter"
             if reason:
                 assert r.json()["detail"] == reason
-        r = await c.post(base, content=b'{"kind": "point", ')
+        as_json = {"Content-Type": "application/json"}
+        r = await c.post(base, content=b'{"kind": "point", ', headers=as_json)
         assert r.status_code == 422 and r.json()["detail"].startswith("body is not valid JSON")
-        r = await c.post(base, content=b"[" * 2_000_000)
+        r = await c.post(base, content=b"[" * 2_000_000, headers=as_json)
         assert r.status_code == 413 and r.json()["error"] == "LimitExceeded"
+        # what a cross-site form can send without asking is refused
+        for kind in ("text/plain", "application/x-www-form-urlencoded", None):
+            r = await c.post(base, content=json.dumps(_mark()).encode(),
+                             headers={"Content-Type": kind} if kind else {})
+            assert r.status_code == 415 and r.json()["error"] == "UnsupportedFormat", kind
         many = {"kind": "polyline", "title": "long", "coordinates": [[i, i, 0] for i in range(5001)]}
         r = await c.post(base, json=many)
         assert r.status_code == 422 and "at most 5000 vertices" in r.json()["detail"]

@@ -236,9 +236,10 @@ def test_plain_geojson_from_a_gis(built: dict[str, Any], tmp_path: Path) -> None
         r = await c.post(url, json={"type": "Feature", "geometry": None})  # one Feature: fine
         assert r.status_code == 201 and r.json()["imported"] == 0
         assert r.json()["skipped"] == [{"index": 0, "reason": "no geometry"}]
-        r = await c.post(url, content=b"{not json")
+        as_json = {"Content-Type": "application/geo+json"}
+        r = await c.post(url, content=b"{not json", headers=as_json)
         assert r.status_code == 422 and r.json()["detail"].startswith("not JSON")
-        r = await c.post(url, content=b" " * (16 * 1024 * 1024 + 1))
+        r = await c.post(url, content=b" " * (16 * 1024 * 1024 + 1), headers=as_json)
         assert r.status_code == 413
         assert len(app.state.services.stores.annotations.list_marks(ds)) == 4, "refusals add nothing"
 

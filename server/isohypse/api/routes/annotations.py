@@ -25,7 +25,7 @@ from ...annotations.models import (
     body_schema,
     parse_body,
 )
-from ...errors import InvalidParameter, LimitExceeded, NotFound
+from ...errors import InvalidParameter, LimitExceeded, NotFound, UnsupportedFormat
 from ...store.files import safe_filename
 from ..access import PrincipalDep, requires
 from ..deps import ServicesDep
@@ -55,6 +55,18 @@ def version_param(value: str | None, *, required: bool = True) -> int | None:
     return int(value)
 
 
+def require_json(request: Request) -> None:
+    """Refuse bodies not declared JSON (415).
+
+    A cross-site HTML form can post ``text/plain`` without the browser asking
+    first; JSON cannot be sent cross-site without CORS allowing it, so
+    requiring it keeps other sites from writing marks in ``--public`` mode.
+    """
+    kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if kind != "application/json" and not kind.endswith("+json"):
+        raise UnsupportedFormat(f"send the body as application/json, not {kind[:60] or 'nothing'}")
+
+
 async def read_body(request: Request, limit: int) -> bytes:
     """The request body, refused with 413 as soon as it passes ``limit`` bytes."""
     length = request.headers.get("content-length")
@@ -71,6 +83,7 @@ async def read_body(request: Request, limit: int) -> bytes:
 
 
 async def read_model(request: Request, model: type[M]) -> M:
+    require_json(request)
     return parse_body(model, await read_body(request, MAX_BODY_BYTES))
 
 
@@ -188,6 +201,7 @@ async def import_geojson(dataset_id: str, request: Request, services: ServicesDe
     Features that cannot be marks (no geometry, a GeometryCollection, a
     polygon with holes, off the surface without z) are skipped and listed.
     """
+    require_json(request)
     raw = await read_body(request, load_facts().limit("importBytes"))
     doc = await asyncio.to_thread(decode_geojson, raw)
     result = await asyncio.to_thread(import_dataset, services.stores, dataset_id, doc,
