@@ -1,9 +1,11 @@
 """Live changes: how fast a change reaches 100 open viewers, and what it costs the database.
 
     .venv/bin/python bench/bench_collab.py [--viewers 100] [--changes 50] [--gap-ms 100]
+        [--database-url postgresql+psycopg://...]
 
 A real ``isohypse serve --public`` on loopback (SQLite in a temporary data
-directory). ``--viewers`` clients stream ``/api/datasets/{id}/changes`` of one
+directory, or the PostgreSQL database given; its tables are left as they are,
+so give it an empty throwaway database). ``--viewers`` clients stream ``/api/datasets/{id}/changes`` of one
 dataset; one writer makes ``--changes`` marks, one every ``--gap-ms``
 (``spaced``), then the same number back to back (``burst``). For each
 change and viewer the delivery time is measured from the moment the write's
@@ -53,14 +55,15 @@ def free_port() -> int:
 class Server:
     """``isohypse serve --public`` on a free loopback port, its log in a file."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, database_url: str | None = None) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.log = root / f"server-{self.port}.log"
         self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(
             [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(root / "data"), "--no-demo", "--public", "--workers", "1"],
+             "--data-dir", str(root / "data"), "--no-demo", "--public", "--workers", "1",
+             *(["--database-url", database_url] if database_url else [])],
             cwd=REPO, stdout=self._fh, stderr=subprocess.STDOUT, start_new_session=True)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -176,6 +179,7 @@ def main() -> None:
     ap.add_argument("--viewers", type=int, default=100)
     ap.add_argument("--changes", type=int, default=50, help="changes per mode (spaced, burst)")
     ap.add_argument("--gap-ms", type=float, default=100.0)
+    ap.add_argument("--database-url", default=None, help="PostgreSQL instead of SQLite")
     args = ap.parse_args()
     viewers = max(1, min(MAX_VIEWERS, args.viewers))
     changes = max(1, min(MAX_CHANGES, args.changes))
@@ -183,7 +187,7 @@ def main() -> None:
     for n in sorted({1, viewers}):
         with tempfile.TemporaryDirectory(prefix="isohypse-bench-collab-") as tmp:
             root = Path(tmp)
-            srv = Server(root)
+            srv = Server(root, args.database_url)
             try:
                 ds = dataset(srv.base, root)
                 result = asyncio.run(run(srv.base, ds, n, changes, args.gap_ms / 1000))
@@ -196,7 +200,8 @@ def main() -> None:
             rows.append((n, mode, len(sent), statistics.median(ack), pct(ack, 0.99), max(ack),
                          statistics.median(sent), pct(sent, 0.99), rate, result["missing"]))
     print(f"\nLive changes: {changes} marks per mode (spaced: one every {args.gap_ms:g} ms; "
-          "burst: back to back), SQLite, loopback\n")
+          "burst: back to back), "
+          f"{'PostgreSQL' if args.database_url else 'SQLite'}, loopback\n")
     print("| viewers | mode | deliveries | ack->event median ms | p99 ms | max ms "
           "| sent->event median ms | p99 ms | change-log queries/s | missing |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
