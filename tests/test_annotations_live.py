@@ -340,3 +340,43 @@ def test_revoked_link_stops_streaming(tmp_path: Path) -> None:
             s.close()
     finally:
         srv.stop()
+
+
+def test_fifty_viewers_cost_one_query_per_poll(tmp_path: Path) -> None:
+    """However many streams watch, each poll is one statement; writes here wake the poller."""
+    from sqlalchemy import event
+
+    engine = make_engine(f"sqlite:///{tmp_path / 'hub.db'}")
+    migrate(engine)
+    datasets, repo = DatasetRepository(engine), AnnotationRepository(engine)
+    ds = uuid.uuid4().hex
+    datasets.create(ds, name="d", filename="d.asc", size_bytes=1)
+    statements: list[str] = []
+    event.listen(engine, "before_cursor_execute",
+                 lambda _c, _cur, sql, *_a: statements.append(sql))
+
+    async def main() -> None:
+        # a tick far away: every poll here is one that a write woke
+        hub = ChangeHub(repo, poll_s=30.0)
+        streams = [hub.stream(ds) for _ in range(50)]
+        for s in streams:
+            await anext(s)
+            await anext(s)
+        await asyncio.sleep(0.2)
+        polls_before, statements_before = hub.polls, len(statements)
+        for i in range(5):
+            await asyncio.to_thread(repo.create_mark, ds, MarkIn.model_validate(
+                {**POINT, "title": f"m{i}"}), author="w")
+            for s in streams:
+                text = await asyncio.wait_for(anext(s), 10)
+                assert text.startswith("id:") and f'"title":"m{i}"' in text
+        polls = hub.polls - polls_before
+        assert 5 <= polls <= 6, polls  # one per write (a write may land while a poll runs)
+        reads = [q for q in statements[statements_before:] if "FROM datasets LEFT OUTER JOIN changes" in q]
+        assert len(reads) == polls, "one statement per poll, not one per viewer"
+        for s in streams:
+            await s.aclose()
+        await hub.close()
+
+    asyncio.run(main())
+    engine.dispose()
