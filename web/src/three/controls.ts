@@ -2,8 +2,38 @@
 // it), wheel zooms to the cursor, right drag (or shift drag) rotates and tilts,
 // keyboard: arrows pan, +/- zoom, q/e rotate, w/s tilt, m switches map/3D,
 // n turns north up, 0 fits the data.
+// Touch: one finger pans, two fingers pinch-zoom and twist about their
+// midpoint (the ground under it follows the fingers), a vertical two-finger
+// drag tilts in 3D, and a long press dispatches "isohypse:longpress".
 import { Plane, Raycaster, Vector2, Vector3 } from "three";
 import type { CameraRig } from "./camera";
+import {
+  LONG_PRESS_MS, type Pt, type TwoFingerMode, classifyTwoFinger, midpoint, pinchStep, withinSlop,
+} from "../core/gestures";
+
+/**
+ * Detail of the "isohypse:longpress" event dispatched on the canvas (it
+ * bubbles and is cancelable: a tool that uses the press, like the annotate
+ * mode placing a vertex, calls preventDefault() so the page's default, a
+ * pinned read-off, does not happen too).
+ */
+export interface LongPressDetail {
+  /** Canvas CSS px. */
+  x: number;
+  y: number;
+}
+
+export const LONG_PRESS_EVENT = "isohypse:longpress";
+
+interface Touch2 {
+  mode: TwoFingerMode;
+  /** Where the two fingers went down (or where the two-finger phase began). */
+  start: [Pt, Pt];
+  /** Their positions at the last step. */
+  last: [Pt, Pt];
+  /** Height of the plane the gesture moves (the surface under the first midpoint). */
+  z: number;
+}
 
 export interface ControlsHost {
   rig: CameraRig;
@@ -18,6 +48,10 @@ export class MapControls {
   private readonly raycaster = new Raycaster();
   private drag: { mode: "pan" | "rotate"; x: number; y: number; anchor: Vector3 | null; z: number } | null = null;
   private readonly abort = new AbortController();
+  /** Touch points down on the canvas, in the order they went down. */
+  private readonly touches = new Map<number, Pt>();
+  private touch2: Touch2 | null = null;
+  private press: { id: number; start: Pt; timer: number } | null = null;
 
   constructor(private readonly el: HTMLElement, private readonly host: ControlsHost) {
     const o = { signal: this.abort.signal };
@@ -33,6 +67,7 @@ export class MapControls {
 
   dispose(): void {
     this.abort.abort();
+    this.cancelPress();
   }
 
   /** True between pointerdown and pointerup after the pointer moved: not a click. */
@@ -54,6 +89,7 @@ export class MapControls {
 
   private down(e: PointerEvent): void {
     this.el.focus();
+    if (e.pointerType === "touch") return this.touchDown(e);
     const [x, y] = this.local(e);
     const rotate = e.button === 2 || (e.button === 0 && (e.shiftKey || e.ctrlKey));
     const rig = this.host.rig;
@@ -65,6 +101,7 @@ export class MapControls {
   }
 
   private move(e: PointerEvent): void {
+    if (e.pointerType === "touch") return this.touchMove(e);
     if (!this.drag) return;
     const [x, y] = this.local(e);
     const d = this.drag;
@@ -86,8 +123,163 @@ export class MapControls {
   }
 
   private up(e: PointerEvent): void {
+    if (e.pointerType === "touch") return this.touchUp(e);
     if (this.drag && this.el.hasPointerCapture(e.pointerId)) this.el.releasePointerCapture(e.pointerId);
     this.drag = null;
+  }
+
+  // ---------------------------------------------------------------- touch
+
+  private touchDown(e: PointerEvent): void {
+    const [x, y] = this.local(e);
+    this.touches.set(e.pointerId, { x, y });
+    this.el.setPointerCapture(e.pointerId);
+    this.cancelPress();
+    if (this.touches.size === 1) {
+      this.moved = false;
+      this.beginPan(x, y);
+      const id = e.pointerId;
+      this.press = {
+        id, start: { x, y },
+        timer: window.setTimeout(() => this.longPress(id), LONG_PRESS_MS),
+      };
+    } else {
+      // A second finger: the one-finger pan ends, the two-finger gesture begins.
+      this.drag = null;
+      this.begin2();
+    }
+  }
+
+  private touchMove(e: PointerEvent): void {
+    const p = this.touches.get(e.pointerId);
+    if (!p) return;
+    [p.x, p.y] = this.local(e);
+    if (this.press && (this.press.id !== e.pointerId || !withinSlop(this.press.start, p))) this.cancelPress();
+    if (this.touches.size === 1) {
+      if (this.press === null) this.moved = true;
+      this.panTo(p.x, p.y);
+    } else {
+      this.moved = true;
+      this.step2();
+    }
+  }
+
+  private touchUp(e: PointerEvent): void {
+    if (!this.touches.delete(e.pointerId)) return;
+    if (this.el.hasPointerCapture(e.pointerId)) this.el.releasePointerCapture(e.pointerId);
+    this.cancelPress();
+    this.touch2 = null;
+    this.drag = null;
+    if (this.touches.size === 1) {
+      // Back to one finger: pan from where it is now, without a jump.
+      const [p] = this.touches.values();
+      this.beginPan(p.x, p.y);
+    } else if (this.touches.size >= 2) {
+      this.begin2();
+    }
+  }
+
+  private cancelPress(): void {
+    if (this.press) window.clearTimeout(this.press.timer);
+    this.press = null;
+  }
+
+  private longPress(id: number): void {
+    const p = this.touches.get(id);
+    this.press = null;
+    if (!p || this.touches.size !== 1) return;
+    // What follows the press (lifting the finger, a click) is not a tap.
+    this.moved = true;
+    const detail: LongPressDetail = { x: p.x, y: p.y };
+    this.el.dispatchEvent(new CustomEvent(LONG_PRESS_EVENT, { detail, bubbles: true, cancelable: true }));
+  }
+
+  /** Two fingers: the first two down, in order. */
+  private pair(): [Pt, Pt] {
+    const [a, b] = this.touches.values();
+    return [{ ...a }, { ...b }];
+  }
+
+  private begin2(): void {
+    const [a, b] = this.pair();
+    const m = midpoint(a, b);
+    const rig = this.host.rig;
+    const hit = this.host.surfacePoint(m.x, m.y);
+    this.touch2 = { mode: "pending", start: [a, b], last: [a, b], z: hit ? hit.z : rig.view.target[2] - rig.origin[2] };
+  }
+
+  private step2(): void {
+    const g = this.touch2;
+    if (!g) return;
+    const [a, b] = this.pair();
+    const v = this.host.rig.view;
+    if (g.mode === "pending") {
+      const mode = classifyTwoFinger(g.start[0], g.start[1], a, b);
+      if (mode === "pending") return;
+      // A tilt drag in map view would do nothing: treat it as a pinch there.
+      g.mode = mode === "tilt" && v.projection !== "3d" ? "pinch" : mode;
+      // The gesture's first step covers the motion since the fingers went down.
+      g.last = g.start;
+    }
+    const s = pinchStep(g.last[0], g.last[1], a, b);
+    g.last = [a, b];
+    if (g.mode === "tilt") {
+      v.tilt -= s.dy * 0.3; // as the mouse: dragging up tilts towards the horizon
+      this.host.rig.apply();
+      this.host.changed();
+      return;
+    }
+    this.keepUnder(s.from, s.to, g.z, () => {
+      const rig = this.host.rig;
+      rig.mpp = Math.min(1e6, Math.max(1e-5, rig.mpp / s.scale));
+      // The map turns with the fingers: a clockwise twist turns the view's heading anticlockwise.
+      v.heading -= s.twist;
+    });
+  }
+
+  // ---------------------------------------------------------------- shared moves
+
+  private beginPan(x: number, y: number): void {
+    const rig = this.host.rig;
+    const anchor = this.host.surfacePoint(x, y);
+    const z = anchor ? anchor.z : rig.view.target[2] - rig.origin[2];
+    this.drag = { mode: "pan", x, y, anchor: anchor ?? this.planePoint(x, y, z), z };
+  }
+
+  /** Move the view so that the drag's anchor lies under (x, y). */
+  private panTo(x: number, y: number): void {
+    const d = this.drag;
+    if (!d || d.mode !== "pan") return;
+    const v = this.host.rig.view;
+    const p = this.planePoint(x, y, d.z);
+    if (p && d.anchor) {
+      v.target[0] -= p.x - d.anchor.x;
+      v.target[1] -= p.y - d.anchor.y;
+    }
+    this.host.rig.apply();
+    this.host.changed();
+  }
+
+  /**
+   * Change the camera with `change`, then shift the target so that the
+   * ground point (on the plane z) that was under pixel `from` is under
+   * pixel `to`: the zoom, twist and pan of two fingers in one step.
+   */
+  private keepUnder(from: Pt, to: Pt, z: number, change: () => void): void {
+    const rig = this.host.rig;
+    const v = rig.view;
+    const before = this.planePoint(from.x, from.y, z);
+    change();
+    rig.apply();
+    if (before) {
+      const after = this.planePoint(to.x, to.y, z);
+      if (after) {
+        v.target[0] += before.x - after.x;
+        v.target[1] += before.y - after.y;
+        rig.apply();
+      }
+    }
+    this.host.changed();
   }
 
   /** Zoom by `factor` (< 1 zooms in) keeping the ground under (px, py) fixed. */
