@@ -11,6 +11,8 @@ import type { PickResult } from "./three/pick";
 import { Panel } from "./ui/panel";
 import { Legend } from "./ui/legend";
 import { NorthArrow, Pins, Progress, ScaleBar, describePick, showError } from "./ui/overlay";
+import { Drawer } from "./ui/drawer";
+import { LONG_PRESS_EVENT, type LongPressDetail } from "./three/controls";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -145,6 +147,13 @@ function main(): void {
     const r = viewer.pick(e.clientX - b.left, e.clientY - b.top);
     if (r) pins.add(r, viewer.meta?.units ?? "m");
   });
+  // A long press (touch) pins a read-off too, unless a tool on the canvas took it (preventDefault).
+  document.addEventListener(LONG_PRESS_EVENT, (e) => {
+    const { x, y } = (e as CustomEvent<LongPressDetail>).detail;
+    const r = e.defaultPrevented || !pins ? null : viewer.pick(x, y);
+    if (r) pins?.add(r, viewer.meta?.units ?? "m");
+  });
+  new Drawer($("#side"), $<HTMLButtonElement>("#drawer-toggle"), $("#drawer-scrim"), () => scheduleUi());
 
   const url = tilesetUrl();
   if (!url) {

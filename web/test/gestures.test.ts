@@ -49,8 +49,12 @@ describe("classifyTwoFinger", () => {
   const a0 = p(100, 400);
   const b0 = p(250, 400);
 
-  it("waits until the fingers have moved", () => {
+  it("waits until both fingers have moved", () => {
     expect(classifyTwoFinger(a0, b0, p(103, 402), p(252, 398))).toBe("pending");
+    // one finger's event came first: not yet a pinch
+    expect(classifyTwoFinger(a0, b0, a0, p(250, 385))).toBe("pending");
+    // one finger moving far alone about the other held still: a pinch
+    expect(classifyTwoFinger(a0, b0, a0, p(290, 400))).toBe("pinch");
   });
 
   it("side by side fingers going up together tilt", () => {

@@ -56,7 +56,7 @@ export type TwoFingerMode = "pending" | "pinch" | "tilt";
 
 /**
  * Which gesture two fingers make, from where they went down (a0, b0) to
- * where they are (a1, b1). "pending" until they have moved `threshold` px
+ * where they are (a1, b1). "pending" until both have moved `threshold` px
  * (so the first jitter decides nothing); then "tilt" when both went the
  * same way vertically, mostly vertically, side by side (the line between
  * them within 45 degrees of horizontal) and without spreading or twisting
@@ -66,7 +66,9 @@ export type TwoFingerMode = "pending" | "pinch" | "tilt";
 export function classifyTwoFinger(a0: Pt, b0: Pt, a1: Pt, b1: Pt, threshold = 10): TwoFingerMode {
   const ma = dist(a0, a1);
   const mb = dist(b0, b1);
-  if (Math.max(ma, mb) < threshold) return "pending";
+  // Each finger's moves arrive as events of their own: wait for both, unless
+  // one moves far on its own (a pinch or twist about a finger held still).
+  if (Math.min(ma, mb) < threshold && Math.max(ma, mb) < 3 * threshold) return "pending";
   const s = pinchStep(a0, b0, a1, b1);
   const side = Math.abs(b0.x - a0.x) >= Math.abs(b0.y - a0.y);
   const vertical = (p: Pt, q: Pt) => Math.abs(q.y - p.y) > 2 * Math.abs(q.x - p.x);

@@ -224,7 +224,9 @@ export class MapControls {
     const s = pinchStep(g.last[0], g.last[1], a, b);
     g.last = [a, b];
     if (g.mode === "tilt") {
-      v.tilt -= s.dy * 0.3; // as the mouse: dragging up tilts towards the horizon
+      // As the mouse: dragging up tilts towards the horizon. The midpoint's
+      // move, since each event moves one finger only.
+      v.tilt -= (s.to.y - s.from.y) * 0.3;
       this.host.rig.apply();
       this.host.changed();
       return;
