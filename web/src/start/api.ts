@@ -1,6 +1,12 @@
-// The service's dataset API, as the start page uses it.
+// The service's dataset and sharing API, as the start page uses it. Every
+// request about one dataset carries this browser's key for it (KeyRing);
+// the list carries all of them (docs/collaboration.md, "Keys").
+import type { KeyRing } from "../collab/keys";
+import { SseParser } from "./sse";
 
 export type Status = "queued" | "building" | "ready" | "failed";
+/** The caller's role on a dataset ("admin": the operator, or everyone with --public). */
+export type Role = "public" | "view" | "edit" | "owner" | "admin";
 
 export interface Dataset {
   id: string;
@@ -13,8 +19,32 @@ export interface Dataset {
   error: string | null;
   summary: Record<string, unknown> | null;
   origin: string;
+  visibility?: "private" | "public";
+  /** Absent or null in progress events: keep the role the list gave. */
+  role?: Role | null;
   created_at: string | null;
-  links: { view: string; tileset: string; events: string; thumbnail: string };
+  links: { view: string; tileset: string; events: string; thumbnail: string; share?: string | null };
+}
+
+/** The upload answer: the dataset plus its owner key, this once. */
+export interface Uploaded extends Dataset {
+  owner_key: string;
+}
+
+export interface Share {
+  id: string;
+  role: "view" | "edit" | "owner";
+  label: string;
+  created_at: string;
+  expires_at: string | null;
+  revoked_at: string | null;
+  active: boolean;
+}
+
+/** A new share link: its key (and the link holding it) are shown this once. */
+export interface ShareCreated extends Share {
+  key: string;
+  link: string;
 }
 
 async function failure(res: Response): Promise<Error> {
@@ -27,16 +57,60 @@ async function failure(res: Response): Promise<Error> {
   return new Error(`${res.status} ${res.statusText}`);
 }
 
-export async function listDatasets(): Promise<Dataset[]> {
-  const res = await fetch("/api/datasets", { headers: { Accept: "application/json" } });
+/**
+ * The key header of one dataset. Only the key: nothing the start page sends
+ * is attributed to a person, and a display name outside Latin-1 cannot be a
+ * header value as it stands.
+ */
+export function keyHeaders(ring: KeyRing, id: string): Record<string, string> {
+  const key = ring.get(id);
+  return key ? { Authorization: `Bearer ${key}` } : {};
+}
+
+const dsUrl = (id: string) => `/api/datasets/${encodeURIComponent(id)}`;
+
+export async function listDatasets(ring: KeyRing): Promise<Dataset[]> {
+  const res = await fetch("/api/datasets", { headers: { Accept: "application/json", ...ring.listHeaders() } });
   if (!res.ok) throw await failure(res);
   const body = (await res.json()) as { datasets: Dataset[] };
   return body.datasets;
 }
 
-export async function deleteDataset(id: string): Promise<void> {
-  const res = await fetch(`/api/datasets/${encodeURIComponent(id)}`, { method: "DELETE" });
+export async function deleteDataset(ring: KeyRing, id: string): Promise<void> {
+  const res = await fetch(dsUrl(id), { method: "DELETE", headers: keyHeaders(ring, id) });
   if (!res.ok && res.status !== 404) throw await failure(res);
+}
+
+/** The dataset's thumbnail as a Blob (an <img src> could not send the key header). */
+export async function fetchThumbnail(ring: KeyRing, d: Dataset, w: number, h: number,
+  signal: AbortSignal): Promise<Blob> {
+  const res = await fetch(`${d.links.thumbnail}?w=${w}&h=${h}`, { headers: keyHeaders(ring, d.id), signal });
+  if (!res.ok) throw await failure(res);
+  return res.blob();
+}
+
+export async function listShares(ring: KeyRing, id: string): Promise<Share[]> {
+  const res = await fetch(`${dsUrl(id)}/shares`, { headers: { Accept: "application/json", ...keyHeaders(ring, id) } });
+  if (!res.ok) throw await failure(res);
+  return ((await res.json()) as { shares: Share[] }).shares;
+}
+
+export async function createShare(ring: KeyRing, id: string,
+  body: { role: "view" | "edit"; label: string; expires_in_s: number | null }): Promise<ShareCreated> {
+  const res = await fetch(`${dsUrl(id)}/shares`, {
+    method: "POST",
+    headers: { "Content-Type": "application/json", ...keyHeaders(ring, id) },
+    body: JSON.stringify(body),
+  });
+  if (res.status !== 201) throw await failure(res);
+  return (await res.json()) as ShareCreated;
+}
+
+export async function revokeShare(ring: KeyRing, id: string, shareId: string): Promise<void> {
+  const res = await fetch(`${dsUrl(id)}/shares/${encodeURIComponent(shareId)}`, {
+    method: "DELETE", headers: keyHeaders(ring, id),
+  });
+  if (!res.ok) throw await failure(res);
 }
 
 /** Upload with progress (fetch cannot report upload progress; XHR can). */
@@ -44,7 +118,7 @@ export function uploadDataset(
   file: File,
   fields: { name?: string; seaLevel?: string },
   onProgress: (loaded: number, total: number) => void,
-): Promise<Dataset> {
+): Promise<Uploaded> {
   return new Promise((resolve, reject) => {
     const form = new FormData();
     form.append("file", file, file.name);
@@ -56,7 +130,7 @@ export function uploadDataset(
     xhr.upload.onprogress = (e) => onProgress(e.loaded, e.lengthComputable ? e.total : 0);
     xhr.onerror = () => reject(new Error("network error during upload"));
     xhr.onload = () => {
-      const body = xhr.response as (Dataset & { detail?: string }) | null;
+      const body = xhr.response as (Uploaded & { detail?: string }) | null;
       if (xhr.status === 202 && body) resolve(body);
       else reject(new Error(body?.detail ?? `upload failed: HTTP ${xhr.status}`));
     };
@@ -64,24 +138,51 @@ export function uploadDataset(
   });
 }
 
-/** Follow a dataset's server-sent events until it is ready, failed or deleted. */
+const RETRY_MS = 2000;
+
+/**
+ * Follow a dataset's server-sent events until it is ready, failed or gone.
+ * Read with fetch, since EventSource cannot send the key header; a dropped
+ * stream is opened again (the first event says where the build is). 404
+ * means deleted, or a key revoked meanwhile: gone either way.
+ */
 export function followDataset(
+  ring: KeyRing,
   id: string,
   onUpdate: (d: Dataset) => void,
   onGone: () => void,
 ): () => void {
-  const source = new EventSource(`/api/datasets/${encodeURIComponent(id)}/events`);
-  const update = (e: MessageEvent<string>) => onUpdate(JSON.parse(e.data) as Dataset);
-  source.addEventListener("progress", update);
-  for (const name of ["ready", "failed"]) {
-    source.addEventListener(name, (e) => {
-      update(e as MessageEvent<string>);
-      source.close();
-    });
-  }
-  source.addEventListener("deleted", () => {
-    source.close();
-    onGone();
-  });
-  return () => source.close();
+  const abort = new AbortController();
+  let timer = 0;
+  const run = async (): Promise<void> => {
+    try {
+      const res = await fetch(`${dsUrl(id)}/events`, {
+        headers: { Accept: "text/event-stream", ...keyHeaders(ring, id) }, signal: abort.signal,
+      });
+      if (res.status === 404) return onGone();
+      if (res.ok && res.body) {
+        const reader = res.body.pipeThrough(new TextDecoderStream()).getReader();
+        const parser = new SseParser();
+        for (;;) {
+          const { value, done } = await reader.read();
+          if (done) break;
+          for (const ev of parser.push(value)) {
+            if (ev.event === "deleted") return onGone();
+            if (ev.event === "progress" || ev.event === "ready" || ev.event === "failed") {
+              onUpdate(JSON.parse(ev.data) as Dataset);
+              if (ev.event !== "progress") return;
+            }
+          }
+        }
+      }
+    } catch {
+      // a dropped connection, or stopped: retried below unless stopped
+    }
+    if (!abort.signal.aborted) timer = window.setTimeout(() => void run(), RETRY_MS);
+  };
+  void run();
+  return () => {
+    abort.abort();
+    window.clearTimeout(timer);
+  };
 }

@@ -1,5 +1,5 @@
 // Pure helpers of the start page (unit-tested without a DOM).
-import type { Dataset } from "./api";
+import type { Dataset, Role, Share } from "./api";
 
 const UNITS = ["B", "KB", "MB", "GB", "TB"];
 
@@ -59,3 +59,44 @@ export function uploadFraction(loaded: number, total: number): number {
 }
 
 export const TERMINAL = new Set(["ready", "failed"]);
+
+/** Delete: the owner, or the operator (everyone with --public). */
+export function canDelete(role: Role | null | undefined): boolean {
+  return role === "owner" || role === "admin";
+}
+
+/** Share links are the owner's to make (the operator manages them through the API). */
+export function canShare(role: Role | null | undefined): boolean {
+  return role === "owner";
+}
+
+/** A dataset update from its event stream keeps the role the list gave (events carry none). */
+export function mergeDataset(old: Dataset | undefined, u: Dataset): Dataset {
+  return { ...u, role: u.role ?? old?.role ?? null };
+}
+
+export const EXPIRY_CHOICES: readonly { label: string; seconds: number | null }[] = [
+  { label: "never", seconds: null },
+  { label: "in 1 day", seconds: 86400 },
+  { label: "in 7 days", seconds: 7 * 86400 },
+  { label: "in 30 days", seconds: 30 * 86400 },
+];
+
+/** An ISO time as "2026-12-16 15:04 UTC" (one clock for a team in several offices). */
+export function formatWhen(iso: string | null): string {
+  if (!iso) return "";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return `${d.toISOString().slice(0, 16).replace("T", " ")} UTC`;
+}
+
+/** What a share link's line says of its state. */
+export function shareState(s: Pick<Share, "active" | "revoked_at" | "expires_at">): "active" | "revoked" | "expired" {
+  if (s.active) return "active";
+  return s.revoked_at ? "revoked" : "expired";
+}
+
+/** The link to hand out: the answer's `/view/<id>#key=...` made absolute. */
+export function absoluteLink(origin: string, link: string): string {
+  return origin.replace(/\/$/, "") + (link.startsWith("/") ? link : `/${link}`);
+}

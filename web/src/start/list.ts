@@ -1,12 +1,25 @@
-// The dataset list: one row per dataset, kept live through server-sent events.
-import { type Dataset, deleteDataset, followDataset } from "./api";
-import { TERMINAL, formatBytes, statusText, summaryText } from "./format";
+// The dataset list: one row per dataset this browser holds a key for (or a
+// public demo), kept live through server-sent events. Thumbnails come with
+// the key header, as blobs: an <img src> cannot send headers.
+import type { KeyRing } from "../collab/keys";
+import { type Dataset, type Role, deleteDataset, fetchThumbnail, followDataset } from "./api";
+import { TERMINAL, canDelete, canShare, formatBytes, mergeDataset, statusText, summaryText } from "./format";
 
 interface Row {
   dataset: Dataset;
   el: HTMLLIElement;
   stop: (() => void) | null;
+  /** The thumbnail being fetched or shown: aborted and revoked when the row is redrawn or goes. */
+  thumb: { abort: AbortController; url: string | null } | null;
 }
+
+const ROLE_TEXT: Record<Role, string> = {
+  owner: "yours",
+  edit: "shared with you: can mark",
+  view: "shared with you: view only",
+  public: "public demo",
+  admin: "operator",
+};
 
 function el<K extends keyof HTMLElementTagNameMap>(
   tag: K,
@@ -25,11 +38,13 @@ export class DatasetList {
   constructor(
     private readonly list: HTMLUListElement,
     private readonly empty: HTMLElement,
+    private readonly ring: KeyRing,
+    private readonly onShare: (d: Dataset) => void,
   ) {}
 
   /** Replace the whole list (first load). */
   setAll(datasets: Dataset[]): void {
-    for (const row of this.rows.values()) row.stop?.();
+    for (const row of this.rows.values()) this.release(row);
     this.rows.clear();
     this.list.replaceChildren();
     for (const d of datasets) this.upsert(d, false);
@@ -42,16 +57,17 @@ export class DatasetList {
     if (!row) {
       const li = el("li", "dataset");
       li.dataset.id = d.id;
-      row = { dataset: d, el: li, stop: null };
+      row = { dataset: d, el: li, stop: null, thumb: null };
       this.rows.set(d.id, row);
       if (atTop) this.list.prepend(li);
       else this.list.append(li);
     }
     const was = row.dataset.status;
-    row.dataset = d;
+    row.dataset = mergeDataset(row.dataset, d);
     this.render(row, was !== d.status || !row.el.hasChildNodes());
     if (!TERMINAL.has(d.status) && !row.stop) {
       row.stop = followDataset(
+        this.ring,
         d.id,
         (u) => this.upsert(u),
         () => this.remove(d.id),
@@ -66,10 +82,23 @@ export class DatasetList {
   remove(id: string): void {
     const row = this.rows.get(id);
     if (!row) return;
-    row.stop?.();
+    this.release(row);
     row.el.remove();
     this.rows.delete(id);
     this.updateEmpty();
+  }
+
+  private release(row: Row): void {
+    row.stop?.();
+    row.stop = null;
+    this.dropThumb(row);
+  }
+
+  private dropThumb(row: Row): void {
+    if (!row.thumb) return;
+    row.thumb.abort.abort();
+    if (row.thumb.url) URL.revokeObjectURL(row.thumb.url);
+    row.thumb = null;
   }
 
   private updateEmpty(): void {
@@ -82,22 +111,24 @@ export class DatasetList {
     li.dataset.status = d.status;
     if (full) {
       li.replaceChildren();
+      this.dropThumb(row);
       // Shown once the picture has loaded; a missing thumbnail (404, or no
-      // renderer on this server) leaves no empty box behind. Invisible, not
-      // display:none, while loading: a lazy image that takes no room never
-      // loads.
+      // renderer on this server) leaves no empty box behind.
       const thumb = el("div", "thumb loading");
       if (d.status === "ready") {
         const img = el("img", "");
         img.alt = "";
-        img.loading = "lazy";
-        img.onload = () => {
-          thumb.classList.remove("loading");
-        };
-        img.onerror = () => {
-          thumb.remove();
-        };
-        img.src = `${d.links.thumbnail}?w=240&h=160`;
+        img.onload = () => thumb.classList.remove("loading");
+        img.onerror = () => thumb.remove();
+        const state = { abort: new AbortController(), url: null as string | null };
+        row.thumb = state;
+        fetchThumbnail(this.ring, d, 240, 160, state.abort.signal).then((blob) => {
+          if (state.abort.signal.aborted) return;
+          state.url = URL.createObjectURL(blob);
+          img.src = state.url;
+        }, () => {
+          if (!state.abort.signal.aborted) thumb.remove();
+        });
         thumb.append(img);
       } else {
         thumb.hidden = true;  // no picture before the tiles exist
@@ -113,22 +144,33 @@ export class DatasetList {
       const text = el("span", "text");
       status.append(bar, text);
       const summary = el("div", "summary");
+      const role = row.dataset.role;
+      const access = el("div", "access", role ? ROLE_TEXT[role] : "");
       const actions = el("div", "actions");
-      const del = el("button", "delete", "Delete");
-      del.type = "button";
-      del.onclick = async () => {
-        if (!confirm(`Delete ${d.name}?`)) return;
-        del.disabled = true;
-        try {
-          await deleteDataset(d.id);
-          this.remove(d.id);
-        } catch (e) {
-          del.disabled = false;
-          alert((e as Error).message);
-        }
-      };
-      actions.append(del);
-      body.append(title, meta, status, summary);
+      if (canShare(role)) {
+        const share = el("button", "share", "Share");
+        share.type = "button";
+        share.onclick = () => this.onShare(row.dataset);
+        actions.append(share);
+      }
+      if (canDelete(role)) {
+        const del = el("button", "delete", "Delete");
+        del.type = "button";
+        del.onclick = async () => {
+          if (!confirm(`Delete ${d.name}?`)) return;
+          del.disabled = true;
+          try {
+            await deleteDataset(this.ring, d.id);
+            this.ring.forget(d.id);
+            this.remove(d.id);
+          } catch (e) {
+            del.disabled = false;
+            alert((e as Error).message);
+          }
+        };
+        actions.append(del);
+      }
+      body.append(title, meta, access, status, summary);
       li.append(thumb, body, actions);
     }
     const bar = li.querySelector<HTMLProgressElement>("progress.bar");

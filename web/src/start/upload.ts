@@ -1,8 +1,8 @@
 // The upload form: file picker or drag and drop, upload progress, then the new row.
-import { type Dataset, uploadDataset } from "./api";
+import { type Uploaded, uploadDataset } from "./api";
 import { formatBytes, uploadFraction } from "./format";
 
-export function setupUpload(doc: Document, onUploaded: (d: Dataset) => void): void {
+export function setupUpload(doc: Document, onUploaded: (d: Uploaded) => void): void {
   const form = doc.getElementById("upload-form") as HTMLFormElement;
   const zone = doc.getElementById("dropzone") as HTMLDivElement;
   const input = doc.getElementById("file") as HTMLInputElement;
