@@ -15,7 +15,11 @@ from typing import Any
 
 import pytest
 
+from conftest import free_port
+from service_support import server
+
 from .conftest import OUTPUT, Viewer, terrain_surface
+from .start_support import Page, make_link, small_grid, upload
 
 pytestmark = pytest.mark.browser
 
@@ -73,9 +77,9 @@ class Fingers:
         self._send("touchEnd")
 
 
-def shot(page: Any, name: str) -> None:
+def shot(page: Any, name: str, full_page: bool = False) -> None:
     OUTPUT.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(OUTPUT / f"mobile_{name}.png"))
+    page.screenshot(path=str(OUTPUT / f"mobile_{name}.png"), full_page=full_page)
 
 
 def box(page: Any, sel: str) -> dict:
@@ -109,7 +113,8 @@ def test_map_fills_the_phone_screen_and_the_legend_sits_in_a_corner(phone, phone
     # map furniture inside the screen, not under one another
     for sel in ("#north", "#scalebar"):
         b = box(page, sel)
-        assert 0 <= b["x"] and b["x"] + b["width"] <= 390 and 0 <= b["y"] and b["y"] + b["height"] <= 844
+        assert b["x"] >= 0 and b["y"] >= 0
+        assert b["x"] + b["width"] <= 390 and b["y"] + b["height"] <= 844
     shot(page, "viewer_closed")
 
 
@@ -267,3 +272,52 @@ def test_a_tool_that_takes_the_long_press_stops_the_default_pin(phone, phone_til
     f.up()
     page.wait_for_timeout(300)
     assert phone.js("() => document.querySelectorAll('#pins .pin').length") == 0
+
+
+# ------------------------------------------------------------------ the start page
+
+
+@pytest.fixture(scope="module")
+def private_server(tmp_path_factory, web_dist) -> Iterator[Any]:
+    root = tmp_path_factory.mktemp("phone-private")
+    with server(root / "data", free_port(), extra=["--no-demo"], private=True,
+                env={"ISOHYPSE_WEB_DIR": str(web_dist)}) as srv:
+        yield srv
+
+
+def overflow(page: Any) -> list[str]:
+    """Elements reaching past the screen's right edge (their selectors), and the page's scroll width."""
+    return page.evaluate("""() => {
+        const out = [];
+        if (document.documentElement.scrollWidth > 390) out.push(`scrollWidth ${document.documentElement.scrollWidth}`);
+        for (const el of document.querySelectorAll('body *')) {
+            const r = el.getBoundingClientRect();
+            if (r.width && r.right > 390.5) out.push(`${el.tagName.toLowerCase()}.${el.className} right ${r.right}`);
+        }
+        return out; }""")
+
+
+def test_start_page_fits_a_phone(browser, private_server, tmp_path):
+    p = Page(browser, private_server.base, viewport=PHONE, device_scale_factor=1, has_touch=True, is_mobile=True)
+    try:
+        long_file = tmp_path / "Albemarle_Pamlico_Sound_estuary_bathymetry_2026_revision_final.asc"
+        dataset_id = upload(p, small_grid(long_file), "Albemarle-Pamlico_estuary_grid_v12_FINAL_revised_by_the_coastal_team")
+        row = p.page.locator(f'li.dataset[data-id="{dataset_id}"]')
+        row.locator(".thumb:not(.loading) img").wait_for(timeout=60_000)
+        assert overflow(p.page) == []
+        assert p.page.evaluate("() => document.documentElement.scrollWidth") <= 390
+        card = box(p.page, f'li.dataset[data-id="{dataset_id}"]')
+        thumb = box(p.page, f'li.dataset[data-id="{dataset_id}"] .thumb')
+        assert card["x"] >= 0 and card["x"] + card["width"] <= 390
+        assert thumb["width"] > 250  # the picture takes the card's width, above the text
+        for name in ("share", "delete"):
+            b = box(p.page, f'li.dataset[data-id="{dataset_id}"] button.{name}')
+            assert b["x"] + b["width"] <= 390 and b["height"] >= 30
+        shot(p.page, "start", full_page=True)
+        make_link(p.page, dataset_id, "the field team on the boat", "edit", "in 30 days")
+        assert overflow(p.page) == []
+        dlg = box(p.page, "#share-dialog")
+        assert dlg["x"] >= 0 and dlg["x"] + dlg["width"] <= 390
+        shot(p.page, "start_share")
+    finally:
+        p.close()
