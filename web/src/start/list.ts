@@ -18,7 +18,7 @@ const ROLE_TEXT: Record<Role, string> = {
   edit: "shared with you: can mark",
   view: "shared with you: view only",
   public: "public demo",
-  admin: "operator",
+  admin: "", // the operator, or everyone on a --public server: nothing to say
 };
 
 function el<K extends keyof HTMLElementTagNameMap>(
@@ -88,6 +88,22 @@ export class DatasetList {
     this.updateEmpty();
   }
 
+  /**
+   * Run `load` once `el` comes near the screen (each thumbnail is a server
+   * render: a long list should not ask for all of them at once), unless
+   * `signal` aborts first.
+   */
+  private whenSeen(el: HTMLElement, signal: AbortSignal, load: () => void): void {
+    if (typeof IntersectionObserver === "undefined") return load();
+    const seen = new IntersectionObserver((entries) => {
+      if (!entries.some((e) => e.isIntersecting)) return;
+      seen.disconnect();
+      if (!signal.aborted) load();
+    }, { rootMargin: "300px" });
+    seen.observe(el);
+    signal.addEventListener("abort", () => seen.disconnect());
+  }
+
   private release(row: Row): void {
     row.stop?.();
     row.stop = null;
@@ -122,13 +138,14 @@ export class DatasetList {
         img.onerror = () => thumb.remove();
         const state = { abort: new AbortController(), url: null as string | null };
         row.thumb = state;
-        fetchThumbnail(this.ring, d, 240, 160, state.abort.signal).then((blob) => {
+        const load = () => fetchThumbnail(this.ring, d, 240, 160, state.abort.signal).then((blob) => {
           if (state.abort.signal.aborted) return;
           state.url = URL.createObjectURL(blob);
           img.src = state.url;
         }, () => {
           if (!state.abort.signal.aborted) thumb.remove();
         });
+        this.whenSeen(thumb, state.abort.signal, load);
         thumb.append(img);
       } else {
         thumb.hidden = true;  // no picture before the tiles exist
