@@ -321,3 +321,18 @@ def test_start_page_fits_a_phone(browser, private_server, tmp_path):
         shot(p.page, "start_share")
     finally:
         p.close()
+
+
+def test_a_phone_on_its_side_also_gets_the_whole_screen(browser, server, phone_tiles):
+    ctx = browser.new_context(viewport={"width": 844, "height": 390}, device_scale_factor=1,
+                              has_touch=True, is_mobile=True)
+    try:
+        page = ctx.new_page()
+        v = Viewer(page, server.url).open(f"/view/{phone_tiles}")
+        assert v.js("() => matchMedia('(pointer: coarse)').matches")
+        assert box(page, "canvas#map") == {"x": 0, "y": 0, "width": 844, "height": 390}
+        assert page.locator("#drawer-toggle").is_visible()
+        shot(page, "viewer_landscape")
+        assert not v.problems, v.problems
+    finally:
+        ctx.close()

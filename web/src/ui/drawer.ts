@@ -1,9 +1,10 @@
-// The side panel as a drawer on small screens (view.css, max-width 700px):
+// The side panel as a drawer on small screens (view.css: narrow, or a phone on its side):
 // the button toggles it (aria-expanded says which), Escape and a tap on the
 // map beside it close it, and focus goes into it and back to the button.
 // On a large screen the panel is always there and this does nothing.
 
-export const SMALL_SCREEN = "(max-width: 700px)";
+/** The media query of view.css's drawer layout (keep the two alike). */
+export const SMALL_SCREEN = "(max-width: 700px), (max-height: 500px) and (pointer: coarse)";
 
 export class Drawer {
   private readonly abort = new AbortController();
