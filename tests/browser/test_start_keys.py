@@ -9,9 +9,7 @@ stays text.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
@@ -20,7 +18,7 @@ import pytest
 from conftest import free_port
 from service_support import server
 
-from .conftest import OUTPUT
+from .conftest import OUTPUT, REPO
 from .start_support import XSS, Page, make_link, small_grid, upload
 
 pytestmark = pytest.mark.browser
@@ -122,16 +120,14 @@ def test_share_dialog_makes_lists_and_revokes_links(browser, private_server, tmp
         a.close()
 
 
-def viewer_adopts_keys(web_dist: Path) -> bool:
-    """Whether the built viewer moves a fragment key into its ring (the viewer's collaboration wiring)."""
-    html = (web_dist / "view.html").read_text()
-    bundle = "".join((web_dist / m).read_text() for m in re.findall(r'src="/(assets/[^"]+\.js)"', html))
-    return "isohypse.keys" in bundle
+def viewer_adopts_keys() -> bool:
+    """Whether the viewer moves a fragment key into its ring (the viewer's collaboration wiring)."""
+    return "adoptFragmentKey(" in (REPO / "web" / "src" / "view.ts").read_text()
 
 
 def test_a_share_link_from_the_dialog_opens_the_dataset_in_a_fresh_browser(
-        browser, private_server, web_dist, tmp_path):
-    if not viewer_adopts_keys(web_dist):
+        browser, private_server, tmp_path):
+    if not viewer_adopts_keys():
         pytest.skip("the viewer does not read keys from the link yet (viewer collaboration wiring)")
     base = private_server.base
     a = Page(browser, base)
