@@ -238,12 +238,12 @@ def test_long_press_fires_the_event_and_pins_a_read_off(phone, phone_tiles):
         document.getElementById('map').addEventListener('isohypse:longpress',
             (e) => window.__presses.push(e.detail)); }""")
     f = Fingers(page)
-    # a tap is no long press
-    f.down(f0=(120, 300))
-    f.up()
+    # a tap (Playwright's touchscreen) is no long press; it pins a read-off, as a click does
+    page.touchscreen.tap(120, 300)
     page.wait_for_timeout(700)
     assert phone.js("() => window.__presses") == []
     pins = phone.js("() => document.querySelectorAll('#pins .pin').length")
+    assert pins == 1
     # a press held still (a pixel of jitter allowed)
     f.down(f0=(200, 380))
     f.move(steps=1, f0=(201, 381))
