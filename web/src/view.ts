@@ -13,6 +13,7 @@ import { Legend } from "./ui/legend";
 import { NorthArrow, Pins, Progress, ScaleBar, describePick, showError } from "./ui/overlay";
 import { Drawer } from "./ui/drawer";
 import { LONG_PRESS_EVENT, type LongPressDetail } from "./three/controls";
+import { MarksLayer } from "./ui/marksLayer";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -27,6 +28,8 @@ export interface IsohypseApi {
   /** The view state string of the current picture (the URL hash without '#'). */
   getState(): string;
   readonly meta: TilesetMeta | null;
+  /** The marks drawn over the map and the annotate mode (docs/viewer.md "Marks"). */
+  marksLayer?: MarksLayer;
 }
 
 declare global {
@@ -44,6 +47,15 @@ function tilesetUrl(): string | null {
   return m ? `/tiles/${encodeURIComponent(decodeURIComponent(m[1]))}/tileset.json` : null;
 }
 
+// Marks over the map (viewer-marks-draw): the layer draws what it is given and
+// runs the annotate mode; the collaboration wiring feeds it marks, reacts to
+// onSelect/onDrawn and decides setEditable.
+function wireMarks(viewer: Viewer, api: IsohypseApi): MarksLayer {
+  const layer = new MarksLayer(viewer, $("#view"));
+  api.marksLayer = layer;
+  return layer;
+}
+
 function main(): void {
   if (new URLSearchParams(location.search).get("embed") === "1") document.body.classList.add("embed");
   const canvas = $<HTMLCanvasElement>("#map");
@@ -58,6 +70,7 @@ function main(): void {
   let uiQueued = false;
   let hashWritten = "";
   let hashTimer = 0;
+  let marks: MarksLayer | null = null;
 
   const viewer = new Viewer(canvas, {
     change: () => scheduleUi(),
@@ -71,6 +84,7 @@ function main(): void {
       pins?.update();
       scaleBar.update(viewer.rig.mpp, viewer.meta?.units ?? "m");
       north.update(viewer.rig.view.heading);
+      marks?.frame();
     },
   });
 
@@ -122,6 +136,7 @@ function main(): void {
     get meta() { return viewer.meta; },
   };
   window.isohypse = api;
+  marks = wireMarks(viewer, api);
   // for debugging in the console only; not part of the documented API
   (window as unknown as { isohypseViewer: Viewer }).isohypseViewer = viewer;
 
