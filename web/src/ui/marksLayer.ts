@@ -20,6 +20,8 @@ export interface MarksLayerStats {
   labelRects: Rect[];
   /** Duration of the last overlay draw (ms). */
   ms: number;
+  /** Whether draping left work for the next frames. */
+  pending: boolean;
   /** The kind being drawn in annotate mode, and its vertices so far. */
   drawing: MarkKind | null;
   vertices: Vertex[];
@@ -153,7 +155,7 @@ export class MarksLayer {
     const s = this.overlay.stats;
     return {
       marks: this.overlay.marks.length, drawn: s.drawn, labels: s.labels,
-      labelRects: this.overlay.labelRects.map((r) => ({ ...r })), ms: s.ms,
+      labelRects: this.overlay.labelRects.map((r) => ({ ...r })), ms: s.ms, pending: s.pending,
       drawing: this.annotator.drawing, vertices: this.annotator.vertices.map((v) => [...v] as Vertex),
     };
   }

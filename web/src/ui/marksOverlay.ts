@@ -90,6 +90,7 @@ export class MarksOverlay {
   private drapeGen = 0;
   private drapeGenAt = 0;
   private queued = false;
+  private isBlank = true;
   private readonly widths = new Map<string, number>();
   private readonly m = new Matrix4();
   private readonly eye = new Vector3();
@@ -160,6 +161,7 @@ export class MarksOverlay {
     this.screen = [];
     this.labelRects = [];
     if (!v.meta || (this.marks.length === 0 && !this.draft)) {
+      this.blank();
       this.stats = { drawn: 0, labels: 0, ms: performance.now() - t0, pending: false };
       return;
     }
@@ -282,9 +284,26 @@ export class MarksOverlay {
       ctx.fillText(title, x, y);
       this.labelRects.push(p.rect);
     }
+    if (visible.length === 0 && !this.draft) this.blank();
+    else if (this.isBlank) {
+      this.canvas.style.visibility = "";
+      this.isBlank = false;
+    }
     const pending = ctxState.pending;
     this.stats = { drawn: visible.length, labels: placed.length, ms: performance.now() - t0, pending };
     if (pending) this.requestDraw();
+  }
+
+  /**
+   * Make sure the canvas shows nothing. Chromium (SwiftShader) was seen to
+   * keep showing, and reading back, the previous picture after a frame that
+   * only cleared the whole canvas (the clear is lost without a drawing after
+   * it): so an empty overlay is hidden as well as cleared.
+   */
+  private blank(): void {
+    if (this.isBlank) return;
+    this.canvas.style.visibility = "hidden";
+    this.isBlank = true;
   }
 
   private drawSelected(om: OverlayMark, sm: ScreenMark): void {
