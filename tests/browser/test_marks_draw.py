@@ -283,3 +283,35 @@ def test_fly_to_frames_a_mark(viewer, marks_terrain):
         assert 30 < x < 610 and 30 < y < 370
     xs = [project(viewer, v)[0] for v in marks[2]["coordinates"]]
     assert max(xs) - min(xs) > 250  # zoomed in on it
+
+
+def test_3d_hides_marks_behind_terrain(viewer, marks_terrain):
+    """Points picked top down, seen from low over exaggerated hills: drawn where the surface shows them."""
+    open_view(viewer, marks_terrain, "map")
+    marks = [{"id": f"h{i}_{j}", "kind": "point", "title": "", "category": "note",
+              "coordinates": [pick(viewer, 150 + 17 * i, 30 + 17 * j)]} for i in range(21) for j in range(21)]
+    distance = viewer.js("() => window.isohypse.getView().distance")
+    viewer.set_params({"exaggeration": 40})
+    viewer.set_view({"projection": "3d", "tilt": 78, "heading": 30, "distance": distance * 0.6})
+    set_marks(viewer, marks)
+    save_png(OUTPUT / "marks_3d_hidden.png", viewer.canvas_image())
+    drawn = set(viewer.js("() => window.isohypse.marksLayer.drawnIds()"))
+    meta = viewer.js("() => window.isohypse.meta")
+    extent = meta["bounds"][1][0] - meta["bounds"][0][0]
+    hidden, shown = [], []
+    for m in marks:
+        v = m["coordinates"][0]
+        xy = project(viewer, v)
+        if xy is None or not (8 < xy[0] < 632 and 8 < xy[1] < 392):
+            continue
+        seen = viewer.js("([x, y]) => window.isohypse.pick(x, y)", xy)
+        if seen is None:
+            continue
+        gap = np.hypot(seen["x"] - v[0], seen["y"] - v[1])
+        if gap > 0.02 * extent:
+            hidden.append(m["id"] in drawn)
+        elif gap < 0.002 * extent:
+            shown.append(m["id"] in drawn)
+    assert len(hidden) >= 10 and len(shown) >= 50, (len(hidden), len(shown))
+    assert sum(hidden) <= 0.1 * len(hidden), f"{sum(hidden)} of {len(hidden)} points behind hills drawn"
+    assert sum(shown) >= 0.95 * len(shown), f"only {sum(shown)} of {len(shown)} visible points drawn"

@@ -127,9 +127,10 @@ export function rectsOverlap(a: Rect, b: Rect): boolean {
  * corner cannot be projected (behind the camera): then the caller must not
  * cull on it.
  */
-export function screenBounds(p: Projector, b: Bounds, tmp: Float64Array = new Float64Array(3)): Rect | null {
+export function screenBounds(p: Projector, b: Bounds, tmp: Float64Array = new Float64Array(3), flat = false): Rect | null {
   const r: Rect = { x0: Infinity, y0: Infinity, x1: -Infinity, y1: -Infinity };
-  for (let i = 0; i < 8; i++) {
+  // `flat`: a top-down orthographic view, where z moves nothing across the screen
+  for (let i = 0, n = flat ? 4 : 8; i < n; i++) {
     if (!projectInto(p, b[i & 1][0], b[(i >> 1) & 1][1], b[(i >> 2) & 1][2], tmp)) return null;
     if (tmp[0] < r.x0) r.x0 = tmp[0];
     if (tmp[0] > r.x1) r.x1 = tmp[0];
@@ -150,6 +151,17 @@ export function segmentSteps(lengthPx: number, stepPx = 8, max = 256): number {
   if (!(lengthPx > stepPx)) return 1;
   const n = Math.ceil(lengthPx / stepPx);
   return Math.min(max, 2 ** Math.ceil(Math.log2(n)));
+}
+
+/**
+ * Append pixel (x, y) to a flat run unless it lies within `minPx` of the
+ * last one kept (sub-pixel detail costs stroking time and shows nothing);
+ * `last` forces it in (a path's end).
+ */
+export function pushDecimated(run: number[], x: number, y: number, minPx: number, last = false): void {
+  const n = run.length;
+  if (n >= 2 && !last && Math.abs(x - run[n - 2]) < minPx && Math.abs(y - run[n - 1]) < minPx) return;
+  run.push(x, y);
 }
 
 /** Vertices of the drawn path: the ring closed for a polygon (first vertex repeated). */

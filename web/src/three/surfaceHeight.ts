@@ -156,24 +156,37 @@ export class SurfaceHeights {
    * Whether the surface rises above the straight line from the tileset-frame
    * point p to the camera at `eye` (world frame, unexaggerated: the ray is
    * judged in data units; exaggeration scales surface and ray alike).
-   * Marches at most `steps` samples, from `skip` metres off p (the point
-   * lies on the surface itself), and stops once the line is above `zTop`.
+   * Only the stretch of the line inside the data's box (`bounds`, tileset
+   * frame) can be blocked; it is marched in at most `steps` samples, from
+   * `skip` metres off p (the point lies on the surface itself).
    */
-  hidden(px: number, py: number, pz: number, eye: Vector3, zTop: number, skip: number, tol: number, steps = 24): boolean {
-    const x = px - this.origin[0], y = py - this.origin[1], z = pz - this.origin[2];
+  hidden(
+    px: number, py: number, pz: number, eye: Vector3, bounds: readonly [readonly number[], readonly number[]],
+    skip: number, tol: number, steps = 64,
+  ): boolean {
+    const o = this.origin;
+    const x = px - o[0], y = py - o[1], z = pz - o[2];
     const dx = eye.x - x, dy = eye.y - y, dz = eye.z - z;
     const hl = Math.hypot(dx, dy);
     if (hl <= skip) return false;
-    // only the stretch where the line is still below the highest ground can be blocked
-    let tEnd = 1;
-    if (dz > 0) tEnd = Math.min(1, (zTop - this.origin[2] - z) / dz);
-    const t0 = skip / hl;
-    if (tEnd <= t0) return false;
-    const n = Math.max(2, Math.min(steps, Math.ceil(((tEnd - t0) * hl) / skip)));
+    let t0 = skip / hl, t1 = 1;
+    // clip the line to the box (slabs); above the highest ground nothing blocks it
+    const slab = (p0: number, d: number, lo: number, hi: number) => {
+      if (Math.abs(d) < 1e-12) { if (p0 < lo || p0 > hi) t1 = -1; return; }
+      let a = (lo - p0) / d, b = (hi - p0) / d;
+      if (a > b) [a, b] = [b, a];
+      t0 = Math.max(t0, a);
+      t1 = Math.min(t1, b);
+    };
+    slab(x, dx, bounds[0][0] - o[0], bounds[1][0] - o[0]);
+    slab(y, dy, bounds[0][1] - o[1], bounds[1][1] - o[1]);
+    slab(z, dz, -Infinity, bounds[1][2] - o[2]);
+    if (t1 <= t0) return false;
+    const n = Math.max(2, Math.min(steps, Math.ceil(((t1 - t0) * hl) / skip)));
     for (let k = 0; k < n; k++) {
-      const t = t0 + ((tEnd - t0) * (k + 0.5)) / n;
+      const t = t0 + ((t1 - t0) * (k + 0.5)) / n;
       const h = this.heightWorld(x + t * dx, y + t * dy);
-      if (h !== null && h - this.origin[2] > z + t * dz + tol) return true;
+      if (h !== null && h - o[2] > z + t * dz + tol) return true;
     }
     return false;
   }

@@ -140,6 +140,11 @@ export class MarksLayer {
     return true;
   }
 
+  /** Ids of the marks with something on screen in the last draw, in list order. */
+  drawnIds(): string[] {
+    return this.overlay.screen.map((sm) => this.overlay.marks[sm.index].mark.id);
+  }
+
   /** Id of the mark drawn under canvas pixel (x, y), or null. */
   hitTest(x: number, y: number): string | null {
     const i = hitTest(this.overlay.screen, x, y);
@@ -148,7 +153,7 @@ export class MarksLayer {
 
   /** Redraw after a viewer frame (the page calls it from the viewer's frame event). */
   frame(): void {
-    this.overlay.draw();
+    this.overlay.drawIfChanged();
   }
 
   stats(): MarksLayerStats {

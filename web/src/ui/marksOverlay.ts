@@ -8,7 +8,7 @@ import type { Viewer } from "../three/viewer";
 import { SurfaceHeights, cameraWorldPosition } from "../three/surfaceHeight";
 import {
   MARK_STYLE, labelAnchor, markBounds, markColour, pathVertices, placeLabels, projectInto, screenBounds,
-  segmentSteps, type Bounds, type LabelCandidate, type MarkKind, type MarkLike, type Projector, type Rect,
+  pushDecimated, segmentSteps, type Bounds, type LabelCandidate, type MarkKind, type MarkLike, type Projector, type Rect,
   type ScreenMark, type Vertex,
 } from "../core/marks";
 import { FOV_DEG } from "../core/params";
@@ -26,6 +26,8 @@ const MAX_LABELS = 300;
 /** Draped heights are refreshed at most this often after tiles change (ms). */
 const DRAPE_REFRESH_MS = 300;
 const CULL_MARGIN_PX = 16;
+/** Screen vertices closer than this (px, both axes) to the previous one are dropped. */
+const DECIMATE_PX = 1;
 export const LABEL_FONT = `${S.labelFontPx}px "${S.labelFont}", sans-serif`;
 
 interface Drape {
@@ -90,6 +92,8 @@ export class MarksOverlay {
   private drapeGen = 0;
   private drapeGenAt = 0;
   private queued = false;
+  private stale = true;
+  private lastKey: number[] = [];
   private isBlank = true;
   private readonly widths = new Map<string, number>();
   private readonly m = new Matrix4();
@@ -103,7 +107,7 @@ export class MarksOverlay {
   constructor(private readonly viewer: Viewer, private readonly furniture: () => Rect[] = () => []) {
     this.canvas.className = "marks-overlay";
     this.canvas.setAttribute("aria-hidden", "true");
-    const ctx = this.canvas.getContext("2d");
+    const ctx = this.canvas.getContext("2d", { willReadFrequently: true });
     if (!ctx) throw new Error("no 2D canvas");
     this.ctx = ctx;
     viewer.canvas.insertAdjacentElement("afterend", this.canvas);
@@ -111,6 +115,7 @@ export class MarksOverlay {
 
   /** Redraw on the next animation frame (for changes the viewer does not see). */
   requestDraw(): void {
+    this.stale = true;
     if (this.queued) return;
     this.queued = true;
     requestAnimationFrame(() => {
@@ -140,8 +145,25 @@ export class MarksOverlay {
     return w;
   }
 
+  /**
+   * Redraw after a viewer frame, unless nothing the marks depend on changed
+   * (the camera, the canvas, in 3D the tiles drawn): the viewer also draws
+   * for shading changes and streaming tiles, which leave marks in place.
+   */
+  drawIfChanged(): void {
+    const cam = this.viewer.rig.camera;
+    this.m.multiplyMatrices(cam.projectionMatrix, cam.matrixWorldInverse);
+    const key = [...this.m.elements, this.viewer.canvas.clientWidth, this.viewer.canvas.clientHeight,
+      window.devicePixelRatio || 1, this.viewer.rig.view.projection === "3d" ? this.tileGen : -1];
+    const same = this.lastKey.length === key.length && key.every((k, i) => k === this.lastKey[i]);
+    this.lastKey = key;
+    if (same && !this.stale && !this.stats.pending) return;
+    this.draw();
+  }
+
   draw(): void {
     this.queued = false;
+    this.stale = false;
     const t0 = performance.now();
     const v = this.viewer;
     const map = v.canvas;
@@ -179,7 +201,7 @@ export class MarksOverlay {
       heights.lookups = 0;
       cameraWorldPosition(cam, this.eye);
     }
-    const ctxState = new FrameState(proj, heights, rig, this.eye, this.drapeGen);
+    const ctxState = new FrameState(proj, heights, rig, this.eye, this.drapeGen, v.meta.bounds);
     const view: Rect = { x0: -CULL_MARGIN_PX, y0: -CULL_MARGIN_PX, x1: rig.width + CULL_MARGIN_PX, y1: rig.height + CULL_MARGIN_PX };
     const zr = rig.zRange;
 
@@ -212,7 +234,7 @@ export class MarksOverlay {
         runs = [[x, y]];
       } else {
         const b: Bounds = is3d ? [[om.bounds[0][0], om.bounds[0][1], Math.min(zr[0], om.bounds[0][2])], [om.bounds[1][0], om.bounds[1][1], Math.max(zr[1], om.bounds[1][2])]] : om.bounds;
-        const sb = screenBounds(proj, b, this.tmp);
+        const sb = screenBounds(proj, b, this.tmp, !is3d && rig.view.tilt === 0);
         if (sb && (sb.x1 < view.x0 || sb.x0 > view.x1 || sb.y1 < view.y0 || sb.y0 > view.y1)) continue;
         const built = is3d ? ctxState.drapedRuns(om) : ctxState.flatRuns(om);
         runs = built.runs;
@@ -400,6 +422,7 @@ class FrameState {
     private readonly rig: Viewer["rig"],
     private readonly eye: Vector3,
     private readonly gen: number,
+    private readonly bounds: readonly [readonly number[], readonly number[]],
   ) {
     // metres of one screen pixel per metre of distance from the camera
     this.pxPerDist = (2 * Math.tan((FOV_DEG * Math.PI) / 360)) / rig.height;
@@ -413,16 +436,18 @@ class FrameState {
     const dist = Math.hypot(eye.x - (x - rig.origin[0]), eye.y - (y - rig.origin[1]), (eye.z - (z - rig.origin[2])) * rig.exaggeration);
     const px = dist * this.pxPerDist;
     // start 4 px off the point (it lies on the surface), tolerate a pixel of height
-    return h.hidden(x, y, z, eye, rig.zRange[1], 4 * px, px / rig.exaggeration);
+    return h.hidden(x, y, z, eye, this.bounds, 4 * px, px / rig.exaggeration);
   }
 
   flatRuns(om: OverlayMark): { runs: number[][]; whole: boolean } {
     const run: number[] = [];
     const runs: number[][] = [];
     let whole = true;
-    for (const v of om.path) {
+    const path = om.path;
+    for (let i = 0; i < path.length; i++) {
+      const v = path[i];
       if (projectInto(this.proj, v[0], v[1], v[2], this.tmp)) {
-        run.push(this.tmp[0], this.tmp[1]);
+        pushDecimated(run, this.tmp[0], this.tmp[1], DECIMATE_PX, i === path.length - 1);
       } else {
         whole = false;
         if (run.length >= 4) runs.push(run.splice(0));
@@ -478,7 +503,7 @@ class FrameState {
         let z = k === 0 ? p[2] : k === m ? q[2] : zs ? zs[k] : NaN;
         if (Number.isNaN(z)) z = p[2] + t * (q[2] - p[2]);
         if (!projectInto(this.proj, x, y, z, this.tmp) || this.hidden(x, y, z)) { cut(); continue; }
-        run.push(this.tmp[0], this.tmp[1]);
+        pushDecimated(run, this.tmp[0], this.tmp[1], DECIMATE_PX, s === segs - 1 && k === m);
       }
     }
     if (run.length >= 4) runs.push(run);
