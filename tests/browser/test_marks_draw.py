@@ -195,8 +195,12 @@ def test_clicking_a_mark_selects_it(viewer, marks_terrain):
         viewer.page.wait_for_timeout(600)
     inside = project(viewer, [sum(v[k] for v in marks[2]["coordinates"]) / 4 for k in range(3)])
     viewer.page.mouse.click(box["x"] + inside[0] + 20, box["y"] + inside[1] + 20)
-    assert viewer.js("() => window.__sel") == ["p1", "l1", "g1"]
-    # a mark clicked pins no read-off
+    # a long press (touch) on a mark selects it too
+    p = project(viewer, marks[0]["coordinates"][0])
+    viewer.js("""(p) => document.querySelector('#map').dispatchEvent(new CustomEvent('isohypse:longpress',
+        {detail: {x: p[0], y: p[1]}, bubbles: true, cancelable: true}))""", p)
+    assert viewer.js("() => window.__sel") == ["p1", "l1", "g1", "p1"]
+    # a mark clicked or pressed pins no read-off
     assert viewer.js("() => document.querySelectorAll('#pins .pin').length") == 0
     viewer.js("() => window.isohypse.marksLayer.setSelected('l1')")
     frames(viewer)
@@ -264,8 +268,8 @@ def test_annotate_mode_creates_each_kind_with_picked_vertices(viewer, marks_terr
 
     # a long press (the touch controls' event) places a vertex too
     start("point")
-    viewer.js("""() => document.querySelector('#map').dispatchEvent(
-        new CustomEvent('isohypse:longpress', {detail: {x: 250, y: 180}}))""")
+    viewer.js("""() => document.querySelector('#map').dispatchEvent(new CustomEvent('isohypse:longpress',
+        {detail: {x: 250, y: 180}, bubbles: true, cancelable: true}))""")
     assert result() == [pick(viewer, 250, 180)]
     # no read-off was pinned by the annotate clicks
     assert viewer.js("() => document.querySelectorAll('#pins .pin').length") == 0

@@ -4,10 +4,8 @@
 // the last vertex. Drags still pan: a click after a drag places nothing.
 import type { Viewer } from "../three/viewer";
 import { MAX_VERTICES, MIN_VERTICES, type MarkKind, type Vertex } from "../core/marks";
+import { LONG_PRESS_EVENT, type LongPressDetail } from "../three/controls";
 import type { MarksOverlay } from "./marksOverlay";
-
-/** Event the touch controls dispatch on the map canvas (detail in canvas CSS px). */
-export const LONG_PRESS_EVENT = "isohypse:longpress";
 
 /** A second click this close (px) and soon (ms) after a placed vertex is a double-click's, not a vertex. */
 const DOUBLE_PX = 5;
@@ -48,8 +46,11 @@ export class Annotator {
       this.finish();
     }, { ...o, capture: true });
     canvas.addEventListener(LONG_PRESS_EVENT, (e) => {
-      const d = (e as CustomEvent<{ x: number; y: number }>).detail;
-      if (this.current && d && Number.isFinite(d.x) && Number.isFinite(d.y)) this.place(d.x, d.y);
+      const d = (e as CustomEvent<LongPressDetail>).detail;
+      if (!this.current || !d || !Number.isFinite(d.x) || !Number.isFinite(d.y)) return;
+      // the press is the tool's: no pinned read-off (the page's default)
+      e.preventDefault();
+      this.place(d.x, d.y);
     }, o);
     canvas.addEventListener("pointermove", (e) => {
       if (!this.current || !this.overlay.draft) return;

@@ -9,6 +9,7 @@ import {
 } from "../core/marks";
 import { MarksOverlay, overlayMark, type OverlayMark } from "./marksOverlay";
 import { Annotator } from "./annotate";
+import { LONG_PRESS_EVENT, type LongPressDetail } from "../three/controls";
 
 export interface MarksLayerStats {
   /** Marks given (after setMarks). */
@@ -66,6 +67,13 @@ export class MarksLayer {
     this.annotator = new Annotator(viewer, container, this.overlay, () => markColour({ category: this.category }));
     this.annotator.onChange = () => this.syncToolbar();
     container.addEventListener("click", (e) => this.click(e), { capture: true, signal: this.abort.signal });
+    // on touch, a long press on a mark selects it (instead of pinning a read-off)
+    viewer.canvas.addEventListener(LONG_PRESS_EVENT, (e) => {
+      if (this.annotator.drawing || e.defaultPrevented) return;
+      const d = (e as CustomEvent<LongPressDetail>).detail;
+      const id = d ? this.hitTest(d.x, d.y) : null;
+      if (id) { e.preventDefault(); this.onSelect(id); }
+    }, { signal: this.abort.signal });
     this.buildToolbar();
   }
 

@@ -17,9 +17,9 @@ const S = MARK_STYLE;
 /** Screen pixels per densified piece of a line in 3D. */
 const STEP_PX = 8;
 /** Height lookups per frame for draping (the rest continues next frame). */
-const DRAPE_BUDGET = 20000;
+const DRAPE_BUDGET = 10000;
 /** Height lookups per frame for hiding parts behind terrain (beyond it, drawn unhidden). */
-const HIDE_BUDGET = 60000;
+const HIDE_BUDGET = 40000;
 /** Label work per frame: candidates looked at, labels placed. */
 const MAX_LABEL_CANDIDATES = 1500;
 const MAX_LABELS = 300;
@@ -96,6 +96,7 @@ export class MarksOverlay {
   private lastKey: number[] = [];
   private isBlank = true;
   private readonly widths = new Map<string, number>();
+  private readonly sprites = new Map<string, HTMLCanvasElement>();
   private readonly m = new Matrix4();
   private readonly eye = new Vector3();
   private readonly tmp = new Float64Array(3);
@@ -207,9 +208,7 @@ export class MarksOverlay {
 
     const fills = new Map<string, Path2D>();
     const lines = new Map<string, Path2D>();
-    const dots = new Map<string, Path2D>();
-    const lineHalo = new Path2D();
-    const dotHalo = new Path2D();
+    const dots = new Map<string, number[]>();
     let selected: { om: OverlayMark; sm: ScreenMark } | null = null;
     const visible: number[] = [];
     const get = (map: Map<string, Path2D>, k: string) => {
@@ -246,20 +245,18 @@ export class MarksOverlay {
       visible.push(i);
       if (mk.id === this.selected) { selected = { om, sm }; continue; }
       if (mk.kind === "point" || mk.coordinates.length === 1) {
-        const [x, y] = runs[0];
-        dotHalo.moveTo(x + r + halo, y);
-        dotHalo.arc(x, y, r + halo, 0, 2 * Math.PI);
-        const d = get(dots, om.colour);
-        d.moveTo(x + r, y);
-        d.arc(x, y, r, 0, 2 * Math.PI);
+        let d = dots.get(om.colour);
+        if (!d) { d = []; dots.set(om.colour, d); }
+        d.push(runs[0][0], runs[0][1]);
         continue;
       }
-      const line = get(lines, om.colour);
-      for (const run of runs) {
-        addRun(lineHalo, run, closedFill);
-        addRun(line, run, closedFill);
-      }
+      // one path per colour and role, each used for its halo and its colour
+      // (the browser's path calls are what 10,000 marks cost)
       if (closedFill) addRun(get(fills, om.colour), runs[0], true);
+      else {
+        const line = get(lines, om.colour);
+        for (const run of runs) addRun(line, run, false);
+      }
     }
 
     ctx.lineJoin = "round";
@@ -269,12 +266,18 @@ export class MarksOverlay {
     ctx.globalAlpha = 1;
     ctx.strokeStyle = S.haloColour;
     ctx.lineWidth = S.lineWidthPx + 2 * halo;
-    ctx.stroke(lineHalo);
+    for (const p of fills.values()) ctx.stroke(p);
+    for (const p of lines.values()) ctx.stroke(p);
     ctx.lineWidth = S.lineWidthPx;
+    for (const [colour, p] of fills) { ctx.strokeStyle = colour; ctx.stroke(p); }
     for (const [colour, p] of lines) { ctx.strokeStyle = colour; ctx.stroke(p); }
-    ctx.fillStyle = S.haloColour;
-    ctx.fill(dotHalo);
-    for (const [colour, p] of dots) { ctx.fillStyle = colour; ctx.fill(p); }
+    // points: every halo disc, then every coloured disc, as bitmaps at whole
+    // device pixels (a path of thousands of circles costs more to raster than the terrain)
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    const haloSprite = this.sprite(S.haloColour, r + halo, dpr);
+    for (const pts of dots.values()) this.blit(haloSprite, pts, dpr);
+    for (const [colour, pts] of dots) this.blit(this.sprite(colour, r, dpr), pts, dpr);
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     if (selected) this.drawSelected(selected.om, selected.sm);
     if (this.draft) this.drawDraft(this.draft, proj);
 
@@ -314,6 +317,33 @@ export class MarksOverlay {
     const pending = ctxState.pending;
     this.stats = { drawn: visible.length, labels: placed.length, ms: performance.now() - t0, pending };
     if (pending) this.requestDraw();
+  }
+
+  /** A disc of `radius` CSS px in `colour`, on a bitmap of an even number of device px, centred. */
+  private sprite(colour: string, radius: number, dpr: number): HTMLCanvasElement {
+    const key = `${colour} ${radius} ${dpr}`;
+    let c = this.sprites.get(key);
+    if (!c) {
+      c = document.createElement("canvas");
+      const size = 2 * Math.ceil(radius * dpr + 1);
+      c.width = c.height = size;
+      // CPU-backed like the overlay: a GPU sprite would be read back on every draw
+      const g = c.getContext("2d", { willReadFrequently: true })!;
+      g.fillStyle = colour;
+      g.beginPath();
+      g.arc(size / 2, size / 2, radius * dpr, 0, 2 * Math.PI);
+      g.fill();
+      this.sprites.set(key, c);
+    }
+    return c;
+  }
+
+  /** Draw a sprite centred on each point (flat [x, y, ...] CSS px), snapped to device pixels. */
+  private blit(sprite: HTMLCanvasElement, pts: number[], dpr: number): void {
+    const half = sprite.width / 2;
+    for (let i = 0; i < pts.length; i += 2) {
+      this.ctx.drawImage(sprite, Math.round(pts[i] * dpr) - half, Math.round(pts[i + 1] * dpr) - half);
+    }
   }
 
   /**
