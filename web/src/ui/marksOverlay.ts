@@ -24,7 +24,7 @@ const HIDE_BUDGET = 40000;
 const MAX_LABEL_CANDIDATES = 1500;
 const MAX_LABELS = 300;
 /** Draped heights are refreshed at most this often after tiles change (ms). */
-const DRAPE_REFRESH_MS = 300;
+const DRAPE_REFRESH_MS = 1000;
 const CULL_MARGIN_PX = 16;
 /** Screen vertices closer than this (px, both axes) to the previous one are dropped. */
 const DECIMATE_PX = 1;
@@ -93,6 +93,7 @@ export class MarksOverlay {
   private drapeGenAt = 0;
   private queued = false;
   private stale = true;
+  private draws = 0;
   private lastKey: number[] = [];
   private isBlank = true;
   private readonly widths = new Map<string, number>();
@@ -117,10 +118,16 @@ export class MarksOverlay {
   /** Redraw on the next animation frame (for changes the viewer does not see). */
   requestDraw(): void {
     this.stale = true;
+    // one callback at a time: a draw that leaves work asks again, and must not multiply
     if (this.queued) return;
     this.queued = true;
+    const draws = this.draws;
     requestAnimationFrame(() => {
-      if (this.queued) this.draw();
+      this.queued = false;
+      if (!this.stale) return;
+      // the viewer drew (and so did the overlay) since: no second draw in this frame
+      if (this.draws !== draws) this.requestDraw();
+      else this.draw();
     });
   }
 
@@ -163,8 +170,8 @@ export class MarksOverlay {
   }
 
   draw(): void {
-    this.queued = false;
     this.stale = false;
+    this.draws++;
     const t0 = performance.now();
     const v = this.viewer;
     const map = v.canvas;
@@ -511,8 +518,11 @@ class FrameState {
       const okB = projectInto(this.proj, q[0], q[1], q[2], b);
       const n = segmentSteps(okA && okB ? Math.hypot(b[0] - a[0], b[1] - a[1]) : 64 * STEP_PX, STEP_PX);
       let zs = drape.seg[s];
-      // old samples stay in use until new ones are taken: no flicker while tiles swap
-      if (!zs || zs.length !== n + 1 || drape.gen[s] !== this.gen) {
+      // old samples stay in use until new ones are taken (no flicker while tiles
+      // swap), and serve while the zoom changes them less than twofold (a pan
+      // changes every segment's length a little)
+      const m0 = zs ? zs.length - 1 : 0;
+      if (!zs || m0 < n / 2 || m0 > 2 * n || drape.gen[s] !== this.gen) {
         if (h && h.lookups < DRAPE_BUDGET) {
           zs = new Float64Array(n + 1);
           for (let k = 0; k <= n; k++) {
