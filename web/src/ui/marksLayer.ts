@@ -29,7 +29,7 @@ export interface MarksLayerStats {
 }
 
 /** Map furniture labels keep clear of (where it lies over the map). */
-const FURNITURE = "#north, #scalebar, #legend, [data-map-furniture]";
+const FURNITURE = "#north, #scalebar, #legend, #drawer-toggle, [data-map-furniture]";
 
 const TOOLS: { kind: MarkKind; label: string; icon: string }[] = [
   { kind: "point", label: "Add a point", icon: "●" },

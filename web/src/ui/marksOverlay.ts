@@ -278,12 +278,10 @@ export class MarksOverlay {
     ctx.lineWidth = S.lineWidthPx;
     for (const [colour, p] of fills) { ctx.strokeStyle = colour; ctx.stroke(p); }
     for (const [colour, p] of lines) { ctx.strokeStyle = colour; ctx.stroke(p); }
-    // points: every halo disc, then every coloured disc, as bitmaps at whole
+    // points: each its halo disc and coloured disc, as one bitmap at whole
     // device pixels (a path of thousands of circles costs more to raster than the terrain)
     ctx.setTransform(1, 0, 0, 1, 0, 0);
-    const haloSprite = this.sprite(S.haloColour, r + halo, dpr);
-    for (const pts of dots.values()) this.blit(haloSprite, pts, dpr);
-    for (const [colour, pts] of dots) this.blit(this.sprite(colour, r, dpr), pts, dpr);
+    for (const [colour, pts] of dots) this.blit(this.sprite(colour, r, halo, dpr), pts, dpr);
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     if (selected) this.drawSelected(selected.om, selected.sm);
     if (this.draft) this.drawDraft(this.draft, proj);
@@ -326,20 +324,25 @@ export class MarksOverlay {
     if (pending) this.requestDraw();
   }
 
-  /** A disc of `radius` CSS px in `colour`, on a bitmap of an even number of device px, centred. */
-  private sprite(colour: string, radius: number, dpr: number): HTMLCanvasElement {
-    const key = `${colour} ${radius} ${dpr}`;
+  /**
+   * A point: a disc of `radius` CSS px in `colour` on a halo disc `halo` px
+   * wider, on a bitmap of an even number of device px, centred.
+   */
+  private sprite(colour: string, radius: number, halo: number, dpr: number): HTMLCanvasElement {
+    const key = `${colour} ${radius} ${halo} ${dpr}`;
     let c = this.sprites.get(key);
     if (!c) {
       c = document.createElement("canvas");
-      const size = 2 * Math.ceil(radius * dpr + 1);
+      const size = 2 * Math.ceil((radius + halo) * dpr + 1);
       c.width = c.height = size;
       // CPU-backed like the overlay: a GPU sprite would be read back on every draw
       const g = c.getContext("2d", { willReadFrequently: true })!;
-      g.fillStyle = colour;
-      g.beginPath();
-      g.arc(size / 2, size / 2, radius * dpr, 0, 2 * Math.PI);
-      g.fill();
+      for (const [fill, rr] of [[S.haloColour, radius + halo], [colour, radius]] as const) {
+        g.fillStyle = fill;
+        g.beginPath();
+        g.arc(size / 2, size / 2, rr * dpr, 0, 2 * Math.PI);
+        g.fill();
+      }
       this.sprites.set(key, c);
     }
     return c;
