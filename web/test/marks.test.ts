@@ -3,7 +3,7 @@ import { Matrix4, OrthographicCamera, PerspectiveCamera, Vector3 } from "three";
 import annotations from "../../schema/annotations.json";
 import {
   CATEGORIES, MARK_STYLE, distToSegment, frameBounds, hitTest, labelAnchor, labelRect, markBounds, markColour,
-  pathVertices, placeLabels, pointInPolygon, projectInto, rectsOverlap, screenBounds, segmentSteps, unionBounds,
+  pathVertices, placeLabels, pointInPolygon, projectInto, pushDecimated, rectsOverlap, screenBounds, segmentSteps, unionBounds,
   type Projector, type ScreenMark,
 } from "../src/core/marks";
 import { FOV_DEG } from "../src/core/params";
@@ -95,6 +95,15 @@ describe("densification", () => {
     expect(segmentSteps(100)).toBe(16);
     expect(segmentSteps(1e6)).toBe(256);
     expect(segmentSteps(NaN)).toBe(1);
+  });
+
+  it("drops screen vertices within a pixel of the last kept, never a path's end", () => {
+    const run: number[] = [];
+    pushDecimated(run, 10, 10, 1);
+    pushDecimated(run, 10.4, 10.3, 1);
+    pushDecimated(run, 12, 10, 1);
+    pushDecimated(run, 12.2, 10.1, 1, true);
+    expect(run).toEqual([10, 10, 12, 10, 12.2, 10.1]);
   });
 
   it("closes a polygon's path, not a polyline's", () => {
