@@ -14,6 +14,12 @@ import { NorthArrow, Pins, Progress, ScaleBar, describePick, showError } from ".
 import { Drawer } from "./ui/drawer";
 import { LONG_PRESS_EVENT, type LongPressDetail } from "./three/controls";
 import { MarksLayer } from "./ui/marksLayer";
+import { KeyRing, adoptFragmentKey, parseFragment } from "./collab/keys";
+import type { SavedView } from "./collab/api";
+import { CollabSession } from "./collab/session";
+import { annotationsApi, type AnnotationsApi } from "./collab/automation";
+import { flyToView } from "./collab/fly";
+import { CollabPanel } from "./ui/collab";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -30,6 +36,8 @@ export interface IsohypseApi {
   readonly meta: TilesetMeta | null;
   /** The marks drawn over the map and the annotate mode (docs/viewer.md "Marks"). */
   marksLayer?: MarksLayer;
+  /** Marks, replies, saved views and the live stream (null without a dataset id: ?tileset= pages). */
+  readonly annotations: AnnotationsApi | null;
 }
 
 declare global {
@@ -40,11 +48,17 @@ declare global {
 
 const $ = <T extends HTMLElement>(sel: string) => document.querySelector(sel) as T;
 
-function tilesetUrl(): string | null {
+/** The dataset of a /view/<id> page (null for ?tileset=<url>). */
+function datasetId(): string | null {
+  if (new URLSearchParams(location.search).get("tileset")) return null;
+  const m = /\/view\/([^/]+)\/?$/.exec(location.pathname);
+  return m ? decodeURIComponent(m[1]) : null;
+}
+
+function tilesetUrl(id: string | null): string | null {
   const q = new URLSearchParams(location.search).get("tileset");
   if (q) return q;
-  const m = /\/view\/([^/]+)\/?$/.exec(location.pathname);
-  return m ? `/tiles/${encodeURIComponent(decodeURIComponent(m[1]))}/tileset.json` : null;
+  return id ? `/tiles/${encodeURIComponent(id)}/tileset.json` : null;
 }
 
 // Marks over the map (viewer-marks-draw): the layer draws what it is given and
@@ -58,6 +72,10 @@ function wireMarks(viewer: Viewer, api: IsohypseApi): MarksLayer {
 
 function main(): void {
   if (new URLSearchParams(location.search).get("embed") === "1") document.body.classList.add("embed");
+  const id = datasetId();
+  const ring = new KeyRing();
+  // before anything reads the hash: the key leaves the address bar at once
+  const fragment = id ? adoptFragmentKey(id, ring) : parseFragment(location.hash);
   const canvas = $<HTMLCanvasElement>("#map");
   const errorEl = $("#error");
   const progress = new Progress($("#progress"));
@@ -108,16 +126,57 @@ function main(): void {
     }, 120);
   }
 
-  function applyHash(hash: string): void {
+  function applyHash(hash: string, what = "view state in the URL"): void {
     if (!viewer.meta || !hash || hash === "#") return;
     const meta = viewer.meta;
     const r = tryDecodeViewState(hash, { view: defaultView(meta), params: defaultParams(meta) });
     if (!r.ok) {
-      console.warn(`view state in the URL ignored: ${r.reason}`);
+      console.warn(`${what} ignored: ${r.reason}`);
       return;
     }
     viewer.replaceParams(r.state.params);
     viewer.setView(r.state.view);
+  }
+
+  // ---------------------------------------------------------------- collaboration
+  let session: CollabSession | null = null;
+  let collabPanel: CollabPanel | null = null;
+  const openView = (v: SavedView) => {
+    applyHash(v.state, `saved view "${v.name}"`);
+    collabPanel?.list.clearFilters();
+    session?.store.setFilter({ categories: null, authors: null, ids: v.marks ? new Set(v.marks) : null });
+    collabPanel?.views.setCurrent(v.id);
+  };
+  const openSavedView = (viewId: string) => {
+    session?.savedView(viewId).then(openView, (e: Error) => showError(errorEl, `Cannot open the saved view: ${e.message}`));
+  };
+  let resolveSession: (s: CollabSession) => void = () => undefined;
+  let rejectSession: (e: Error) => void = () => undefined;
+  const sessionReady = new Promise<CollabSession>((resolve, reject) => { resolveSession = resolve; rejectSession = reject; });
+  sessionReady.catch(() => undefined); // a page without a dataset simply has none
+  const flyTo = (coords: [number, number, number][]) => {
+    const meta = viewer.meta;
+    if (!meta || !coords.length) return;
+    const [lo, hi] = meta.bounds;
+    viewer.setView(flyToView(coords, Math.max(hi[0] - lo[0], hi[1] - lo[1]) / 20));
+  };
+
+  function startCollab(datasetId: string): void {
+    const s = new CollabSession(datasetId, ring);
+    s.open().then(() => {
+      session = s;
+      collabPanel = new CollabPanel(s, {
+        flyTo: (m) => flyTo(m.coordinates),
+        state: () => state(),
+        openView,
+      }, null, $("#view"));
+      $("#side").insertBefore(collabPanel.el, $("#panel"));
+      resolveSession(s);
+      if (fragment.savedView) openSavedView(fragment.savedView);
+    }, (e: Error) => {
+      console.warn(`marks not available: ${e.message}`);
+      rejectSession(e);
+    });
   }
 
   const api: IsohypseApi = {
@@ -134,6 +193,7 @@ function main(): void {
     project: (x, y, z) => viewer.project(x, y, z),
     getState: () => state(),
     get meta() { return viewer.meta; },
+    annotations: id ? annotationsApi(sessionReady, () => session, { state: () => state(), openView }) : null,
   };
   window.isohypse = api;
   marks = wireMarks(viewer, api);
@@ -170,12 +230,19 @@ function main(): void {
   });
   new Drawer($("#side"), $<HTMLButtonElement>("#drawer-toggle"), $("#drawer-scrim"), () => scheduleUi());
 
-  const url = tilesetUrl();
+  const url = tilesetUrl(id);
   if (!url) {
     showError(errorEl, "No dataset given: open /view/<id> or add ?tileset=<url of tileset.json>.");
     return;
   }
-  viewer.load(url).then((meta) => {
+  const headers = id ? ring.headers(id) : {};
+  const statusMessage = (status: number): string | null => {
+    if (status !== 404 || !id) return null;
+    return headers.Authorization
+      ? "This link no longer opens the dataset: it was revoked or has expired, or the dataset was deleted."
+      : "This dataset is private: open it with its share link.";
+  };
+  viewer.load(url, { headers, statusMessage }).then((meta) => {
     $("#title").textContent = meta.name ?? "Isohypse";
     document.title = `${meta.name ?? "dataset"} · Isohypse`;
     pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
@@ -193,10 +260,15 @@ function main(): void {
         navigator.clipboard?.writeText(link).catch(() => window.prompt("Copy this link", link));
       },
     });
-    applyHash(location.hash);
+    applyHash(fragment.state);
     scheduleUi();
+    if (id) startCollab(id);
     window.addEventListener("hashchange", () => {
-      if (location.hash !== hashWritten) applyHash(location.hash);
+      if (location.hash === hashWritten) return;
+      // a pasted or clicked link: #key=... is taken in, #sv=... opens a saved view
+      const f = id ? adoptFragmentKey(id, ring) : parseFragment(location.hash);
+      if (f.savedView) openSavedView(f.savedView);
+      else applyHash(f.state);
     });
   }, () => { /* shown by the error callback */ });
 }

@@ -37,8 +37,10 @@ export type RefinementError = (tile: Tile, distance: number) => number;
 export class TerrainTiles extends TilesRenderer {
   refinementError: RefinementError | null = null;
 
-  constructor(url: string) {
+  /** @param headers sent with every tile request (the dataset's key; fetchOptions reaches tileset and content fetches) */
+  constructor(url: string, headers: Record<string, string> = {}) {
     super(url);
+    this.fetchOptions = { ...this.fetchOptions, headers };
     this.registerPlugin(new GLTFExtensionsPlugin({ meshoptDecoder: MeshoptDecoder }));
     // Terrain tiles are small; keep the whole working set rather than reloading.
     this.lruCache.minSize = 2000;

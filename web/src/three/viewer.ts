@@ -31,6 +31,13 @@ export interface ViewerEvents {
   frame(): void;
 }
 
+export interface LoadOptions {
+  /** Request headers for the tileset and its tiles. */
+  headers?: Record<string, string>;
+  /** One line saying what an HTTP status of the tileset means, or null for the generic line. */
+  statusMessage?: (status: number) => string | null;
+}
+
 const IDLE_FRAMES = 4;
 const LOADING_DRAW_MS = 250;
 
@@ -73,15 +80,23 @@ export class Viewer {
     requestAnimationFrame(this.frame);
   }
 
-  /** Fetch tileset.json (for a clear error and the metadata), then stream it. */
-  async load(url: string): Promise<TilesetMeta> {
+  /**
+   * Fetch tileset.json (for a clear error and the metadata), then stream it.
+   * `headers` (the dataset's key) go with the tileset and every tile;
+   * `statusMessage` may say in one line what an HTTP failure means (a 404 on
+   * a private dataset without a key).
+   */
+  async load(url: string, opts: LoadOptions = {}): Promise<TilesetMeta> {
     let json: { asset?: { extras?: { isohypse?: TilesetMeta } }; root?: unknown };
+    const headers = opts.headers ?? {};
+    let r: Response | null = null;
     try {
-      const r = await fetch(url);
+      r = await fetch(url, { headers });
       if (!r.ok) throw new Error(`HTTP ${r.status} ${r.statusText}`.trim());
       json = await r.json();
     } catch (e) {
-      throw this.fail(`Cannot load the tileset ${url}: ${(e as Error).message}`);
+      const said = r && !r.ok ? opts.statusMessage?.(r.status) : null;
+      throw this.fail(said ?? `Cannot load the tileset ${url}: ${(e as Error).message}`);
     }
     const meta = json.asset?.extras?.isohypse;
     if (!meta || !Array.isArray(meta.bounds) || !json.root) {
@@ -97,7 +112,7 @@ export class Viewer {
     this.rig.view = defaultView(meta);
 
     this.shading = new TerrainShading(meta, this.params);
-    const tiles = new TerrainTiles(url);
+    const tiles = new TerrainTiles(url, headers);
     tiles.group.position.set(-this.rig.origin[0], -this.rig.origin[1], -this.rig.origin[2]);
     tiles.refinementError = (tile, distance) => this.shading?.refinementError(tile, distance, this.rig, this.renderer) ?? 0;
     tiles.addEventListener("load-model", (e: { scene: Object3D; tile: Tile }) => this.prepareTile(e.scene, e.tile));
