@@ -235,7 +235,9 @@ function main(): void {
     showError(errorEl, "No dataset given: open /view/<id> or add ?tileset=<url of tileset.json>.");
     return;
   }
-  const headers = id ? ring.headers(id) : {};
+  // the tileset and tiles need the key only (no name: it would only split caches)
+  const key = id ? ring.get(id) : null;
+  const headers: Record<string, string> = key ? { Authorization: `Bearer ${key}` } : {};
   const statusMessage = (status: number): string | null => {
     if (status !== 404 || !id) return null;
     return headers.Authorization

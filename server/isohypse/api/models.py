@@ -33,6 +33,10 @@ class DatasetOut(BaseModel):
         description="'public': anyone may view (demo datasets); 'private': only with a key.")
     role: Literal["public", "view", "edit", "owner", "admin"] | None = Field(
         default=None, description="The caller's role on this dataset.")
+    user: str | None = Field(
+        default=None, description="The name the caller's writes record (GET of one dataset only).")
+    user_source: Literal["header", "page"] | None = Field(
+        default=None, description="'header': taken from the trusted sign-on header; 'page': typed in the page.")
     created_at: str | None
     updated_at: str | None
     started_at: str | None

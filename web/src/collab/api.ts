@@ -68,8 +68,9 @@ export interface DatasetInfo {
   id: string;
   name: string;
   role?: Role;
-  /** The name the server takes from a trusted header, where it does. */
+  /** The name the caller's writes record; from the sign-on header when user_source is "header". */
   user?: string | null;
+  user_source?: "header" | "page" | null;
   [k: string]: unknown;
 }
 

@@ -52,7 +52,11 @@ async def list_datasets(services: ServicesDep, principal: PrincipalDep) -> Datas
 async def get_dataset(dataset_id: str, services: ServicesDep,
                       principal: PrincipalDep) -> DatasetOut:
     ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
-    return DatasetOut.of(ds, principal.role)
+    out = DatasetOut.of(ds, principal.role)
+    # the viewer says who you are, and asks for a name only when the page is the source
+    out.user = principal.user
+    out.user_source = "header" if services.settings.trusted_user_header else "page"
+    return out
 
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204,
