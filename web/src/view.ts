@@ -174,7 +174,9 @@ function main(): void {
       resolveSession(s);
       if (fragment.savedView) openSavedView(fragment.savedView);
     }, (e: Error) => {
-      console.warn(`marks not available: ${e.message}`);
+      const status = (e as { status?: number }).status;
+      if (status === 404) showError(errorEl, statusMessage(404) ?? e.message);
+      else console.warn(`marks not available: ${e.message}`);
       rejectSession(e);
     });
   }

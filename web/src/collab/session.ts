@@ -93,6 +93,9 @@ export class CollabSession {
     this.trustedUser = typeof info.user === "string" && info.user_source === "header" ? info.user : null;
     await this.refresh();
     this.live.start();
+    // a fetch stream can hang on without error when the network goes: say so at once, resume when back
+    window.addEventListener("offline", this.offline);
+    window.addEventListener("online", this.online);
     this.changed();
     return info;
   }
@@ -108,8 +111,13 @@ export class CollabSession {
   }
 
   close(): void {
+    window.removeEventListener("offline", this.offline);
+    window.removeEventListener("online", this.online);
     this.live.stop();
   }
+
+  private readonly offline = () => this.live.drop("offline");
+  private readonly online = () => this.live.reconnectNow();
 
   private onEvent(e: SseEvent): void {
     if (e.event !== "change") return;

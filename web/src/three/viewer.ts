@@ -91,7 +91,8 @@ export class Viewer {
     const headers = opts.headers ?? {};
     let r: Response | null = null;
     try {
-      r = await fetch(url, { headers });
+      // revalidated (ETag, cheap): a revoked key must hear 404 now, not after a year in the cache
+      r = await fetch(url, { headers, cache: "no-cache" });
       if (!r.ok) throw new Error(`HTTP ${r.status} ${r.statusText}`.trim());
       json = await r.json();
     } catch (e) {

@@ -168,7 +168,7 @@ export class CollabPanel {
     } else if (s.canWrite) {
       kids.push("You have not given a name yet");
     }
-    kids.push(h("span", { class: "role", "data-role": s.role }, ` · ${role}`));
+    kids.push(h("span", { class: "role", "data-role": s.role }, kids.length ? ` · ${role}` : role[0].toUpperCase() + role.slice(1)));
     this.who.replaceChildren(...kids);
   }
 
