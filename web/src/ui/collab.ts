@@ -1,9 +1,9 @@
 // The collaboration section of the side panel: who you are and what you may
-// do, the live stream's state, the tools to add marks (where the drawing
-// layer is there), the mark editor, the marks list and the saved views. A
-// view-only key gets no write control at all (not disabled ones: none).
+// do, the live stream's state, the mark editor (a mark drawn with the marks
+// layer's tool bar opens it), the marks list and the saved views. A view-only
+// key gets no write control at all (not disabled ones: none).
 import "./collab.css";
-import type { Mark, MarkKind, SavedView, Vertex } from "../collab/api";
+import type { Mark, SavedView } from "../collab/api";
 import { button, h } from "../collab/dom";
 import type { MarksDrawing } from "../collab/layer";
 import type { LiveState } from "../collab/live";
@@ -43,11 +43,13 @@ export class CollabPanel {
   private readonly nameSlot: HTMLDivElement;
   private readonly editorSlot: HTMLDivElement;
   private editor: { ed: MarkEditor; id: string | null } | null = null;
-  private drawing = false;
   private pendingName: ((ok: boolean) => void) | null = null;
+
+  private readonly fallbackFly: (m: Mark) => void;
 
   constructor(private readonly session: CollabSession, host: CollabPanelHost,
               private readonly layer: MarksDrawing | null, mapEl: HTMLElement) {
+    this.fallbackFly = (m) => host.flyTo(m);
     this.who = h("p", { class: "who" });
     this.liveEl = h("span", { class: "live", role: "status" });
     this.mapBadge = h("div", { class: "collab-live-badge", role: "status", hidden: true });
@@ -55,7 +57,7 @@ export class CollabPanel {
     this.nameSlot = h("div", { class: "name-slot" });
     this.editorSlot = h("div", { class: "editor-slot" });
     this.list = new MarksList(session, {
-      flyTo: (m) => host.flyTo(m),
+      flyTo: (m) => this.flyTo(m),
       edit: (m) => this.edit({ mark: m }),
       select: (id) => this.select(id),
       askName: () => this.askName(),
@@ -73,7 +75,6 @@ export class CollabPanel {
     this.el = h("section", { id: "collab", "aria-label": "marks and saved views" },
       h("div", { class: "collab-head" }, h("h2", {}, "Marks"), this.liveEl),
       this.who, this.nameSlot);
-    if (session.canWrite) this.el.append(this.tools());
     this.el.append(this.editorSlot, this.list.el, this.views.el);
 
     session.onChange(() => this.status());
@@ -83,31 +84,19 @@ export class CollabPanel {
     });
     this.status();
     this.marksChanged(null);
+    if (layer) {
+      // the layer's tool bar over the map places vertices; the editor here names the mark
+      layer.setEditable(session.canWrite);
+      layer.onSelect = (id) => this.select(id, false);
+      layer.onDrawn = (kind, coordinates) => {
+        void this.askName().then((ok) => { if (ok) this.edit({ kind, coordinates }); });
+      };
+    }
   }
 
-  private tools(): HTMLElement {
-    const div = h("div", { class: "tools" });
-    if (!this.layer) return div;
-    const kinds: [MarkKind, string][] = [["point", "+ Point"], ["polyline", "+ Line"], ["polygon", "+ Area"]];
-    for (const [kind, label] of kinds) {
-      div.append(button(label, () => void this.draw(kind), { name: `draw-${kind}`, title: `click on the map to place; double-click or Enter to finish, Escape to cancel` }));
-    }
-    return div;
-  }
-
-  private async draw(kind: MarkKind): Promise<void> {
-    if (!this.layer || this.drawing) return;
-    if (!(await this.askName())) return;
-    this.drawing = true;
-    this.el.classList.add("drawing");
-    let coords: Vertex[] | null;
-    try {
-      coords = await this.layer.startDrawing(kind);
-    } finally {
-      this.drawing = false;
-      this.el.classList.remove("drawing");
-    }
-    if (coords && coords.length) this.edit({ kind, coordinates: coords });
+  /** Frame a mark: the layer knows its drawn bounds; else its vertices. */
+  flyTo(m: Mark): void {
+    if (!this.layer?.flyTo(m.id)) this.fallbackFly(m);
   }
 
   /** Open the editor on a mark (or a new one from placed vertices). */
@@ -119,7 +108,7 @@ export class CollabPanel {
       const ed = new MarkEditor(this.session, target, (saved) => {
         this.editor = null;
         this.editorSlot.replaceChildren();
-        if (saved) this.select(saved.id);
+        if (saved) this.select(saved.id, false);
       });
       this.editor = { ed, id };
       this.editorSlot.replaceChildren(ed.el);
@@ -127,9 +116,12 @@ export class CollabPanel {
     });
   }
 
-  select(id: string | null): void {
+  /** Select a mark in the list and on the map (and frame it when chosen in the list). */
+  select(id: string | null, fly = true): void {
     this.list.setSelected(id);
     this.layer?.setSelected(id);
+    const m = id ? this.session.store.marks.get(id) : undefined;
+    if (fly && m) this.flyTo(m);
   }
 
   private marksChanged(id: string | null): void {
@@ -145,7 +137,7 @@ export class CollabPanel {
 
   private datasetGone(): void {
     this.editorSlot.replaceChildren(h("p", { class: "message", role: "alert" }, "This dataset was deleted."));
-    this.el.querySelector(".tools")?.remove();
+    this.layer?.setEditable(false);
   }
 
   private status(): void {
