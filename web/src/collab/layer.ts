@@ -6,7 +6,7 @@ import type { Mark, MarkKind, Vertex } from "./api";
 export interface MarksDrawing {
   setMarks(marks: Mark[]): void;
   setSelected(id: string | null): void;
-  setFilter(fn: ((m: Mark) => boolean) | null): void;
+  setFilter(fn: ((m: { id: string }) => boolean) | null): void;
   /** Annotate mode: resolves with the placed vertices, or null when cancelled. */
   startDrawing(kind: MarkKind): Promise<Vertex[] | null>;
   /** Show the drawing tools (hidden for a view-only link). */

@@ -127,7 +127,10 @@ export class CollabPanel {
   private marksChanged(id: string | null): void {
     const store = this.session.store;
     if (this.layer) {
-      this.layer.setFilter((m) => store.shows(m));
+      this.layer.setFilter((m) => {
+        const mark = store.marks.get(m.id);
+        return mark !== undefined && store.shows(mark);
+      });
       this.layer.setMarks(store.all());
     }
     if (this.editor?.id && (id === null || id === this.editor.id)) {

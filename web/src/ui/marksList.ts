@@ -9,6 +9,7 @@ import type { CollabSession } from "../collab/session";
 import { RepliesThread } from "./replies";
 
 const KIND_NAME: Record<MarkKind, string> = { point: "point", polyline: "line", polygon: "area" };
+const PAGE = 200;
 
 export interface MarksListHost {
   flyTo(m: Mark): void;
@@ -32,6 +33,8 @@ export class MarksList {
   private readonly summary: HTMLParagraphElement;
   private readonly entries = new Map<string, Entry>();
   private selected: string | null = null;
+  /** Entries in the DOM at most (10,000 marks would be 100,000 nodes): more on request. */
+  private limit = PAGE;
 
   constructor(private readonly session: CollabSession, private readonly host: MarksListHost) {
     this.catSel = h("select", { name: "filter-category", "aria-label": "category" },
@@ -65,6 +68,7 @@ export class MarksList {
 
   setSelected(id: string | null): void {
     this.selected = id;
+    if (id && !this.entries.has(id)) this.render(null); // selected on the map beyond the listed page
     for (const [mid, e] of this.entries) e.li.classList.toggle("selected", mid === id);
     if (id) this.entries.get(id)?.li.scrollIntoView({ block: "nearest" });
   }
@@ -81,7 +85,9 @@ export class MarksList {
   private render(changed: string | null): void {
     const store = this.session.store;
     this.authors();
-    const shown = store.visible();
+    const visible = store.visible();
+    const sel = this.selected ? visible.findIndex((m) => m.id === this.selected) : -1;
+    const shown = visible.slice(0, Math.max(this.limit, sel + 1));
     const ids = new Set(shown.map((m) => m.id));
     for (const [id, e] of this.entries) {
       if (!ids.has(id)) {
@@ -105,7 +111,13 @@ export class MarksList {
       prev = e.li;
     }
     const total = store.marks.size;
-    this.summary.replaceChildren(total === 0 ? "No marks yet." : shown.length === total ? `${total} mark${total === 1 ? "" : "s"}` : `${shown.length} of ${total} marks shown`);
+    this.summary.replaceChildren(total === 0 ? "No marks yet." : visible.length === total ? `${total} mark${total === 1 ? "" : "s"}` : `${visible.length} of ${total} marks shown`);
+    if (shown.length < visible.length) {
+      this.summary.append(` (first ${shown.length} listed) `, button("list more", () => {
+        this.limit += PAGE;
+        this.render(null);
+      }, { class: "link", name: "list-more" }));
+    }
     if (store.filter.ids) {
       // a saved view's own set of marks: say so, and offer the way back
       this.summary.append(" (the saved view's marks) ", button("show all", () => {
