@@ -282,7 +282,7 @@ def test_view_link_has_no_write_control_and_its_writes_get_403(service, pages) -
     p.entry(mid).locator(".thread li.reply").wait_for()
     p.page.locator("#collab li.view").first.wait_for()
     assert p.js("() => window.isohypse.annotations.role") == "view"
-    assert "view only" in p.page.locator("#collab .who").inner_text()
+    assert "view only" in p.page.locator("#collab .who").inner_text().lower()
     writes = p.page.locator(
         "#collab button[name=mark-edit], #collab button[name=mark-delete], #collab button[name=reply-delete],"
         "#collab button[name=view-delete], #collab form.reply-form, #collab form.view-form, #collab form.mark-editor,"
@@ -458,3 +458,43 @@ def test_text_from_people_stays_text(service, pages) -> None:
     time.sleep(0.3)  # an onerror would have fired by now
     for m in made:
         service.api("DELETE", f"/annotations/{m['id']}?version=1", edit["key"])
+
+
+def test_marks_drawn_on_the_map_reach_the_other_viewer(service, pages) -> None:
+    """Through the UI end to end: the marks layer's tool bar places vertices, the panel's editor names the mark."""
+    editor = pages().open(_link(service.share("edit", "drawer")))
+    watcher = pages().open(_link(service.share("view", "watcher")))
+    if editor.page.locator(".marks-tools").count() == 0:
+        pytest.skip("the marks drawing layer (ui/marksLayer.ts) is not on this branch yet")
+    assert watcher.page.locator(".marks-tools:not([hidden])").count() == 0
+    editor.js("() => window.isohypse.ready")
+    box = editor.page.locator("canvas#map").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    for kind, clicks, title in [("point", [(0, 0)], "scour hole"),
+                                ("polyline", [(-80, -40), (0, 30), (90, 10)], "channel centreline")]:
+        editor.page.locator(f".marks-tools button[data-kind={kind}]").click()
+        for dx, dy in clicks:
+            editor.page.mouse.click(cx + dx, cy + dy)
+            editor.page.wait_for_timeout(600)  # not a double-click
+        if kind != "point":
+            editor.page.keyboard.press("Enter")
+        form = editor.page.locator("#collab form.mark-editor")
+        if form.count() == 0 or not form.is_visible():
+            # the first write asks for a name once
+            editor.page.locator("#collab input[name=user-name]").fill("Field team")
+            editor.page.locator("#collab button[name=user-save]").click()
+        form.wait_for()
+        form.locator("input[name=mark-title]").fill(title)
+        t0 = _now(editor)
+        form.locator("button[name=mark-save]").click()
+        form.wait_for(state="detached")
+        mark = next(m for m in editor.marks() if m["title"] == title)
+        assert mark["kind"] == kind and len(mark["coordinates"]) == len(clicks)
+        assert mark["author"] == "Field team"
+        took = _delivered(watcher, "mark.created", mark["id"], t0)
+        print(f"\n{kind} drawn -> other page: {took:.3f} s")
+        assert took < 1.0
+        watcher.entry(mark["id"]).locator(".title", has_text=title).wait_for()
+    editor.page.screenshot(path=str(OUTPUT / "collab_drawn.png"))
+    for m in editor.marks():
+        service.api("DELETE", f"/annotations/{m['id']}?version={m['version']}", service.owner)
