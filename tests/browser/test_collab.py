@@ -35,7 +35,8 @@ import pytest
 
 from conftest import free_port
 from service_support import ServerProcess
-from .conftest import OUTPUT, chromium_args
+
+from .conftest import OUTPUT
 
 pytestmark = pytest.mark.browser
 
@@ -80,10 +81,9 @@ class Service:
                              headers={"Authorization": f"Bearer {key}"}, **kw)
 
 
-@pytest.fixture(scope="module")
-def service(tmp_path_factory, web_dist) -> Iterator[Service]:
-    root = tmp_path_factory.mktemp("collab")
-    srv = ServerProcess(root / "data", free_port(), extra=["--no-demo"], private=True,
+def _start(root: Path, web_dist: Path, extra: list[str]) -> Service:
+    """A private-mode server with the tiny grid uploaded and built."""
+    srv = ServerProcess(root / "data", free_port(), extra=["--no-demo", *extra], private=True,
                         env={"ISOHYPSE_WEB_DIR": str(web_dist)})
     try:
         grid = _grid(root / "bump.asc")
@@ -98,12 +98,19 @@ def service(tmp_path_factory, web_dist) -> Iterator[Service]:
         while True:
             d = svc.api("GET", "", svc.owner).json()
             if d["status"] == "ready":
-                break
+                return svc
             assert d["status"] != "failed" and time.monotonic() < deadline, d
             time.sleep(0.3)
-        yield svc
-    finally:
+    except BaseException:
         srv.stop()
+        raise
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory, web_dist) -> Iterator[Service]:
+    svc = _start(tmp_path_factory.mktemp("collab"), web_dist, [])
+    yield svc
+    svc.srv.stop()
 
 
 class Page:
@@ -118,6 +125,7 @@ class Page:
         self.allowed: list[str] = []
         self.page.on("dialog", self._dialog)
         self.page.on("console", self._console)
+        self.page.on("request", self._request)
         self.page.on("pageerror", lambda e: self.problems.append(f"pageerror: {e}"))
 
     def _dialog(self, d: Any) -> None:
@@ -131,10 +139,17 @@ class Page:
     def _console(self, msg: Any) -> None:
         if any(a in msg.text for a in self.allowed):
             return
-        if msg.type == "error" and "403" not in msg.text and "404" not in msg.text:
-            self.problems.append(f"{msg.type}: {msg.text}")
-        elif "alert" in msg.text or "xss" in msg.text.lower():
-            self.problems.append(f"{msg.type}: {msg.text}")
+        # refusals on purpose (403 of a view key, 404 of a revoked one) come from the API or tiles
+        # only; a failed load anywhere else (an injected <img src=x>) is a problem
+        where = (msg.location or {}).get("url", "")
+        refused = ("403" in msg.text or "404" in msg.text) and ("/api/" in where or "/tiles/" in where)
+        if (msg.type == "error" and not refused) or "alert" in msg.text:
+            self.problems.append(f"{msg.type}: {msg.text} ({where})")
+
+    def _request(self, req: Any) -> None:
+        # an injected <img src=x> or <script> would fetch a relative "x" or run an alert
+        if req.url.rstrip("/").endswith("/x"):
+            self.problems.append(f"injected request: {req.url}")
 
     def open(self, link: str, *, live: bool = True) -> Page:
         self.page.goto(self.base + link)
@@ -358,7 +373,7 @@ def test_conflict_shows_both_versions_and_keeps_the_choice(service, pages) -> No
     edit = service.share("edit", "two offices")
     p = pages().open(_link(edit))
     p.allow("409 (Conflict)")
-    p.js("() => window.isohypse.annotations.setUser('Bo')")
+    p.js("() => window.isohypse.annotations.setUser('Bożena Łoś')")  # beyond latin-1: sent as UTF-8 bytes
     m = p.js("(m) => window.isohypse.annotations.create(m)",
              {"kind": "polygon", "coordinates": _geometry("polygon"), "title": "marsh", "note": "base"})
     p.entry(m["id"]).locator("button[name=mark-edit]").click()
@@ -378,7 +393,7 @@ def test_conflict_shows_both_versions_and_keeps_the_choice(service, pages) -> No
     conflict.locator("button[name=conflict-keep-mine]").click()
     form.wait_for(state="detached")
     stored = service.api("GET", f"/annotations/{m['id']}", edit["key"]).json()
-    assert (stored["title"], stored["version"]) == ("marsh (mine)", 3)
+    assert (stored["title"], stored["version"], stored["author"]) == ("marsh (mine)", 3, "Bożena Łoś")
     p.entry(m["id"]).locator(".title", has_text="marsh (mine)").wait_for()
     service.api("DELETE", f"/annotations/{m['id']}?version=3", edit["key"])
 
@@ -498,3 +513,30 @@ def test_marks_drawn_on_the_map_reach_the_other_viewer(service, pages) -> None:
     editor.page.screenshot(path=str(OUTPUT / "collab_drawn.png"))
     for m in editor.marks():
         service.api("DELETE", f"/annotations/{m['id']}?version={m['version']}", service.owner)
+
+
+def test_names_from_a_sign_on_header(tmp_path, web_dist, browser) -> None:
+    """Behind a single sign-on proxy the page asks for no name and says whose name it writes."""
+    svc = _start(tmp_path, web_dist, ["--trusted-user-header", "X-Remote-User"])
+    try:
+        share = svc.share("edit", "behind the proxy")
+        p = Page(browser, svc.base)
+        # the proxy adds the header to every request of the page
+        p.ctx.set_extra_http_headers({"X-Remote-User": "dr.ana@example.org"})
+        try:
+            p.open(share["link"])
+            who = p.page.locator("#collab .who")
+            assert who.inner_text().startswith("You are dr.ana@example.org (from the sign-on)")
+            assert p.page.locator("#collab button[name=user-change]").count() == 0
+            p.js("() => window.isohypse.annotations.setUser('someone else')")  # ignored by the service
+            m = p.js("(m) => window.isohypse.annotations.create(m)",
+                     {"kind": "point", "coordinates": _geometry("point"), "title": "by the proxy's name"})
+            assert m["author"] == "dr.ana@example.org"
+            p.entry(m["id"]).locator("button[name=mark-edit]").click()
+            assert p.page.locator("#collab form.name-form").count() == 0  # no name asked
+            p.page.locator("#collab form.mark-editor").wait_for()
+            assert not p.dialogs and not p.problems, (p.dialogs, p.problems)
+        finally:
+            p.close()
+    finally:
+        svc.srv.stop()
