@@ -341,7 +341,10 @@ def test_dropped_stream_reconnects_and_catches_up(service, pages) -> None:
     edit = service.share("edit", "writer")
     watcher = pages().open(_link(service.share("view", "on a train")))
     seq0 = watcher.js("() => window.isohypse.annotations.seq")
-    watcher.allow("ERR_INTERNET_DISCONNECTED")  # the back-off's tries while offline
+    watcher.js("() => window.isohypse.ready")
+    # expected while offline: the back-off's tries, and any tile the page asks for meanwhile
+    for expected in ("ERR_INTERNET_DISCONNECTED", "Failed to load tile", "Failed to fetch"):
+        watcher.allow(expected)
     watcher.ctx.set_offline(True)
     badge = watcher.page.locator(".collab-live-badge")
     badge.wait_for(state="visible", timeout=5000)
