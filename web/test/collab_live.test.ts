@@ -77,7 +77,7 @@ describe("LiveStream", () => {
     for (let i = 0; i < 20; i++) await tick();
     expect(events.map((e) => e.id)).toEqual([null, "1"]);
     expect(states).toEqual(["connecting", "live", "reconnecting"]);
-    expect(calls[0].headers["Last-Event-ID"]).toBeUndefined();
+    expect(calls[0].headers["Last-Event-ID"]).toBe("0"); // from the loaded state's seq, even 0
     pending.shift()!(); // first retry: the network is still down
     for (let i = 0; i < 20; i++) await tick();
     expect(calls[1].headers["Last-Event-ID"]).toBe("1");

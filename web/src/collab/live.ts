@@ -63,7 +63,7 @@ export type LiveState = "connecting" | "live" | "reconnecting" | "closed";
 export interface LiveOptions {
   url: string;
   headers: () => Record<string, string>;
-  /** The seq to resume after (Last-Event-ID), read at every (re)connection. */
+  /** The seq to resume after (Last-Event-ID), read at every (re)connection: the seq of the state loaded, then of the last event. */
   lastSeq: () => number;
   onEvent(e: SseEvent): void;
   onState(state: LiveState, detail: string): void;
@@ -177,7 +177,9 @@ export class LiveStream {
   private async run(ctrl: AbortController): Promise<void> {
     const seq = this.o.lastSeq();
     const headers: Record<string, string> = { Accept: "text/event-stream", ...this.o.headers() };
-    if (seq > 0) headers["Last-Event-ID"] = String(seq);
+    // always, 0 included: without it the stream starts at the server's end and
+    // whatever happened since the marks were fetched (or while away) is lost
+    headers["Last-Event-ID"] = String(seq);
     const fetchFn = this.o.fetchFn ?? ((...a: Parameters<typeof fetch>) => fetch(...a));
     let reason = "connection closed";
     try {

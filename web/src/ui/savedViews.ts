@@ -92,7 +92,7 @@ export class SavedViews {
       }, { name: "view-copy-link" });
       const a = h("a", { href: link, class: "view-link", name: "view-link" }, "link");
       const li = h("li", { class: "view", "data-id": v.id }, open,
-        h("span", { class: "meta" }, `${v.marks === null ? "all marks" : `${v.marks.length} marks`} · `, h("span", { class: "author" }, v.author)),
+        h("span", { class: "meta" }, `${v.marks === null ? "all marks" : `${v.marks.length} mark${v.marks.length === 1 ? "" : "s"}`} · `, h("span", { class: "author" }, v.author)),
         h("span", { class: "actions" }, copy, a));
       if (v.id === this.current) li.classList.add("current");
       if (this.session.canWrite) {
