@@ -159,6 +159,10 @@ class Viewer:
         text = msg.text
         if any(a in text for a in self.allowed):
             return
+        # The static server has no API: a viewer page asks /api/datasets/<id> for its
+        # marks, hears 404 and goes on without them (a console warning says so).
+        if "404" in text and "/api/datasets/" in (msg.location or {}).get("url", ""):
+            return
         # WebGL problems arrive as warnings ("[.WebGL-...] GL_INVALID_...", "WebGL: ...").
         if msg.type == "error" or (msg.type == "warning" and ("WebGL" in text or "GL_" in text or "THREE" in text)):
             self.problems.append(f"{msg.type}: {text}")

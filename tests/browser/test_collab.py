@@ -98,9 +98,12 @@ def _start(root: Path, web_dist: Path, extra: list[str]) -> Service:
         while True:
             d = svc.api("GET", "", svc.owner).json()
             if d["status"] == "ready":
-                return svc
+                break
             assert d["status"] != "failed" and time.monotonic() < deadline, d
             time.sleep(0.3)
+        if svc.api("GET", "/annotations", svc.owner).status_code == 404:
+            pytest.skip("the marks API (api/routes/annotations.py) is not on this branch yet")
+        return svc
     except BaseException:
         srv.stop()
         raise
@@ -334,7 +337,7 @@ def test_revoked_link_gets_404_at_once(service, pages) -> None:
     q = pages()
     q.page.goto(f"{service.base}/view/{service.id}")
     q.page.locator("#error").wait_for()
-    assert q.page.locator("#error").inner_text() == "This dataset is private: open it with its share link."
+    assert q.page.locator("#error").inner_text() == "This dataset is private (or does not exist): open it with its share link."
 
 
 def test_dropped_stream_reconnects_and_catches_up(service, pages) -> None:

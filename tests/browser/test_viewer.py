@@ -307,6 +307,12 @@ def test_missing_tileset_shows_a_clear_error(viewer):
     viewer.open("/view/no-such-dataset", wait=False)
     page = viewer.page
     err = page.evaluate("() => window.isohypse.ready.then(() => 'resolved', (e) => e.message)")
-    assert "Cannot load the tileset" in err and "404" in err
+    # a dataset of the service: 404 is what a private one answers without a key, too
+    assert err == "This dataset is private (or does not exist): open it with its share link."
     assert page.locator("#error").is_visible()
+    assert page.inner_text("#error") == err
+    # any other tileset URL: the HTTP status
+    viewer.open("/view/?tileset=/tiles/nope/tileset.json", wait=False)
+    err = page.evaluate("() => window.isohypse.ready.then(() => 'resolved', (e) => e.message)")
+    assert "Cannot load the tileset" in err and "404" in err
     assert "404" in page.inner_text("#error")

@@ -174,9 +174,8 @@ function main(): void {
       resolveSession(s);
       if (fragment.savedView) openSavedView(fragment.savedView);
     }, (e: Error) => {
-      const status = (e as { status?: number }).status;
-      if (status === 404) showError(errorEl, statusMessage(404) ?? e.message);
-      else console.warn(`marks not available: ${e.message}`);
+      // the map still works (a static host without the service, an old server): say it in the console only
+      console.warn(`marks not available: ${e.message}`);
       rejectSession(e);
     });
   }
@@ -244,7 +243,7 @@ function main(): void {
     if (status !== 404 || !id) return null;
     return headers.Authorization
       ? "This link no longer opens the dataset: it was revoked or has expired, or the dataset was deleted."
-      : "This dataset is private: open it with its share link.";
+      : "This dataset is private (or does not exist): open it with its share link.";
   };
   viewer.load(url, { headers, statusMessage }).then((meta) => {
     $("#title").textContent = meta.name ?? "Isohypse";
