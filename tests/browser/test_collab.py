@@ -224,6 +224,8 @@ def test_two_viewers_see_every_change_within_a_second(service, pages) -> None:
     watcher = pages().open(_link(service.share("view", "reviewer")))
     # the key left the address bar at once
     assert "key=" not in editor.page.url and "key=" not in watcher.page.url
+    d = service.api("GET", "", service.owner).json()
+    assert (d["role"], d["user"], d["user_source"]) == ("owner", "anonymous", "page")
     editor.js("() => window.isohypse.annotations.setUser('Ana')")
     assert editor.js("() => window.isohypse.annotations.canWrite") is True
     latencies: list[tuple[str, float]] = []
@@ -526,6 +528,10 @@ def test_names_from_a_sign_on_header(tmp_path, web_dist, browser) -> None:
     svc = _start(tmp_path, web_dist, ["--trusted-user-header", "X-Remote-User"])
     try:
         share = svc.share("edit", "behind the proxy")
+        d = httpx.get(f"{svc.base}/api/datasets/{svc.id}", headers={
+            "Authorization": f"Bearer {share['key']}", "X-Remote-User": "dr.ana@example.org",
+            "X-Isohypse-User": "typed"}).json()
+        assert (d["role"], d["user"], d["user_source"]) == ("edit", "dr.ana@example.org", "header")
         p = Page(browser, svc.base)
         # the proxy adds the header to every request of the page
         p.ctx.set_extra_http_headers({"X-Remote-User": "dr.ana@example.org"})

@@ -66,7 +66,10 @@ describe("CollabStore", () => {
     s.load([mark("a", { replies: 1 }), mark("b")], 2);
     s.apply(ev(3, "reply.created", reply("r3", "b")));
     expect(s.marks.get("b")!.replies).toBe(1);
-    expect(s.replies.has("b")).toBe(false);
+    // a fetch of b's thread that left before r3 was written keeps r3
+    s.setReplies("b", [reply("r0", "b", "2026-01-01T00:00:00Z")]);
+    expect(s.replies.get("b")!.map((r) => r.id)).toEqual(["r0", "r3"]);
+    expect(s.marks.get("b")!.replies).toBe(2);
   });
 
   it("filters by category, author and a saved view's set", () => {

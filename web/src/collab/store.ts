@@ -35,7 +35,7 @@ export type StoreListener = (what: "marks" | "views" | "replies" | "dataset", id
 export class CollabStore {
   readonly marks = new Map<string, Mark>();
   readonly views = new Map<string, SavedView>();
-  /** Replies of the threads that have been opened (others are fetched on demand). */
+  /** Replies known per mark: threads fetched, and replies written or received since (a thread is fetched when opened). */
   readonly replies = new Map<string, Reply[]>();
   seq = 0;
   deleted = false;
@@ -122,11 +122,12 @@ export class CollabStore {
   addReply(r: Reply): boolean {
     if (this.gone.has(r.id) || this.seenReplies.has(r.id)) return false;
     this.seenReplies.add(r.id);
-    const list = this.replies.get(r.annotation_id);
-    if (list) {
-      list.push(r);
-      list.sort((a, b) => a.created_at.localeCompare(b.created_at));
-    }
+    // kept even when the thread was not fetched (yet): a fetch on its way may
+    // predate this reply, and setReplies merges what it brings with what is here
+    const list = this.replies.get(r.annotation_id) ?? [];
+    list.push(r);
+    list.sort((a, b) => a.created_at.localeCompare(b.created_at));
+    this.replies.set(r.annotation_id, list);
     this.bumpReplies(r.annotation_id, +1);
     this.emit("replies", r.annotation_id);
     return true;
