@@ -228,6 +228,17 @@ def test_two_viewers_see_every_change_within_a_second(service, pages) -> None:
     assert (d["role"], d["user"], d["user_source"]) == ("owner", "anonymous", "page")
     editor.js("() => window.isohypse.annotations.setUser('Ana')")
     assert editor.js("() => window.isohypse.annotations.canWrite") is True
+    # Measured in steady state: both pages done loading tiles (SwiftShader keeps
+    # the main thread busy while it draws them), and one unmeasured write first,
+    # since the first of a fresh server process pays one-off costs (imports,
+    # statement compilation) that have nothing to do with delivery.
+    for p in (editor, watcher):
+        p.js("() => window.isohypse.ready")
+    warm = editor.js("(m) => window.isohypse.annotations.create(m)",
+                     {"kind": "point", "coordinates": _geometry("point"), "title": "warm-up"})
+    _delivered(watcher, "mark.created", warm["id"], _now(editor))
+    editor.js("(m) => window.isohypse.annotations.remove(m.id, m.version)", warm)
+    _delivered(watcher, "mark.deleted", warm["id"], _now(editor))
     latencies: list[tuple[str, float]] = []
 
     for kind in ("point", "polyline", "polygon"):
