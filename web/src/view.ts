@@ -169,6 +169,9 @@ function main(): void {
         flyTo: (m) => flyTo(m.coordinates),
         state: () => state(),
         openView,
+        // on a phone the panel is a drawer over the map: out of the way to look, back to type
+        showMap: () => drawer.setOpen(false, false),
+        showPanel: () => drawer.setOpen(true, false),
       }, null, $("#view"));
       $("#side").insertBefore(collabPanel.el, $("#panel"));
       resolveSession(s);
@@ -229,7 +232,7 @@ function main(): void {
     const r = e.defaultPrevented || !pins ? null : viewer.pick(x, y);
     if (r) pins?.add(r, viewer.meta?.units ?? "m");
   });
-  new Drawer($("#side"), $<HTMLButtonElement>("#drawer-toggle"), $("#drawer-scrim"), () => scheduleUi());
+  const drawer = new Drawer($("#side"), $<HTMLButtonElement>("#drawer-toggle"), $("#drawer-scrim"), () => scheduleUi());
 
   const url = tilesetUrl(id);
   if (!url) {

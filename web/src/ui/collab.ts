@@ -16,6 +16,10 @@ export interface CollabPanelHost {
   flyTo(m: Mark): void;
   state(): string;
   openView(v: SavedView): void;
+  /** Make the map visible (after a fly-to; the panel may be a drawer over it). */
+  showMap?(): void;
+  /** Make the panel visible (the editor opens in it). */
+  showPanel?(): void;
 }
 
 const ROLE_TEXT: Record<string, string> = {
@@ -45,11 +49,11 @@ export class CollabPanel {
   private editor: { ed: MarkEditor; id: string | null } | null = null;
   private pendingName: ((ok: boolean) => void) | null = null;
 
-  private readonly fallbackFly: (m: Mark) => void;
+  private readonly host: CollabPanelHost;
 
   constructor(private readonly session: CollabSession, host: CollabPanelHost,
               private readonly layer: MarksDrawing | null, mapEl: HTMLElement) {
-    this.fallbackFly = (m) => host.flyTo(m);
+    this.host = host;
     this.who = h("p", { class: "who" });
     this.liveEl = h("span", { class: "live", role: "status" });
     this.mapBadge = h("div", { class: "collab-live-badge", role: "status", hidden: true });
@@ -96,7 +100,8 @@ export class CollabPanel {
 
   /** Frame a mark: the layer knows its drawn bounds; else its vertices. */
   flyTo(m: Mark): void {
-    if (!this.layer?.flyTo(m.id)) this.fallbackFly(m);
+    if (!this.layer?.flyTo(m.id)) this.host.flyTo(m);
+    this.host.showMap?.();
   }
 
   /** Open the editor on a mark (or a new one from placed vertices). */
@@ -112,6 +117,8 @@ export class CollabPanel {
       });
       this.editor = { ed, id };
       this.editorSlot.replaceChildren(ed.el);
+      this.host.showPanel?.();
+      ed.el.scrollIntoView({ block: "nearest" });
       ed.focus();
     });
   }
@@ -197,6 +204,7 @@ export class CollabPanel {
       });
       this.pendingName = finish;
       this.nameSlot.replaceChildren(f);
+      this.host.showPanel?.();
       input.focus();
     });
   }
