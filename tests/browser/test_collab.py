@@ -119,8 +119,8 @@ def service(tmp_path_factory, web_dist) -> Iterator[Service]:
 class Page:
     """A browser context on one link, with its dialogs and console problems recorded."""
 
-    def __init__(self, browser: Any, base: str) -> None:
-        self.ctx = browser.new_context(viewport=VIEWPORT, device_scale_factor=1)
+    def __init__(self, browser: Any, base: str, **context: Any) -> None:
+        self.ctx = browser.new_context(**{"viewport": VIEWPORT, "device_scale_factor": 1, **context})
         self.page = self.ctx.new_page()
         self.base = base
         self.dialogs: list[str] = []
@@ -178,8 +178,8 @@ class Page:
 def pages(browser, service) -> Iterator[list[Page]]:
     opened: list[Page] = []
 
-    def make() -> Page:
-        p = Page(browser, service.base)
+    def make(**context: Any) -> Page:
+        p = Page(browser, service.base, **context)
         opened.append(p)
         return p
 
@@ -563,3 +563,24 @@ def test_names_from_a_sign_on_header(tmp_path, web_dist, browser) -> None:
             p.close()
     finally:
         svc.srv.stop()
+
+
+def test_on_a_phone_the_list_is_in_the_drawer_and_fly_to_shows_the_map(service, pages) -> None:
+    edit = service.share("edit", "on site")
+    m = service.api("POST", "/annotations", edit["key"],
+                    json={"kind": "polyline", "coordinates": _geometry("polyline"), "title": "seen from the phone"}).json()
+    p = pages(viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True)
+    p.open(_link(edit))
+    p.js("() => window.isohypse.ready")
+    before = p.js("() => window.isohypse.getView()")
+    p.page.locator("#drawer-toggle").tap()
+    p.page.wait_for_function("() => document.body.classList.contains('drawer-open')")
+    p.entry(m["id"]).locator("button[name=mark-fly]").tap()
+    p.page.wait_for_function("() => !document.body.classList.contains('drawer-open')")
+    after = p.js("() => window.isohypse.getView()")
+    xs = [v[0] for v in m["coordinates"]]
+    assert abs(after["target"][0] - (min(xs) + max(xs)) / 2) < 1.0
+    assert after["distance"] < before["distance"]
+    p.page.wait_for_timeout(400)  # the drawer slides out
+    p.page.screenshot(path=str(OUTPUT / "collab_phone_flown.png"))
+    service.api("DELETE", f"/annotations/{m['id']}?version=1", edit["key"])
