@@ -341,6 +341,11 @@ def test_revoked_link_gets_404_at_once(service, pages) -> None:
     service.revoke(share["id"])
     assert service.api("GET", "/annotations", share["key"]).status_code == 404
     assert service.api("GET", "", share["key"]).status_code == 404
+    # the page already open loses its live stream within seconds, and says so
+    badge = p.page.locator(".collab-live-badge[data-state=closed]")
+    badge.wait_for(timeout=10_000)
+    assert "revoked" in badge.inner_text()
+    assert p.js("() => window.isohypse.annotations.live") == "closed"
     # the same browser (it kept the key) opens the dataset again: one clear line
     p.page.goto(f"{service.base}/view/{service.id}")
     err = p.page.locator("#error")
