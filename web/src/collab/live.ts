@@ -60,6 +60,9 @@ export class SseParser {
 
 export type LiveState = "connecting" | "live" | "reconnecting" | "closed";
 
+/** A stream that stayed up this long (ms) resets the back-off. */
+const STABLE_MS = 10_000;
+
 export interface LiveOptions {
   url: string;
   headers: () => Record<string, string>;
@@ -95,6 +98,7 @@ export class LiveStream {
   private timer: unknown = null;
   private idleTimer: unknown = null;
   private stopped = true;
+  private liveSince: number | null = null;
   private readonly o: Required<Omit<LiveOptions, "fetchFn" | "setTimer" | "clearTimer">> & Pick<LiveOptions, "fetchFn">;
   private readonly setTimer: (fn: () => void, ms: number) => unknown;
   private readonly clearTimer: (t: unknown) => void;
@@ -148,6 +152,10 @@ export class LiveStream {
 
   private retryLater(reason: string): void {
     if (this.stopped) return;
+    // back-off starts over only after a stream that held; one that ends at once
+    // (a proxy cutting it, a server restarting) keeps backing off
+    if (this.liveSince !== null && Date.now() - this.liveSince > STABLE_MS) this.attempt = 0;
+    this.liveSince = null;
     if (this.idleTimer !== null) this.clearTimer(this.idleTimer);
     this.idleTimer = null;
     const delay = backoff(this.attempt++, this.o.minDelayMs, this.o.maxDelayMs);
@@ -201,7 +209,7 @@ export class LiveStream {
         this.armIdle(ctrl);
         for (const e of parser.push(value)) {
           if (e.event === "hello" && this.state !== "live") {
-            this.attempt = 0;
+            this.liveSince = Date.now();
             this.setState("live", "");
           }
           this.o.onEvent(e);
