@@ -337,6 +337,7 @@ def test_view_link_has_no_write_control_and_its_writes_get_403(service, pages) -
 def test_revoked_link_gets_404_at_once(service, pages) -> None:
     share = service.share("view", "to revoke")
     p = pages().open(_link(share))
+    p.js("() => window.isohypse.ready")  # its tiles are in (a tile asked for after the revocation is refused)
     assert service.api("GET", "/annotations", share["key"]).status_code == 200
     service.revoke(share["id"])
     assert service.api("GET", "/annotations", share["key"]).status_code == 404
