@@ -473,6 +473,11 @@ def test_text_from_people_stays_text(service, pages) -> None:
                   "title": payload, "note": f"note {payload}"})
         made.append(m)
         p.js("([id, t]) => window.isohypse.annotations.reply(id, t)", [m["id"], f"reply {payload}"])
+    # a category is one of schema/annotations.json's (its label is not a person's text): others are refused
+    p.allow("422 (Unprocessable Entity)")
+    refused = p.js("""(m) => window.isohypse.annotations.create(m).then(() => 'written', (e) => e.status)""",
+                   {"kind": "point", "coordinates": _geometry("point"), "title": "x", "category": XSS[0]})
+    assert refused == 422
     p.page.locator("#collab input[name=view-name]").fill(XSS[1])
     p.page.locator("#collab button[name=view-save]").click()
     for page in (p, w):
