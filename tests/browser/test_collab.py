@@ -293,7 +293,8 @@ def test_two_viewers_see_every_change_within_a_second(service, pages) -> None:
         print(f"  {what:20s} {s:.3f}")
     # The contract's bound (a behaviour, not a benchmark: bench/ measures p99 over 100 viewers).
     assert worst < 1.0, latencies
-    assert watcher.marks() == [] and editor.marks() == []
+    editor.page.wait_for_function("() => window.isohypse.annotations.list().length === 0")
+    assert watcher.marks() == []
     assert watcher.js("() => window.isohypse.annotations.seq") == editor.js("() => window.isohypse.annotations.seq")
 
 
@@ -589,9 +590,13 @@ def test_on_a_phone_the_list_is_in_the_drawer_and_fly_to_shows_the_map(service, 
     p.entry(m["id"]).locator("button[name=mark-fly]").tap()
     p.page.wait_for_function("() => !document.body.classList.contains('drawer-open')")
     after = p.js("() => window.isohypse.getView()")
-    xs = [v[0] for v in m["coordinates"]]
-    assert abs(after["target"][0] - (min(xs) + max(xs)) / 2) < 1.0
-    assert after["distance"] < before["distance"]
+    assert after != before
+    # the mark is framed: every vertex on the canvas, and it spans a fair part of it
+    canvas = p.page.locator("canvas#map").bounding_box()
+    px = [p.js("(v) => window.isohypse.project(v[0], v[1], v[2])", v) for v in m["coordinates"]]
+    assert all(0 <= x <= canvas["width"] and 0 <= y <= canvas["height"] for x, y in px), (px, canvas)
+    span = max(x for x, _ in px) - min(x for x, _ in px)
+    assert span > canvas["width"] / 4, (span, canvas)
     p.page.wait_for_timeout(400)  # the drawer slides out
     p.page.screenshot(path=str(OUTPUT / "collab_phone_flown.png"))
     service.api("DELETE", f"/annotations/{m['id']}?version=1", edit["key"])

@@ -158,7 +158,7 @@ function main(): void {
     const meta = viewer.meta;
     if (!meta || !coords.length) return;
     const [lo, hi] = meta.bounds;
-    viewer.setView(flyToView(coords, Math.max(hi[0] - lo[0], hi[1] - lo[1]) / 20));
+    viewer.setView(flyToView(coords, Math.max(hi[0] - lo[0], hi[1] - lo[1]) / 20, viewer.rig.width / viewer.rig.height));
   };
 
   function startCollab(datasetId: string): void {

@@ -113,6 +113,9 @@ describe("fly-to", () => {
     const p = flyToView([[3, 3, 3]], 50);
     expect(p.target).toEqual([3, 3, 3]);
     expect(2 * p.distance * Math.tan(half) * 0.6).toBeCloseTo(50);
+    // a portrait canvas: the width (half the height here) must hold it
+    const tall = flyToView([[0, 0, 0], [10, 4, 0]], 1, 0.5);
+    expect(2 * tall.distance * Math.tan(half) * 0.5 * 0.6).toBeCloseTo(10);
   });
 });
 

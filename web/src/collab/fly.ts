@@ -18,15 +18,19 @@ export function bounds(coords: readonly Vertex[]): [Vertex, Vertex] {
 
 /**
  * The view that frames a mark: target at the centre of its bounds, distance
- * such that the larger side spans about 60 % of the picture's height, at least
- * `minSize` metres across (1/20 of the dataset suits a point).
+ * such that the larger side spans about 60 % of the picture's shorter side
+ * (any heading), at least `minSize` metres across (a point has no extent).
+ *
+ * @param aspect the canvas' width over its height
  */
-export function flyToView(coords: readonly Vertex[], minSize: number): Pick<View, "target" | "distance"> {
+export function flyToView(coords: readonly Vertex[], minSize: number, aspect = 1): Pick<View, "target" | "distance"> {
   const [lo, hi] = bounds(coords);
   const size = Math.max(hi[0] - lo[0], hi[1] - lo[1], minSize);
   const half = (FOV_DEG * Math.PI) / 360;
+  // the picture's height is 2 d tan(half) and its width that times the aspect
+  const height = size / Math.min(1, aspect > 0 ? aspect : 1);
   return {
     target: [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2],
-    distance: size / 0.6 / (2 * Math.tan(half)),
+    distance: height / 0.6 / (2 * Math.tan(half)),
   };
 }
