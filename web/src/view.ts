@@ -172,7 +172,7 @@ function main(): void {
         // on a phone the panel is a drawer over the map: out of the way to look, back to type
         showMap: () => drawer.setOpen(false, false),
         showPanel: () => drawer.setOpen(true, false),
-      }, null, $("#view"));
+      }, marks, $("#view"));
       $("#side").insertBefore(collabPanel.el, $("#panel"));
       resolveSession(s);
       if (fragment.savedView) openSavedView(fragment.savedView);
