@@ -101,8 +101,7 @@ def _start(root: Path, web_dist: Path, extra: list[str]) -> Service:
                 break
             assert d["status"] != "failed" and time.monotonic() < deadline, d
             time.sleep(0.3)
-        if svc.api("GET", "/annotations", svc.owner).status_code == 404:
-            pytest.skip("the marks API (api/routes/annotations.py) is not on this branch yet")
+        assert svc.api("GET", "/annotations", svc.owner).status_code == 200
         return svc
     except BaseException:
         srv.stop()
@@ -510,8 +509,7 @@ def test_marks_drawn_on_the_map_reach_the_other_viewer(service, pages) -> None:
     """Through the UI end to end: the marks layer's tool bar places vertices, the panel's editor names the mark."""
     editor = pages().open(_link(service.share("edit", "drawer")))
     watcher = pages().open(_link(service.share("view", "watcher")))
-    if editor.page.locator(".marks-tools").count() == 0:
-        pytest.skip("the marks drawing layer (ui/marksLayer.ts) is not on this branch yet")
+    assert editor.page.locator(".marks-tools").count() == 1, "the editor has the marks tool bar"
     assert watcher.page.locator(".marks-tools:not([hidden])").count() == 0
     editor.js("() => window.isohypse.ready")
     box = editor.page.locator("canvas#map").bounding_box()

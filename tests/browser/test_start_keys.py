@@ -18,7 +18,7 @@ import pytest
 from conftest import free_port
 from service_support import server
 
-from .conftest import OUTPUT, REPO
+from .conftest import OUTPUT
 from .start_support import XSS, Page, make_link, small_grid, upload
 
 pytestmark = pytest.mark.browser
@@ -120,15 +120,8 @@ def test_share_dialog_makes_lists_and_revokes_links(browser, private_server, tmp
         a.close()
 
 
-def viewer_adopts_keys() -> bool:
-    """Whether the viewer moves a fragment key into its ring (the viewer's collaboration wiring)."""
-    return "adoptFragmentKey(" in (REPO / "web" / "src" / "view.ts").read_text()
-
-
 def test_a_share_link_from_the_dialog_opens_the_dataset_in_a_fresh_browser(
         browser, private_server, tmp_path):
-    if not viewer_adopts_keys():
-        pytest.skip("the viewer does not read keys from the link yet (viewer collaboration wiring)")
     base = private_server.base
     a = Page(browser, base)
     c = Page(browser, base)

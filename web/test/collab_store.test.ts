@@ -2,7 +2,7 @@ import { describe, expect, it } from "vitest";
 import type { Mark, Reply, SavedView } from "../src/collab/api";
 import { CollabStore, type ChangeEvent } from "../src/collab/store";
 import { bounds, flyToView } from "../src/collab/fly";
-import { utf8Bytes } from "../src/collab/headers";
+import { utf8Bytes } from "../src/collab/keys";
 
 function mark(id: string, over: Partial<Mark> = {}): Mark {
   return {

@@ -29,6 +29,17 @@ export function parseFragment(hash: string): Fragment {
   return out;
 }
 
+/**
+ * A string's UTF-8 bytes as a byte string (one char per byte): a header value
+ * must be bytes (fetch throws on "Łukasz"), and the service reads the bytes
+ * back as UTF-8 (access.display_name).
+ */
+export function utf8Bytes(s: string): string {
+  let out = "";
+  for (const b of new TextEncoder().encode(s)) out += String.fromCharCode(b);
+  return out;
+}
+
 export function isKey(key: string): boolean {
   return KEY_RE.test(key);
 }
@@ -78,7 +89,7 @@ export class KeyRing {
     const key = this.get(datasetId);
     const h: Record<string, string> = key ? { Authorization: `Bearer ${key}` } : {};
     const user = this.user();
-    if (user) h["X-Isohypse-User"] = user;
+    if (user) h["X-Isohypse-User"] = utf8Bytes(user);
     return h;
   }
 

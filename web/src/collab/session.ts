@@ -3,7 +3,6 @@
 // (ui/collab.ts) and window.isohypse.annotations both work through it, so a
 // write from automation shows in the page like one made by hand.
 import { CollabApi, type DatasetInfo, type Mark, type MarkPatch, type NewMark, type NewView, type Reply, type Role, type SavedView } from "./api";
-import { datasetHeaders } from "./headers";
 import type { KeyRing } from "./keys";
 import { LiveStream, type LiveState, type SseEvent } from "./live";
 import { CollabStore, type ChangeEvent } from "./store";
@@ -33,10 +32,10 @@ export class CollabSession {
   private liveWaiters: (() => void)[] = [];
 
   constructor(readonly datasetId: string, private readonly ring: KeyRing) {
-    this.api = new CollabApi(datasetId, () => datasetHeaders(ring, datasetId));
+    this.api = new CollabApi(datasetId, () => ring.headers(datasetId));
     this.live = new LiveStream({
       url: `/api/datasets/${encodeURIComponent(datasetId)}/changes`,
-      headers: () => datasetHeaders(ring, datasetId),
+      headers: () => ring.headers(datasetId),
       lastSeq: () => this.store.seq,
       onEvent: (e) => this.onEvent(e),
       onState: (s, detail) => {
