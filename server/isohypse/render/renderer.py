@@ -32,6 +32,7 @@ from ..shading import includes, tiers, uniforms
 from ..shading import params as shading_params
 from .camera import Camera, CameraView, build_camera
 from .context import create_context, supports_es3_shaders
+from .marks import Heights, Mark, MarkPainter
 from .select import Frame, select_tiles
 from .tileset import TileMesh, Tileset, TileStore
 
@@ -57,6 +58,10 @@ class Scene:
         Pixels.
     background : (3,) ints or None
         Opaque background to composite over; None keeps alpha (RGBA PNG).
+    marks : tuple of Mark
+        Drawn over the surface (:mod:`.marks`), in this order.
+    heights : callable, optional
+        Surface elevation at (n, 2) dataset points, for marks' edges in 3D.
     """
 
     tileset: Tileset
@@ -65,6 +70,19 @@ class Scene:
     width: int
     height: int
     background: tuple[int, int, int] | None = VIEWER_BACKGROUND
+    marks: tuple[Mark, ...] = ()
+    heights: Heights | None = None
+
+
+@dataclass
+class _Pass:
+    """What one GL pass leaves: the picture, and what drawing marks over it needs."""
+
+    image: npt.NDArray[np.uint8]
+    camera: Camera
+    group: npt.NDArray[np.float64]
+    depth: npt.NDArray[np.float32] | None
+    slack: float
 
 
 @dataclass
@@ -166,6 +184,7 @@ class TerrainRenderer:
         self._gpu: OrderedDict[str, _GpuTile] = OrderedDict()
         self._gpu_used = 0
         self._fbos: OrderedDict[tuple[int, int], tuple[moderngl.Framebuffer, list[Any]]] = OrderedDict()
+        self._painter: MarkPainter | None = None
         self.last = RenderStats()
 
     def warm_up(self) -> None:
@@ -263,11 +282,13 @@ class TerrainRenderer:
     # ------------------------------------------------------------ drawing
 
     def render_rgba(self, scene: Scene) -> npt.NDArray[np.uint8]:
-        """The framebuffer after drawing: (h, w, 4) uint8, premultiplied, top row first."""
-        return self._draw(scene, None)
+        """The framebuffer after drawing: (h, w, 4) uint8, premultiplied, top row first (no marks)."""
+        return self._draw(scene, None).image
 
-    def _draw(self, scene: Scene, background: tuple[int, int, int] | None) -> npt.NDArray[np.uint8]:
+    def _draw(self, scene: Scene, background: tuple[int, int, int] | None, read_depth: bool = False) -> _Pass:
         """Draw; with ``background`` the clear colour is it and RGB is read back.
+
+        ``read_depth`` also reads the depth buffer back (window depth, top row first).
 
         Clearing to an opaque background gives, with the same blend function,
         exactly ``premultiplied + (1 - a) * background``: what compositing the
@@ -338,13 +359,24 @@ class TerrainRenderer:
         data = fbo.read(components=k, alignment=1)
         self.last = stats
         img = np.frombuffer(data, dtype=np.uint8).reshape(h, w, k)
-        return np.ascontiguousarray(img[::-1])
+        zbuf = None
+        if read_depth:
+            raw = fbo.read(components=1, attachment=-1, alignment=1, dtype="f4")
+            zbuf = np.ascontiguousarray(np.frombuffer(raw, dtype=np.float32).reshape(h, w)[::-1])
+        # how far below the full-resolution surface the drawn tiles may lie (world metres)
+        slack = max((m.geometric_error for m in meshes), default=0.0) * float(params["exaggeration"])
+        return _Pass(np.ascontiguousarray(img[::-1]), cam, group, zbuf, slack)
 
     def render(self, scene: Scene) -> npt.NDArray[np.uint8]:
-        """The picture: (h, w, 3) over ``scene.background``, or (h, w, 4) straight alpha."""
-        if scene.background is None:
-            return composite(self.render_rgba(scene), None)
-        return self._draw(scene, scene.background)
+        """The picture with its marks: (h, w, 3) over ``scene.background``, or (h, w, 4) straight alpha."""
+        perspective = str(scene.view.get("projection", "map")) != "map"
+        done = self._draw(scene, scene.background, read_depth=bool(scene.marks) and perspective)
+        img = done.image if scene.background is not None else composite(done.image, None)
+        if not scene.marks:
+            return img
+        if self._painter is None:
+            self._painter = MarkPainter()
+        return self._painter.draw(img, scene.marks, done.camera, done.group, done.depth, scene.heights, done.slack)
 
 
 def composite(premultiplied: npt.NDArray[np.uint8], background: tuple[int, int, int] | None) -> npt.NDArray[np.uint8]:

@@ -1,0 +1,655 @@
+"""Marks (points, polylines, polygons) and their labels drawn over a rendered picture.
+
+The picture's own camera places them: a vertex ``[x, y, z]`` of the
+dataset's projected frame goes through the group matrix of
+:mod:`.renderer` (origin, vertical exaggeration), the view and the
+projection the GL pass used, to the canvas pixel the viewer's ``project``
+gives (``((ndc + 1) / 2) * width``, top row first).
+
+In map view (orthographic, straight down) a mark's edges are straight on
+the picture and nothing can hide them. In a 3D (perspective) view an edge
+is a curve over the surface: each one is clipped to the (slightly enlarged)
+view frustum in clip space, where it is still straight, cut into pieces a
+few pixels long, given the surface's height at every new vertex (``heights``,
+else linear between the mark's own vertices), and every vertex is tested
+against the depth buffer of the GL pass, so what terrain hides is not
+drawn. Polygon fills in 3D are draped: a pixel is filled when the visible
+surface point under it (the depth buffer taken back to the dataset frame)
+lies inside the ring.
+
+Shapes are drawn 4x supersampled with Pillow and box-filtered down
+(antialiasing); labels are drawn at 1x with FreeType's antialiased glyphs.
+Every size and colour comes from ``schema/annotations.json`` (its
+``style`` and ``categories``), the facts the browser's overlay draws with.
+Order: polygon fills, then each mark's line (white halo under the coloured
+stroke, round joins and caps), then points (haloed discs), then labels.
+Labels are placed greedily in the marks' order (the order given, which is
+the store's): a label that would overlap an earlier one, or leave the
+picture, is skipped. A title is only ever text: it is drawn glyph by glyph,
+never interpreted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InvalidParameter
+from .camera import Camera
+
+#: The shared facts about marks (docs/collaboration.md, "Drawing marks").
+SCHEMA_PATH = Path(__file__).resolve().parents[3] / "schema" / "annotations.json"
+#: DejaVu Sans of Debian's ``fonts-dejavu-core`` (the ``labelFont`` of the schema).
+FONT_PATH = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
+
+SUPERSAMPLE = 4
+#: Target length (canvas pixels) of the pieces a 3D edge is cut into.
+DRAPE_SPACING_PX = 4.0
+#: Most pieces one edge is cut into, and vertices one mark may reach after draping.
+MAX_PIECES_PER_EDGE = 2048
+MAX_DRAPED_VERTICES = 200_000
+#: Side planes of the frustum an edge is clipped to, widened by this fraction
+#: (the surface heights can move a vertex a little from the straight edge).
+FRUSTUM_MARGIN = 0.25
+#: Hi-res pixels per band of the supersampled overlay (bounds its memory).
+BAND_PIXELS = 1 << 22
+
+_HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]+")
+
+Heights = Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]
+RGB = tuple[int, int, int]
+
+
+def _rgb(text: str) -> RGB:
+    if not _HEX.match(text):
+        raise ValueError(f"not a #rrggbb colour: {text!r}")
+    return (int(text[1:3], 16), int(text[3:5], 16), int(text[5:7], 16))
+
+
+@dataclass(frozen=True)
+class MarkStyle:
+    """Sizes (canvas pixels) and colours of marks, from ``schema/annotations.json``."""
+
+    point_radius: float
+    line_width: float
+    halo_width: float
+    halo_colour: RGB
+    fill_opacity: float
+    label_font_px: int
+    label_offset: tuple[float, float]
+    label_halo: int
+    label_colour: RGB
+    label_padding: float
+    label_limit: int
+    default_category: str
+    categories: tuple[tuple[str, RGB], ...]
+    kinds: tuple[str, ...]
+    min_vertices: tuple[tuple[str, int], ...]
+    max_vertices: int
+
+    @classmethod
+    def load(cls, path: Path = SCHEMA_PATH) -> MarkStyle:
+        data = json.loads(Path(path).read_text("utf-8"))
+        s = data["style"]
+        return cls(
+            point_radius=float(s["pointRadiusPx"]),
+            line_width=float(s["lineWidthPx"]),
+            halo_width=float(s["haloWidthPx"]),
+            halo_colour=_rgb(s["haloColour"]),
+            fill_opacity=float(s["polygonFillOpacity"]),
+            label_font_px=int(s["labelFontPx"]),
+            label_offset=(float(s["labelOffsetPx"][0]), float(s["labelOffsetPx"][1])),
+            label_halo=int(s["labelHaloPx"]),
+            label_colour=_rgb(s["labelColour"]),
+            label_padding=float(s["labelPaddingPx"]),
+            label_limit=int(data["limits"]["label"]),
+            default_category=str(data["defaultCategory"]),
+            categories=tuple((str(c["id"]), _rgb(c["colour"])) for c in data["categories"]),
+            kinds=tuple(str(k) for k in data["kinds"]),
+            min_vertices=tuple((str(k), int(n)) for k, n in data["minVertices"].items()),
+            max_vertices=int(data["maxVertices"]),
+        )
+
+    def category_colour(self, category: str) -> RGB:
+        table = dict(self.categories)
+        return table.get(category) or table[self.default_category]
+
+
+@dataclass(frozen=True)
+class Mark:
+    """One mark as the renderer needs it: plain, immutable values.
+
+    Attributes
+    ----------
+    id : str
+    version : int
+    kind : {"point", "polyline", "polygon"}
+    coordinates : tuple of (x, y, z)
+        Dataset frame, metres, z the data elevation; a polygon's ring is not closed.
+    title : str
+    category : str
+    colour : str or None
+        ``#rrggbb``; None draws the category's colour.
+    """
+
+    id: str
+    version: int
+    kind: str
+    coordinates: tuple[tuple[float, float, float], ...]
+    title: str = ""
+    category: str = ""
+    colour: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"id": self.id, "version": self.version, "kind": self.kind,
+                "coordinates": [list(c) for c in self.coordinates], "title": self.title,
+                "category": self.category, "colour": self.colour}
+
+
+def mark_from_record(record: Mapping[str, Any], style: MarkStyle) -> Mark:
+    """A :class:`Mark` from the contract's Mark JSON (extra fields ignored).
+
+    Raises
+    ------
+    InvalidParameter
+        Unknown kind, too few or too many vertices, a non-finite coordinate.
+    """
+    kind = record.get("kind")
+    if kind not in style.kinds:
+        raise InvalidParameter(f"mark {record.get('id')!r}: kind must be one of {', '.join(style.kinds)}, got {kind!r}")
+    try:
+        coords = tuple(
+            (float(c[0]), float(c[1]), float(c[2]) if len(c) > 2 and c[2] is not None else math.nan)
+            for c in record.get("coordinates") or ()
+        )
+    except (TypeError, ValueError, IndexError):
+        raise InvalidParameter(f"mark {record.get('id')!r}: coordinates must be [x, y, z] numbers") from None
+    least = dict(style.min_vertices)[kind]
+    if not least <= len(coords) <= style.max_vertices:
+        raise InvalidParameter(
+            f"mark {record.get('id')!r}: a {kind} has {least}..{style.max_vertices} vertices, got {len(coords)}"
+        )
+    if not all(math.isfinite(c[0]) and math.isfinite(c[1]) for c in coords):
+        raise InvalidParameter(f"mark {record.get('id')!r}: coordinates must be finite")
+    colour = record.get("colour")
+    return Mark(
+        id=str(record.get("id") or ""),
+        version=int(record.get("version") or 0),
+        kind=str(kind),
+        coordinates=coords,
+        title=str(record.get("title") or ""),
+        category=str(record.get("category") or style.default_category),
+        colour=colour if isinstance(colour, str) and _HEX.match(colour) else None,
+    )
+
+
+def marks_digest(marks: Sequence[Mark]) -> str | None:
+    """Hash of everything drawn of ``marks`` (ids, versions, geometry, text, colour), None for none.
+
+    Part of the cache key: editing, adding or removing a mark changes it.
+    """
+    if not marks:
+        return None
+    blob = json.dumps([m.to_json() for m in marks], separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+# --------------------------------------------------------------------------- projection
+
+
+@dataclass
+class _Projector:
+    """Dataset frame -> clip space and canvas pixels for one picture."""
+
+    camera: Camera
+    group: npt.NDArray[np.float64]
+    clip_matrix: npt.NDArray[np.float64] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.clip_matrix = self.camera.projection @ self.camera.view @ self.group
+        self.width, self.height = self.camera.width, self.camera.height
+
+    def clip(self, pts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """(n, 3) dataset points -> (n, 4) clip coordinates."""
+        h = np.c_[pts, np.ones(len(pts))]
+        return np.asarray(h @ self.clip_matrix.T)
+
+    def pixels(self, clip: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """(n, 4) clip -> (n, 2) canvas pixels (x right, y down; pixel i spans [i, i + 1))."""
+        w = clip[:, 3:4]
+        ndc = clip[:, :2] / w
+        return np.c_[(ndc[:, 0] + 1) / 2 * self.width, (1 - ndc[:, 1]) / 2 * self.height]
+
+    def eye_distance(self, clip: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Distance along the view axis of points given in clip space, (n,)."""
+        p = self.camera.projection
+        if self.camera.orthographic:
+            return np.asarray((clip[:, 2] - p[2, 3]) / -p[2, 2])
+        return np.asarray(clip[:, 3])
+
+    def depth_distance(self, window_depth: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+        """Window depth (0..1, the depth buffer) -> distance along the view axis."""
+        p = self.camera.projection
+        ndc = 2.0 * window_depth.astype(np.float64) - 1.0
+        if self.camera.orthographic:
+            return np.asarray((ndc - p[2, 3]) / -p[2, 2])
+        with np.errstate(divide="ignore"):
+            return np.asarray(p[2, 3] / (ndc + p[2, 2]))
+
+    def unproject(self, depth: npt.NDArray[np.float32]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.float64]]:
+        """Pixels showing surface (depth < 1) and their dataset-frame points: (k,) flat indices, (k, 3)."""
+        h, w = depth.shape
+        flat = np.flatnonzero(depth.reshape(-1) < 1.0)
+        iy, ix = np.divmod(flat, w)
+        ndc = np.c_[(ix + 0.5) / w * 2 - 1, 1 - (iy + 0.5) / h * 2, 2.0 * depth.reshape(-1)[flat].astype(np.float64) - 1]
+        inv = np.linalg.inv(self.clip_matrix)
+        pts = np.c_[ndc, np.ones(len(flat))] @ inv.T
+        return flat, pts[:, :3] / pts[:, 3:4]
+
+
+def _clip_ranges(ca: npt.NDArray[np.float64], cb: npt.NDArray[np.float64]) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
+    """Parameter range [t0, t1] of each clip-space segment inside the widened frustum.
+
+    Clip coordinates are linear along a straight 3D segment, so each plane
+    ``d(c) >= 0`` cuts it at one ``t``. Returns t0 (s,), t1 (s,), and which
+    segments keep anything (s,).
+    """
+    m = 1.0 + FRUSTUM_MARGIN
+
+    def planes(c: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        x, y, z, w = c[:, 0], c[:, 1], c[:, 2], c[:, 3]
+        return np.stack([w + z, w - z, m * w + x, m * w - x, m * w + y, m * w - y], axis=1)
+
+    da, db = planes(ca), planes(cb)
+    t0 = np.zeros(len(ca))
+    t1 = np.ones(len(ca))
+    keep = ~np.any((da < 0) & (db < 0), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = da / (da - db)
+    enter = (da < 0) & (db >= 0)
+    leave = (da >= 0) & (db < 0)
+    t0 = np.max(np.where(enter, t, 0.0), axis=1, initial=0.0)
+    t1 = np.min(np.where(leave, t, 1.0), axis=1, initial=1.0)
+    keep &= t0 < t1
+    return t0, t1, keep
+
+
+# --------------------------------------------------------------------------- geometry of one frame
+
+
+@dataclass
+class _Shapes:
+    """What to paint, in canvas pixels."""
+
+    fills: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)  # 2D rings
+    draped: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)  # dataset-frame rings
+    lines: list[tuple[list[npt.NDArray[np.float64]], RGB]] = field(default_factory=list)
+    points: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)
+    labels: list[tuple[str, npt.NDArray[np.float64]]] = field(default_factory=list)
+
+
+class _Frame:
+    """Places marks in one picture (projection, draping, occlusion)."""
+
+    def __init__(self, proj: _Projector, depth: npt.NDArray[np.float32] | None,
+                 heights: Heights | None, slack: float) -> None:
+        self.proj = proj
+        self.perspective = not proj.camera.orthographic
+        self.depth = depth if self.perspective else None
+        self.heights = heights
+        self.slack = slack
+        self._surface: npt.NDArray[np.float64] | None = None
+
+    def _surface_distance(self) -> npt.NDArray[np.float64]:
+        """Per pixel, the farthest view distance among its 3x3 neighbours (inf on background).
+
+        The farthest neighbour, so that a line lying on a slope seen at a
+        grazing angle, or on a silhouette, is not hidden by its own surface.
+        """
+        if self._surface is None:
+            from scipy.ndimage import maximum_filter
+
+            assert self.depth is not None
+            d = maximum_filter(self.depth, size=3, mode="nearest")
+            dist = self.proj.depth_distance(d)
+            self._surface = np.where(d >= 1.0, np.inf, dist)
+        return self._surface
+
+    def visible(self, clip: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Whether points (n, 4 clip) are in front of the camera and not behind the drawn surface."""
+        front = (clip[:, 3] > 0) & (clip[:, 2] >= -clip[:, 3]) if self.perspective else np.ones(len(clip), bool)
+        if self.depth is None:
+            return front
+        pix = self.proj.pixels(np.where(front[:, None], clip, 1.0))
+        h, w = self.depth.shape
+        ix, iy = np.floor(pix[:, 0]), np.floor(pix[:, 1])
+        inside = front & (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        out = front.copy()
+        if inside.any():
+            e = self.proj.eye_distance(clip[inside])
+            surface = self._surface_distance()[iy[inside].astype(np.intp), ix[inside].astype(np.intp)]
+            mpp = 2 * e * math.tan(math.radians(22.5)) / h  # FOV_DEG 45
+            tol = 0.01 * e + 3 * mpp + self.slack
+            out[inside] = e <= surface + tol
+        return out
+
+    def runs(self, verts: npt.NDArray[np.float64], closed: bool) -> list[npt.NDArray[np.float64]]:
+        """Visible pieces of a polyline (or ring) as (k, 2) pixel arrays, k >= 2."""
+        if len(verts) < 2:
+            return []
+        if not self.perspective:
+            v = np.r_[verts, verts[:1]] if closed else verts
+            return [self.proj.pixels(self.proj.clip(v))]
+        pts, brk, ring = self._drape(verts, closed)
+        if len(pts) == 0:
+            return []
+        clip = self.proj.clip(pts)
+        keep = self.visible(clip)
+        pix = self.proj.pixels(np.where(keep[:, None], clip, 1.0))
+        # a run ends at a hidden point and where an edge lost its start to clipping
+        run_id = np.cumsum(~keep | brk)
+        kept = np.flatnonzero(keep)
+        cuts = np.flatnonzero(np.diff(run_id[kept])) + 1
+        out = [pix[g] for g in np.split(kept, cuts) if len(g) >= 2]
+        if ring and len(out) >= 2 and keep[0] and keep[-1]:
+            out = [np.r_[out[-1], out[0][1:]], *out[1:-1]]  # the run through the ring's first vertex
+        return out
+
+    def _drape(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[
+            npt.NDArray[np.float64], npt.NDArray[np.bool_], bool]:
+        """Edges clipped to the frustum and cut into pieces on the surface.
+
+        Returns the (n, 3) points; per point, whether a new run starts there
+        (the first point, and where an edge lost its start to clipping); and
+        whether the points are a whole unclipped ring (last point = first).
+        """
+        b = np.r_[verts[1:], verts[:1]] if closed else verts[1:]
+        a = verts[: len(b)]
+        ca, cb = self.proj.clip(a), self.proj.clip(b)
+        t0, t1, keep = _clip_ranges(ca, cb)
+        idx = np.flatnonzero(keep)
+        if len(idx) == 0:
+            return np.zeros((0, 3)), np.zeros(0, bool), False
+        a, b, t0, t1 = a[idx], b[idx], t0[idx], t1[idx]
+        # pixel length of each edge, measured on 16 sub-pieces (perspective is not linear in t)
+        k = 16
+        ts = t0[:, None] + (t1 - t0)[:, None] * np.linspace(0, 1, k + 1)[None, :]
+        sub = a[:, None, :] + ts[..., None] * (b - a)[:, None, :]
+        pix = self.proj.pixels(self.proj.clip(sub.reshape(-1, 3))).reshape(len(a), k + 1, 2)
+        length = np.linalg.norm(np.diff(pix, axis=1), axis=2)  # (s, k)
+        pieces = np.clip(np.ceil(length / DRAPE_SPACING_PX), 1, MAX_PIECES_PER_EDGE // k).astype(np.int64)
+        total = int(pieces.sum())
+        if total > MAX_DRAPED_VERTICES:
+            pieces = np.maximum(1, pieces * MAX_DRAPED_VERTICES // total)
+        # t of every new point: each sub-piece j of edge s split into pieces[s, j] equal steps
+        counts = pieces.reshape(-1)
+        starts = ts[:, :-1].reshape(-1)
+        steps = np.diff(ts, axis=1).reshape(-1) / counts
+        first = np.repeat(np.cumsum(counts) - counts, counts)
+        local = np.arange(int(counts.sum())) - first
+        t_all = np.repeat(starts, counts) + local * np.repeat(steps, counts)
+        edge = np.repeat(np.repeat(np.arange(len(a)), k), counts)
+        # every edge's end point closes it
+        t_all = np.r_[t_all, t1]
+        edge = np.r_[edge, np.arange(len(a))]
+        order = np.lexsort((t_all, edge))
+        t_all, edge = t_all[order], edge[order]
+        pts = a[edge] + t_all[:, None] * (b - a)[edge]
+        interior = (t_all > 0) & (t_all < 1)
+        if self.heights is not None and interior.any():
+            z = np.asarray(self.heights(pts[interior, :2]), dtype=np.float64)
+            pts[interior, 2] = np.where(np.isfinite(z), z, pts[interior, 2])
+        # a point where an edge begins is a new run unless the previous edge ended there
+        new_edge = np.r_[True, edge[1:] != edge[:-1]]
+        continues = (t0 <= 0) & np.r_[False, t1[:-1] >= 1.0] & np.r_[False, np.diff(idx) == 1]
+        brk = new_edge & ~continues[edge]
+        # the shared vertex of consecutive unclipped edges appears twice: keep one
+        dup = new_edge & continues[edge]
+        ring = closed and len(idx) == len(verts) and bool(np.all(t0 <= 0) and np.all(t1 >= 1))
+        return pts[~dup], brk[~dup], ring
+
+    def point(self, v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None:
+        """Pixel of a point, or None when behind the camera or hidden."""
+        clip = self.proj.clip(v[None, :])
+        if not self.visible(clip)[0]:
+            return None
+        return self.proj.pixels(clip)[0]
+
+
+def _label_text(title: str, limit: int) -> str:
+    """One line of at most ``limit`` characters: control characters (newlines too) become spaces."""
+    return _CONTROL.sub(" ", title).strip()[:limit]
+
+
+# --------------------------------------------------------------------------- painting
+
+
+class MarkPainter:
+    """Draws marks over pictures; one per render worker (holds the loaded font).
+
+    Parameters
+    ----------
+    style : MarkStyle, optional
+        Loaded from ``schema/annotations.json`` when not given.
+    font_path : Path
+    """
+
+    def __init__(self, style: MarkStyle | None = None, font_path: Path = FONT_PATH) -> None:
+        from PIL import ImageFont
+
+        self.style = style or MarkStyle.load()
+        try:
+            self.font = ImageFont.truetype(str(font_path), self.style.label_font_px)
+        except OSError:
+            raise RuntimeError(f"label font {font_path} is missing; install fonts-dejavu-core") from None
+
+    def marks(self, records: Iterable[Mapping[str, Any]]) -> tuple[Mark, ...]:
+        return tuple(mark_from_record(r, self.style) for r in records)
+
+    def draw(
+        self,
+        img: npt.NDArray[np.uint8],
+        marks: Sequence[Mark],
+        camera: Camera,
+        group: npt.NDArray[np.float64],
+        depth: npt.NDArray[np.float32] | None = None,
+        heights: Heights | None = None,
+        slack: float = 0.0,
+    ) -> npt.NDArray[np.uint8]:
+        """``img`` with ``marks`` drawn over it.
+
+        Parameters
+        ----------
+        img : (h, w, 3) or (h, w, 4) uint8
+            The picture, top row first (RGBA: straight alpha).
+        marks : sequence of Mark
+        camera, group
+            The picture's camera and the dataset -> world matrix (:func:`.renderer.camera_for`).
+        depth : (h, w) float32, optional
+            Window depth of the GL pass (top row first, 1 on background); in a
+            3D view it hides what terrain hides and drapes polygon fills.
+        heights : callable, optional
+            ``heights(xy (n, 2) float64) -> (n,) float64`` surface elevation, NaN
+            outside; new vertices along 3D edges take it (else linear z).
+        slack : float
+            World metres a vertex may lie behind the drawn surface and still
+            show (the drawn tiles' vertical error times the exaggeration).
+
+        Returns
+        -------
+        (h, w, 3) or (h, w, 4) uint8
+        """
+        if not marks:
+            return img
+        frame = _Frame(_Projector(camera, group), depth, heights, slack)
+        shapes = self._place(marks, frame)
+        out = img.astype(np.float32)
+        if shapes.draped and frame.depth is not None:
+            self._drape_fills(out, shapes.draped, frame)
+        self._paint_shapes(out, shapes)
+        self._paint_labels(out, shapes.labels)
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+    def _colour(self, m: Mark) -> RGB:
+        return _rgb(m.colour) if m.colour else self.style.category_colour(m.category)
+
+    def _place(self, marks: Sequence[Mark], frame: _Frame) -> _Shapes:
+        shapes = _Shapes()
+        for m in marks:
+            colour = self._colour(m)
+            v = np.asarray(m.coordinates, dtype=np.float64).reshape(-1, 3)
+            if np.isnan(v[:, 2]).any():  # no elevation given: the surface's, else the lowest given
+                z = frame.heights(v[:, :2]) if frame.heights is not None else np.full(len(v), np.nan)
+                v[:, 2] = np.where(np.isnan(v[:, 2]), z, v[:, 2])
+                v[:, 2] = np.nan_to_num(v[:, 2], nan=float(np.nanmin(v[:, 2])) if np.isfinite(v[:, 2]).any() else 0.0)
+            anchor: npt.NDArray[np.float64] | None
+            if m.kind == "point":
+                anchor = frame.point(v[0])
+                if anchor is not None:
+                    shapes.points.append((anchor, colour))
+            else:
+                closed = m.kind == "polygon"
+                runs = frame.runs(v, closed)
+                if closed:
+                    if frame.perspective:
+                        shapes.draped.append((v, colour))
+                    else:
+                        shapes.fills.append((frame.proj.pixels(frame.proj.clip(v)), colour))
+                if runs:
+                    shapes.lines.append((runs, colour))
+                anchor = runs[0][0] if runs else None
+            text = _label_text(m.title, self.style.label_limit)
+            if anchor is not None and text:
+                shapes.labels.append((text, anchor))
+        return shapes
+
+    def _drape_fills(self, out: npt.NDArray[np.float32], rings: list[tuple[npt.NDArray[np.float64], RGB]],
+                     frame: _Frame) -> None:
+        """Fill the pixels whose visible surface point lies inside each ring (3D views)."""
+        from matplotlib.path import Path as MplPath
+
+        assert frame.depth is not None
+        flat, pts = frame.proj.unproject(frame.depth)
+        if len(flat) == 0:
+            return
+        a = self.style.fill_opacity
+        rgb = out.reshape(-1, out.shape[2])
+        for ring, colour in rings:
+            lo, hi = ring[:, :2].min(axis=0), ring[:, :2].max(axis=0)
+            near = np.flatnonzero((pts[:, 0] >= lo[0]) & (pts[:, 0] <= hi[0]) & (pts[:, 1] >= lo[1]) & (pts[:, 1] <= hi[1]))
+            if len(near) == 0:
+                continue
+            inside = near[MplPath(ring[:, :2]).contains_points(pts[near, :2])]
+            cells = flat[inside]
+            col = np.asarray(colour, dtype=np.float32)
+            rgb[cells, :3] = rgb[cells, :3] * (1 - a) + col * a
+            if rgb.shape[1] == 4:  # straight alpha over a transparent margin: surface pixels are opaque
+                rgb[cells, 3] = np.maximum(rgb[cells, 3], 255.0)
+
+    def _paint_shapes(self, out: npt.NDArray[np.float32], shapes: _Shapes) -> None:
+        """Fills, lines and points, supersampled in horizontal bands, composited over ``out``."""
+        from PIL import Image
+
+        if not (shapes.fills or shapes.lines or shapes.points):
+            return
+        h, w = out.shape[:2]
+        s = SUPERSAMPLE
+        st = self.style
+        rows = max(1, BAND_PIXELS // (w * s * s))
+        for y0 in range(0, h, rows):
+            y1 = min(h, y0 + rows)
+            band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0)
+            for ring, colour in shapes.fills:
+                band.polygon(ring, (*colour, round(255 * st.fill_opacity)))
+            for runs, colour in shapes.lines:
+                for run in runs:
+                    band.stroke(run, st.line_width + 2 * st.halo_width, st.halo_colour)
+                for run in runs:
+                    band.stroke(run, st.line_width, colour)
+            for c, colour in shapes.points:
+                band.disc(c, st.point_radius + st.halo_width, st.halo_colour)
+                band.disc(c, st.point_radius, colour)
+            _over(out[y0:y1], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
+
+    def _paint_labels(self, out: npt.NDArray[np.float32], labels: list[tuple[str, npt.NDArray[np.float64]]]) -> None:
+        """Labels right of and above their anchors, greedy: one overlapping an earlier one is left out."""
+        from PIL import Image, ImageDraw
+
+        if not labels:
+            return
+        h, w = out.shape[:2]
+        st = self.style
+        layer = Image.new("RGBA", (w, h), (0, 0, 0, 0))
+        draw = ImageDraw.Draw(layer, "RGBA")
+        taken: list[tuple[float, float, float, float]] = []
+        pad = st.label_padding
+        for text, anchor in labels:
+            x = float(anchor[0]) + st.label_offset[0]
+            y = float(anchor[1]) + st.label_offset[1]
+            x0, y0, x1, y1 = draw.textbbox((x, y), text, font=self.font, anchor="ls", stroke_width=st.label_halo)
+            box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+            if box[2] <= 0 or box[0] >= w or box[3] <= 0 or box[1] >= h:
+                continue
+            if any(box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3] for o in taken):
+                continue
+            taken.append(box)
+            draw.text((x, y), text, font=self.font, anchor="ls", fill=(*st.label_colour, 255),
+                      stroke_width=st.label_halo, stroke_fill=(*st.halo_colour, 255))
+        _over(out, np.asarray(layer.convert("RGBa"), dtype=np.float32))
+
+
+class _Band:
+    """Rows ``y0..`` of the picture, ``s`` times supersampled, drawn with Pillow."""
+
+    def __init__(self, image: Any, s: int, y0: int) -> None:
+        from PIL import ImageDraw
+
+        self.image = image
+        self.draw = ImageDraw.Draw(image, "RGBA")
+        self.s = s
+        self.y0 = y0
+
+    def xy(self, p: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
+        # canvas pixel i spans [i, i + 1); Pillow's pixel i is centred on i
+        q = p * self.s - 0.5
+        q[:, 1] -= self.y0 * self.s
+        return [(float(x), float(y)) for x, y in q]
+
+    def disc(self, c: npt.NDArray[np.float64], r: float, colour: RGB) -> None:
+        (cx, cy), rr = self.xy(c[None, :])[0], r * self.s
+        self.draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=(*colour, 255))
+
+    def stroke(self, run: npt.NDArray[np.float64], width: float, colour: RGB) -> None:
+        """A polyline with round joins and caps."""
+        self.draw.line(self.xy(run), fill=(*colour, 255), width=max(1, round(width * self.s)), joint="curve")
+        for end in (run[0], run[-1]):
+            self.disc(end, width / 2, colour)
+
+    def polygon(self, ring: npt.NDArray[np.float64], rgba: tuple[int, int, int, int]) -> None:
+        self.draw.polygon(self.xy(ring), fill=rgba)
+
+
+def _over(dst: npt.NDArray[np.float32], src_premultiplied: npt.NDArray[np.float32]) -> None:
+    """Composite a premultiplied RGBA layer over ``dst`` in place (RGB, or straight-alpha RGBA)."""
+    a = src_premultiplied[..., 3:4] / 255.0
+    src = src_premultiplied[..., :3]
+    if dst.shape[2] == 3:
+        dst[...] = src + (1 - a) * dst
+        return
+    da = dst[..., 3:4] / 255.0
+    out_a = a + (1 - a) * da
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rgb = np.where(out_a > 0, (src + (1 - a) * dst[..., :3] * da) / np.maximum(out_a, 1e-6), 0.0)
+    dst[..., :3] = rgb
+    dst[..., 3:4] = out_a * 255.0
