@@ -60,6 +60,8 @@ MAX_DRAPED_VERTICES = 200_000
 #: Side planes of the frustum an edge is clipped to, widened by this fraction
 #: (the surface heights can move a vertex a little from the straight edge).
 FRUSTUM_MARGIN = 0.25
+#: Cells on the longer side of the grid a polygon is rasterised on to drape its fill in 3D.
+DRAPE_GRID = 2048
 #: Hi-res pixels per band of the supersampled overlay (bounds its memory).
 BAND_PIXELS = 1 << 22
 
@@ -204,6 +206,34 @@ def marks_digest(marks: Sequence[Mark]) -> str | None:
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
+def style_fingerprint(path: Path = SCHEMA_PATH, font_path: Path = FONT_PATH) -> str:
+    """Hash of the style facts and the label font: part of the cache key of pictures with marks."""
+    h = hashlib.sha256(Path(path).read_bytes())
+    try:
+        st = font_path.stat()
+        h.update(f"{font_path}:{st.st_size}".encode())
+    except OSError:
+        h.update(b"no font")
+    return h.hexdigest()[:16]
+
+
+def surface_heights(tileset_dir: Path) -> Heights | None:
+    """The surface's elevation under (n, 2) dataset points of ``tileset_dir`` (NaN outside).
+
+    The sampler is :mod:`isohypse.annotations.heights`; without it edges
+    in 3D take z linearly between the mark's own vertices.
+    """
+    try:
+        from ..annotations.heights import sample_heights  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+
+    def heights(xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(sample_heights(tileset_dir, xy), dtype=np.float64)
+
+    return heights
+
+
 # --------------------------------------------------------------------------- projection
 
 
@@ -247,14 +277,17 @@ class _Projector:
             return np.asarray(p[2, 3] / (ndc + p[2, 2]))
 
     def unproject(self, depth: npt.NDArray[np.float32]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.float64]]:
-        """Pixels showing surface (depth < 1) and their dataset-frame points: (k,) flat indices, (k, 3)."""
+        """Pixels showing surface (depth < 1) and the (x, y) of their surface points: (k,) flat indices, (k, 2)."""
         h, w = depth.shape
-        flat = np.flatnonzero(depth.reshape(-1) < 1.0)
+        d = depth.reshape(-1)
+        flat = np.flatnonzero(d < 1.0)
         iy, ix = np.divmod(flat, w)
-        ndc = np.c_[(ix + 0.5) / w * 2 - 1, 1 - (iy + 0.5) / h * 2, 2.0 * depth.reshape(-1)[flat].astype(np.float64) - 1]
+        nx = (ix + 0.5) * (2.0 / w) - 1.0
+        ny = 1.0 - (iy + 0.5) * (2.0 / h)
+        nz = 2.0 * d[flat].astype(np.float64) - 1.0
         inv = np.linalg.inv(self.clip_matrix)
-        pts = np.c_[ndc, np.ones(len(flat))] @ inv.T
-        return flat, pts[:, :3] / pts[:, 3:4]
+        x, y, _z, q = (inv[r, 0] * nx + inv[r, 1] * ny + inv[r, 2] * nz + inv[r, 3] for r in range(4))
+        return flat, np.stack([x / q, y / q], axis=1)
 
 
 def _clip_ranges(ca: npt.NDArray[np.float64], cb: npt.NDArray[np.float64]) -> tuple[
@@ -318,10 +351,8 @@ class _Frame:
         grazing angle, or on a silhouette, is not hidden by its own surface.
         """
         if self._surface is None:
-            from scipy.ndimage import maximum_filter
-
             assert self.depth is not None
-            d = maximum_filter(self.depth, size=3, mode="nearest")
+            d = _max3x3(self.depth)
             dist = self.proj.depth_distance(d)
             self._surface = np.where(d >= 1.0, np.inf, dist)
         return self._surface
@@ -536,8 +567,12 @@ class MarkPainter:
 
     def _drape_fills(self, out: npt.NDArray[np.float32], rings: list[tuple[npt.NDArray[np.float64], RGB]],
                      frame: _Frame) -> None:
-        """Fill the pixels whose visible surface point lies inside each ring (3D views)."""
-        from matplotlib.path import Path as MplPath
+        """Fill the pixels whose visible surface point lies inside each ring (3D views).
+
+        The ring is rasterised in the dataset frame (``DRAPE_GRID`` cells on
+        its longer side) and each pixel's surface point looked up in it.
+        """
+        from PIL import Image, ImageDraw
 
         assert frame.depth is not None
         flat, pts = frame.proj.unproject(frame.depth)
@@ -550,12 +585,17 @@ class MarkPainter:
             near = np.flatnonzero((pts[:, 0] >= lo[0]) & (pts[:, 0] <= hi[0]) & (pts[:, 1] >= lo[1]) & (pts[:, 1] <= hi[1]))
             if len(near) == 0:
                 continue
-            inside = near[MplPath(ring[:, :2]).contains_points(pts[near, :2])]
-            cells = flat[inside]
+            cell = max(float(np.max(hi - lo)), 1e-9) / DRAPE_GRID
+            gw, gh = (int(np.ceil((hi - lo) / cell).max(initial=1)) + 1,) * 2
+            grid = Image.new("1", (gw, gh), 0)
+            q = (ring[:, :2] - lo) / cell - 0.5  # cell i spans [i, i + 1) in these units
+            ImageDraw.Draw(grid).polygon([(float(x), float(y)) for x, y in q], fill=1, outline=1)
+            mask = np.asarray(grid, dtype=bool)
+            g = np.floor((pts[near, :2] - lo) / cell).astype(np.intp)
+            g = np.clip(g, 0, [gw - 1, gh - 1])
+            cells = flat[near[mask[g[:, 1], g[:, 0]]]]
             col = np.asarray(colour, dtype=np.float32)
             rgb[cells, :3] = rgb[cells, :3] * (1 - a) + col * a
-            if rgb.shape[1] == 4:  # straight alpha over a transparent margin: surface pixels are opaque
-                rgb[cells, 3] = np.maximum(rgb[cells, 3], 255.0)
 
     def _paint_shapes(self, out: npt.NDArray[np.float32], shapes: _Shapes) -> None:
         """Fills, lines and points, supersampled in horizontal bands, composited over ``out``."""
@@ -582,28 +622,45 @@ class MarkPainter:
                 band.disc(c, st.point_radius, colour)
             _over(out[y0:y1], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
 
-    def _paint_labels(self, out: npt.NDArray[np.float32], labels: list[tuple[str, npt.NDArray[np.float64]]]) -> None:
-        """Labels right of and above their anchors, greedy: one overlapping an earlier one is left out."""
+    def place_labels(self, labels: Sequence[tuple[str, npt.NDArray[np.float64]]], width: int,
+                     height: int) -> list[tuple[str, tuple[float, float], tuple[float, float, float, float]]]:
+        """Greedy label placement: (text, baseline start, box) of each label that is drawn.
+
+        A label starts ``labelOffsetPx`` from its anchor (left end of its
+        baseline); its box (glyphs, halo and ``labelPaddingPx``) must touch the
+        picture and miss every box placed before it, else it is left out.
+        """
         from PIL import Image, ImageDraw
 
-        if not labels:
-            return
-        h, w = out.shape[:2]
         st = self.style
-        layer = Image.new("RGBA", (w, h), (0, 0, 0, 0))
-        draw = ImageDraw.Draw(layer, "RGBA")
-        taken: list[tuple[float, float, float, float]] = []
+        measure = ImageDraw.Draw(Image.new("L", (1, 1)))
         pad = st.label_padding
+        placed: list[tuple[str, tuple[float, float], tuple[float, float, float, float]]] = []
         for text, anchor in labels:
             x = float(anchor[0]) + st.label_offset[0]
             y = float(anchor[1]) + st.label_offset[1]
-            x0, y0, x1, y1 = draw.textbbox((x, y), text, font=self.font, anchor="ls", stroke_width=st.label_halo)
+            x0, y0, x1, y1 = measure.textbbox((x, y), text, font=self.font, anchor="ls", stroke_width=st.label_halo)
             box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-            if box[2] <= 0 or box[0] >= w or box[3] <= 0 or box[1] >= h:
+            if box[2] <= 0 or box[0] >= width or box[3] <= 0 or box[1] >= height:
                 continue
-            if any(box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3] for o in taken):
+            if any(box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3] for _, _, o in placed):
                 continue
-            taken.append(box)
+            placed.append((text, (x, y), box))
+        return placed
+
+    def _paint_labels(self, out: npt.NDArray[np.float32], labels: list[tuple[str, npt.NDArray[np.float64]]]) -> None:
+        """The placed labels: dark text in a white halo, FreeType-antialiased, at 1x."""
+        from PIL import Image, ImageDraw
+
+        h, w = out.shape[:2]
+        placed = self.place_labels(labels, w, h)
+        if not placed:
+            return
+        st = self.style
+        layer = Image.new("RGBA", (w, h), (0, 0, 0, 0))
+        draw = ImageDraw.Draw(layer, "RGBA")
+        for text, (x, y), _box in placed:
+            # Pillow draws the characters of the string, nothing else: markup stays text
             draw.text((x, y), text, font=self.font, anchor="ls", fill=(*st.label_colour, 255),
                       stroke_width=st.label_halo, stroke_fill=(*st.halo_colour, 255))
         _over(out, np.asarray(layer.convert("RGBa"), dtype=np.float32))
@@ -638,6 +695,17 @@ class _Band:
 
     def polygon(self, ring: npt.NDArray[np.float64], rgba: tuple[int, int, int, int]) -> None:
         self.draw.polygon(self.xy(ring), fill=rgba)
+
+
+def _max3x3(a: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """Largest value of each 3x3 neighbourhood (edges repeated), (h, w)."""
+    p = np.pad(a, 1, mode="edge")
+    h, w = a.shape
+    out = a.copy()
+    for dy in range(3):
+        for dx in range(3):
+            np.maximum(out, p[dy:dy + h, dx:dx + w], out=out)
+    return out
 
 
 def _over(dst: npt.NDArray[np.float32], src_premultiplied: npt.NDArray[np.float32]) -> None:

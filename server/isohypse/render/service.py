@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import threading
 from collections import OrderedDict
+from collections.abc import Iterable, Mapping
 from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,14 @@ from ..errors import InvalidParameter
 from ..shading import includes
 from ..shading.viewstate import decode_view_state, encode_view_state
 from .cache import PngCache, cache_key
+from .marks import (
+    Mark,
+    MarkStyle,
+    mark_from_record,
+    marks_digest,
+    style_fingerprint,
+    surface_heights,
+)
 from .pool import RenderPool
 from .renderer import (
     VIEWER_BACKGROUND,
@@ -49,7 +58,7 @@ def shader_fingerprint(shaders_dir: Path = includes.SHADERS_DIR) -> str:
 
 @dataclass(frozen=True)
 class RenderJob:
-    """One picture: everything is resolved and validated already."""
+    """One picture: everything is resolved and validated already (``marks`` drawn in their order)."""
 
     tileset: Tileset
     view: dict[str, Any]
@@ -57,6 +66,7 @@ class RenderJob:
     width: int
     height: int
     background: tuple[int, int, int] | None
+    marks: tuple[Mark, ...] = ()
 
 
 class _Worker:
@@ -65,8 +75,9 @@ class _Worker:
         self.renderer.warm_up()
 
     def run(self, job: RenderJob) -> bytes:
+        heights = surface_heights(job.tileset.folder) if job.marks else None
         img = self.renderer.render(
-            Scene(job.tileset, job.view, job.params, job.width, job.height, job.background)
+            Scene(job.tileset, job.view, job.params, job.width, job.height, job.background, job.marks, heights)
         )
         return encode_png(img)
 
@@ -92,6 +103,8 @@ class RenderService:
         self.store = TileStore(tile_bytes)
         self.shaders_dir = shaders_dir
         self.fingerprint = shader_fingerprint(shaders_dir)
+        self.mark_style = MarkStyle.load()
+        self.mark_fingerprint = style_fingerprint()
         self._tilesets: OrderedDict[str, Tileset] = OrderedDict()
         self._lock = threading.Lock()
         self.pool: RenderPool[RenderJob, bytes] = RenderPool(
@@ -130,8 +143,14 @@ class RenderService:
         return ts
 
     def job(self, folder: Path, width: Any, height: Any, view: str | None = None,
-            background: tuple[int, int, int] | None = VIEWER_BACKGROUND) -> RenderJob:
-        """Validate a request: size 1..4096, view state decoded over the dataset's defaults."""
+            background: tuple[int, int, int] | None = VIEWER_BACKGROUND,
+            marks: Iterable[Mark | Mapping[str, Any]] = ()) -> RenderJob:
+        """Validate a request: size 1..4096, view state decoded over the dataset's defaults.
+
+        ``marks`` are :class:`~.marks.Mark` or the contract's Mark JSON
+        (checked: kind, vertex count, finite coordinates).
+        """
+        drawn = tuple(m if isinstance(m, Mark) else mark_from_record(m, self.mark_style) for m in marks)
         w, h = check_size(width, height)
         ts = self.tileset(folder)
         default_view, default_params = scene_defaults(ts)
@@ -146,11 +165,15 @@ class RenderService:
             # The viewer would quietly tint elevation instead; a request naming a field wants that field.
             have = ", ".join(repr(n) for n in names) or "none"
             raise InvalidParameter(f"f: dataset has no field {field!r} (fields: {have})")
-        return RenderJob(ts, v, p, w, h, background)
+        return RenderJob(ts, v, p, w, h, background, drawn)
 
     def key(self, job: RenderJob, dataset: str) -> str:
-        """Cache key: dataset, its build, every parameter (canonical view state), size, shaders."""
-        return cache_key({
+        """Cache key: dataset, its build, every parameter (canonical view state), size, shaders, marks.
+
+        Marks enter with everything drawn of them (ids, versions, geometry,
+        titles, colours) and the style file, so a changed mark is a new picture.
+        """
+        parts: dict[str, Any] = {
             "dataset": dataset,
             "build": job.tileset.identity,
             "state": encode_view_state(job.view, job.params),
@@ -158,7 +181,11 @@ class RenderService:
             "background": list(job.background) if job.background else None,
             "shaders": self.fingerprint,
             "renderer": RENDER_VERSION,
-        })
+        }
+        if job.marks:  # pictures without marks keep the keys they had
+            parts["marks"] = marks_digest(job.marks)
+            parts["mark_style"] = self.mark_fingerprint
+        return cache_key(parts)
 
     def submit(self, job: RenderJob) -> Future[bytes]:
         return self.pool.submit(job)
