@@ -39,12 +39,17 @@ def icosahedron() -> Surface:
     return Surface(vertices=verts, faces=np.array(faces, dtype=np.int64), name="icosahedron").validate()
 
 
+def hill_height(X: np.ndarray, Y: np.ndarray, size: float = 1000.0) -> np.ndarray:
+    """Elevation of :func:`hill` at (X, Y) metres from its origin corner."""
+    r2 = ((X - size * 0.45) ** 2 + (Y - size * 0.55) ** 2) / (size * 0.25) ** 2
+    return np.asarray(100 * np.exp(-r2) - 20 + 5 * np.sin(X / size * 7) * np.cos(Y / size * 5))
+
+
 def hill(n: int = 65, size: float = 1000.0, origin: tuple[float, float] = (780000.0, 3260000.0)) -> Surface:
     """A gridded Gaussian hill with a sea below zero: z from about -20 to 80 m."""
     xs = np.linspace(0, size, n)
     X, Y = np.meshgrid(xs, xs)
-    r2 = ((X - size * 0.45) ** 2 + (Y - size * 0.55) ** 2) / (size * 0.25) ** 2
-    Z = 100 * np.exp(-r2) - 20 + 5 * np.sin(X / size * 7) * np.cos(Y / size * 5)
+    Z = hill_height(X, Y, size)
     verts = np.c_[X.ravel() + origin[0], Y.ravel() + origin[1], Z.ravel()]
     idx = np.arange(n * n).reshape(n, n)
     a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
