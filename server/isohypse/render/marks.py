@@ -525,12 +525,12 @@ class MarkPainter:
             return img
         frame = _Frame(_Projector(camera, group), depth, heights, slack)
         shapes = self._place(marks, frame)
-        out = img.astype(np.float32)
+        out = np.array(img, dtype=np.uint8, copy=True)
         if shapes.draped and frame.depth is not None:
             self._drape_fills(out, shapes.draped, frame)
         self._paint_shapes(out, shapes)
         self._paint_labels(out, shapes.labels)
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+        return out
 
     def _colour(self, m: Mark) -> RGB:
         return _rgb(m.colour) if m.colour else self.style.category_colour(m.category)
@@ -565,7 +565,7 @@ class MarkPainter:
                 shapes.labels.append((text, anchor))
         return shapes
 
-    def _drape_fills(self, out: npt.NDArray[np.float32], rings: list[tuple[npt.NDArray[np.float64], RGB]],
+    def _drape_fills(self, out: npt.NDArray[np.uint8], rings: list[tuple[npt.NDArray[np.float64], RGB]],
                      frame: _Frame) -> None:
         """Fill the pixels whose visible surface point lies inside each ring (3D views).
 
@@ -595,9 +595,9 @@ class MarkPainter:
             g = np.clip(g, 0, [gw - 1, gh - 1])
             cells = flat[near[mask[g[:, 1], g[:, 0]]]]
             col = np.asarray(colour, dtype=np.float32)
-            rgb[cells, :3] = rgb[cells, :3] * (1 - a) + col * a
+            rgb[cells, :3] = np.rint(rgb[cells, :3] * (1 - a) + col * a).astype(np.uint8)
 
-    def _paint_shapes(self, out: npt.NDArray[np.float32], shapes: _Shapes) -> None:
+    def _paint_shapes(self, out: npt.NDArray[np.uint8], shapes: _Shapes) -> None:
         """Fills, lines and points, supersampled in horizontal bands, composited over ``out``."""
         from PIL import Image
 
@@ -607,7 +607,16 @@ class MarkPainter:
         s = SUPERSAMPLE
         st = self.style
         rows = max(1, BAND_PIXELS // (w * s * s))
-        for y0 in range(0, h, rows):
+        # only the bands the shapes reach (their vertices' rows, plus the widest stroke or disc)
+        ys = np.concatenate([r[:, 1] for r, _ in shapes.fills] + [run[:, 1] for runs, _ in shapes.lines for run in runs]
+                            + [c[1:2] for c, _ in shapes.points])
+        reach = max(st.point_radius, st.line_width / 2) + st.halo_width + 1
+        ys = ys[np.isfinite(ys)]
+        if len(ys) == 0:
+            return
+        lo = int(np.clip(np.floor(ys.min() - reach), 0, h))
+        hi = int(np.clip(np.ceil(ys.max() + reach), 0, h))
+        for y0 in range(lo - lo % rows, hi, rows):
             y1 = min(h, y0 + rows)
             band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0)
             for ring, colour in shapes.fills:
@@ -648,7 +657,7 @@ class MarkPainter:
             placed.append((text, (x, y), box))
         return placed
 
-    def _paint_labels(self, out: npt.NDArray[np.float32], labels: list[tuple[str, npt.NDArray[np.float64]]]) -> None:
+    def _paint_labels(self, out: npt.NDArray[np.uint8], labels: list[tuple[str, npt.NDArray[np.float64]]]) -> None:
         """The placed labels: dark text in a white halo, FreeType-antialiased, at 1x."""
         from PIL import Image, ImageDraw
 
@@ -663,7 +672,12 @@ class MarkPainter:
             # Pillow draws the characters of the string, nothing else: markup stays text
             draw.text((x, y), text, font=self.font, anchor="ls", fill=(*st.label_colour, 255),
                       stroke_width=st.label_halo, stroke_fill=(*st.halo_colour, 255))
-        _over(out, np.asarray(layer.convert("RGBa"), dtype=np.float32))
+        x0 = int(max(0, math.floor(min(b[0] for _, _, b in placed))))
+        y0 = int(max(0, math.floor(min(b[1] for _, _, b in placed))))
+        x1 = int(min(w, math.ceil(max(b[2] for _, _, b in placed))))
+        y1 = int(min(h, math.ceil(max(b[3] for _, _, b in placed))))
+        crop = layer.crop((x0, y0, x1, y1)).convert("RGBa")
+        _over(out[y0:y1, x0:x1], np.asarray(crop, dtype=np.float32))
 
 
 class _Band:
@@ -708,16 +722,17 @@ def _max3x3(a: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     return out
 
 
-def _over(dst: npt.NDArray[np.float32], src_premultiplied: npt.NDArray[np.float32]) -> None:
+def _over(dst: npt.NDArray[np.uint8], src_premultiplied: npt.NDArray[np.float32]) -> None:
     """Composite a premultiplied RGBA layer over ``dst`` in place (RGB, or straight-alpha RGBA)."""
     a = src_premultiplied[..., 3:4] / 255.0
     src = src_premultiplied[..., :3]
+    d = dst.astype(np.float32)
     if dst.shape[2] == 3:
-        dst[...] = src + (1 - a) * dst
+        dst[...] = np.clip(np.rint(src + (1 - a) * d), 0, 255).astype(np.uint8)
         return
-    da = dst[..., 3:4] / 255.0
+    da = d[..., 3:4] / 255.0
     out_a = a + (1 - a) * da
     with np.errstate(divide="ignore", invalid="ignore"):
-        rgb = np.where(out_a > 0, (src + (1 - a) * dst[..., :3] * da) / np.maximum(out_a, 1e-6), 0.0)
-    dst[..., :3] = rgb
-    dst[..., 3:4] = out_a * 255.0
+        rgb = np.where(out_a > 0, (src + (1 - a) * d[..., :3] * da) / np.maximum(out_a, 1e-6), 0.0)
+    dst[..., :3] = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+    dst[..., 3:4] = np.clip(np.rint(out_a * 255.0), 0, 255).astype(np.uint8)
