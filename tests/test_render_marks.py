@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from isohypse.errors import InvalidParameter
-from isohypse.render.marks import MarkPainter, MarkStyle, _clip_ranges, mark_from_record
+from isohypse.render.marks import MarkPainter, MarkStyle, _clip_ranges, label_anchor, mark_from_record
 from isohypse.render.renderer import Scene, TerrainRenderer, scene_defaults
 from isohypse.render.service import RenderService
 from isohypse.render.tileset import Tileset, TileStore
@@ -171,6 +171,18 @@ def test_labels_do_not_pile_up(folder: Path, renderer: TerrainRenderer) -> None:
     assert changed(room, room_untitled).sum() > 30
 
 
+def test_label_anchors_are_the_viewers() -> None:
+    assert label_anchor("point", np.array([[1.0, 2.0, 3.0]])).tolist() == [1, 2, 3]
+    # the middle of the horizontal length, not of the vertices
+    line = np.array([[0.0, 0, 0], [10, 0, 10], [10, 30, 20]])
+    assert label_anchor("polyline", line).tolist() == pytest.approx([10, 10, 10 + 10 / 3])
+    # a polygon's area centroid, far from the origin as projected coordinates are
+    sq = np.array([[0.0, 0, 1], [4, 0, 2], [4, 2, 3], [0, 2, 6]]) + [780000.0, 3260000.0, 0]
+    assert label_anchor("polygon", sq).tolist() == pytest.approx([780002, 3260001, 3])
+    tri = np.array([[0.0, 0, 0], [6, 0, 0], [0, 3, 3]])
+    assert label_anchor("polygon", tri).tolist() == pytest.approx([2, 1, 1])
+
+
 def test_a_title_with_markup_is_drawn_as_its_characters(folder: Path, renderer: TerrainRenderer) -> None:
     from PIL import ImageFont
 
@@ -183,7 +195,7 @@ def test_a_title_with_markup_is_drawn_as_its_characters(folder: Path, renderer: 
     iy, ix = np.nonzero(text)
     font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", STYLE.label_font_px)
     ax, ay = map_pixel(ts, p[0], p[1])
-    x0, y0, x1, y1 = font.getbbox(title, anchor="ls")
+    x0, y0, x1, y1 = font.getbbox(title, anchor="lm")
     # every character is there as a glyph: the ink spans the string's own advance, from the label offset
     assert abs(ix.min() - (ax + STYLE.label_offset[0] + x0)) <= 2
     assert abs(ix.max() + 1 - (ax + STYLE.label_offset[0] + x1)) <= 2
@@ -234,7 +246,7 @@ def test_3d_lines_follow_the_surface(folder: Path, renderer: TerrainRenderer) ->
     assert np.min(np.hypot(ix + 0.5 - px, iy + 0.5 - py)) <= 2
 
 
-def test_a_3d_polygon_fill_is_draped_and_hidden_with_the_surface(folder: Path, renderer: TerrainRenderer) -> None:
+def test_a_3d_polygon_is_hidden_with_the_surface(folder: Path, renderer: TerrainRenderer) -> None:
     ts = Tileset(folder)
     ring = [on_hill(300, 820), on_hill(600, 820), on_hill(600, 980), on_hill(300, 980)]
     base, south = draw(renderer, ts, [mark("polygon", ring, category="error")], "v1;p:3;i:80;h:0", heights=heights)

@@ -13,20 +13,22 @@ view frustum in clip space, where it is still straight, cut into pieces a
 few pixels long, given the surface's height at every new vertex (``heights``,
 else linear between the mark's own vertices), and every vertex is tested
 against the depth buffer of the GL pass, so what terrain hides is not
-drawn. Polygon fills in 3D are draped: a pixel is filled when the visible
-surface point under it (the depth buffer taken back to the dataset frame)
-lies inside the ring.
+drawn. A point, or a label's anchor, that terrain hides is not drawn either.
+
+What is drawn, and in which order, is the viewer's overlay
+(``web/src/ui/marksOverlay.ts``): polygon fills (a polygon wholly in view,
+at ``polygonFillOpacity``), every line's white halo, the lines by colour,
+the points' haloed discs, then labels. Colour: the category's, else the
+mark's own. Labels hang at ``labelOffsetPx`` from the anchor (a point's
+vertex, a polyline's middle, a polygon's centroid: :func:`label_anchor`),
+placed greedily in the marks' order (the store's): one that would overlap an
+earlier one, or not fit wholly in the picture, is left out. Every size and
+colour comes from ``schema/annotations.json``.
 
 Shapes are drawn 4x supersampled with Pillow and box-filtered down
-(antialiasing); labels are drawn at 1x with FreeType's antialiased glyphs.
-Every size and colour comes from ``schema/annotations.json`` (its
-``style`` and ``categories``), the facts the browser's overlay draws with.
-Order: polygon fills, then each mark's line (white halo under the coloured
-stroke, round joins and caps), then points (haloed discs), then labels.
-Labels are placed greedily in the marks' order (the order given, which is
-the store's): a label that would overlap an earlier one, or leave the
-picture, is skipped. A title is only ever text: it is drawn glyph by glyph,
-never interpreted.
+(antialiasing, round joins and caps as the canvas's); labels are drawn at
+1x with FreeType's antialiased glyphs of DejaVu Sans. A title is only ever
+text: it is drawn glyph by glyph, never interpreted.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ MAX_DRAPED_VERTICES = 200_000
 #: Side planes of the frustum an edge is clipped to, widened by this fraction
 #: (the surface heights can move a vertex a little from the straight edge).
 FRUSTUM_MARGIN = 0.25
-#: Cells on the longer side of the grid a polygon is rasterised on to drape its fill in 3D.
-DRAPE_GRID = 2048
+#: Label candidates looked at and labels placed per picture (as the viewer's overlay).
+MAX_LABEL_CANDIDATES = 1500
+MAX_LABELS = 300
 #: Hi-res pixels per band of the supersampled overlay (bounds its memory).
 BAND_PIXELS = 1 << 22
 
@@ -276,19 +279,6 @@ class _Projector:
         with np.errstate(divide="ignore"):
             return np.asarray(p[2, 3] / (ndc + p[2, 2]))
 
-    def unproject(self, depth: npt.NDArray[np.float32]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.float64]]:
-        """Pixels showing surface (depth < 1) and the (x, y) of their surface points: (k,) flat indices, (k, 2)."""
-        h, w = depth.shape
-        d = depth.reshape(-1)
-        flat = np.flatnonzero(d < 1.0)
-        iy, ix = np.divmod(flat, w)
-        nx = (ix + 0.5) * (2.0 / w) - 1.0
-        ny = 1.0 - (iy + 0.5) * (2.0 / h)
-        nz = 2.0 * d[flat].astype(np.float64) - 1.0
-        inv = np.linalg.inv(self.clip_matrix)
-        x, y, _z, q = (inv[r, 0] * nx + inv[r, 1] * ny + inv[r, 2] * nz + inv[r, 3] for r in range(4))
-        return flat, np.stack([x / q, y / q], axis=1)
-
 
 def _clip_ranges(ca: npt.NDArray[np.float64], cb: npt.NDArray[np.float64]) -> tuple[
         npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]:
@@ -325,8 +315,7 @@ def _clip_ranges(ca: npt.NDArray[np.float64], cb: npt.NDArray[np.float64]) -> tu
 class _Shapes:
     """What to paint, in canvas pixels."""
 
-    fills: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)  # 2D rings
-    draped: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)  # dataset-frame rings
+    fills: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)  # closed pixel rings
     lines: list[tuple[list[npt.NDArray[np.float64]], RGB]] = field(default_factory=list)
     points: list[tuple[npt.NDArray[np.float64], RGB]] = field(default_factory=list)
     labels: list[tuple[str, npt.NDArray[np.float64]]] = field(default_factory=list)
@@ -375,16 +364,17 @@ class _Frame:
             out[inside] = e <= surface + tol
         return out
 
-    def runs(self, verts: npt.NDArray[np.float64], closed: bool) -> list[npt.NDArray[np.float64]]:
-        """Visible pieces of a polyline (or ring) as (k, 2) pixel arrays, k >= 2."""
+    def runs(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[list[npt.NDArray[np.float64]], bool]:
+        """Visible pieces of a polyline (or ring) as (k, 2) pixel arrays, k >= 2, and
+        whether it is all visible (a ring then is its one run, closed)."""
         if len(verts) < 2:
-            return []
+            return [], False
         if not self.perspective:
             v = np.r_[verts, verts[:1]] if closed else verts
-            return [self.proj.pixels(self.proj.clip(v))]
+            return [self.proj.pixels(self.proj.clip(v))], True
         pts, brk, ring = self._drape(verts, closed)
         if len(pts) == 0:
-            return []
+            return [], False
         clip = self.proj.clip(pts)
         keep = self.visible(clip)
         pix = self.proj.pixels(np.where(keep[:, None], clip, 1.0))
@@ -395,7 +385,7 @@ class _Frame:
         out = [pix[g] for g in np.split(kept, cuts) if len(g) >= 2]
         if ring and len(out) >= 2 and keep[0] and keep[-1]:
             out = [np.r_[out[-1], out[0][1:]], *out[1:-1]]  # the run through the ring's first vertex
-        return out
+        return out, ring and len(out) == 1 and bool(keep.all())
 
     def _drape(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[
             npt.NDArray[np.float64], npt.NDArray[np.bool_], bool]:
@@ -456,6 +446,37 @@ class _Frame:
         if not self.visible(clip)[0]:
             return None
         return self.proj.pixels(clip)[0]
+
+
+def label_anchor(kind: str, c: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Where a mark's label hangs (dataset frame), as the viewer's ``labelAnchor``.
+
+    A point's vertex; the middle of a polyline by horizontal length; a
+    polygon's horizontal area centroid with the mean z of its vertices (the
+    vertex mean when it has no area).
+    """
+    if kind == "point" or len(c) == 1:
+        return np.array(c[0], dtype=np.float64)
+    if kind == "polyline":
+        seg = np.hypot(*np.diff(c[:, :2], axis=0).T)
+        half = seg.sum() / 2
+        before = np.r_[0.0, np.cumsum(seg)[:-1]]
+        for i in range(len(seg)):
+            if seg[i] >= half - before[i] and seg[i] > 0:
+                t = (half - before[i]) / seg[i]
+                return np.asarray(c[i] + t * (c[i + 1] - c[i]), dtype=np.float64)
+        return np.array(c[0], dtype=np.float64)
+    # shoelace about the first vertex (projected coordinates lose digits otherwise)
+    p = c[:, :2] - c[0, :2]
+    q = np.roll(p, -1, axis=0)
+    cr = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    a = cr.sum()
+    z = float(c[:, 2].mean())
+    if abs(a) < 1e-12:
+        return np.array([c[:, 0].mean(), c[:, 1].mean(), z])
+    cx = ((p[:, 0] + q[:, 0]) * cr).sum() / (3 * a)
+    cy = ((p[:, 1] + q[:, 1]) * cr).sum() / (3 * a)
+    return np.array([c[0, 0] + cx, c[0, 1] + cy, z])
 
 
 def _label_text(title: str, limit: int) -> str:
@@ -526,14 +547,16 @@ class MarkPainter:
         frame = _Frame(_Projector(camera, group), depth, heights, slack)
         shapes = self._place(marks, frame)
         out = np.array(img, dtype=np.uint8, copy=True)
-        if shapes.draped and frame.depth is not None:
-            self._drape_fills(out, shapes.draped, frame)
         self._paint_shapes(out, shapes)
         self._paint_labels(out, shapes.labels)
         return out
 
     def _colour(self, m: Mark) -> RGB:
-        return _rgb(m.colour) if m.colour else self.style.category_colour(m.category)
+        """The category's colour, else the mark's own, else the default category's (as the viewer)."""
+        table = dict(self.style.categories)
+        if m.category in table:
+            return table[m.category]
+        return _rgb(m.colour) if m.colour else self.style.category_colour(self.style.default_category)
 
     def _place(self, marks: Sequence[Mark], frame: _Frame) -> _Shapes:
         shapes = _Shapes()
@@ -544,58 +567,29 @@ class MarkPainter:
                 z = frame.heights(v[:, :2]) if frame.heights is not None else np.full(len(v), np.nan)
                 v[:, 2] = np.where(np.isnan(v[:, 2]), z, v[:, 2])
                 v[:, 2] = np.nan_to_num(v[:, 2], nan=float(np.nanmin(v[:, 2])) if np.isfinite(v[:, 2]).any() else 0.0)
-            anchor: npt.NDArray[np.float64] | None
-            if m.kind == "point":
-                anchor = frame.point(v[0])
-                if anchor is not None:
-                    shapes.points.append((anchor, colour))
+            if m.kind == "point" or len(v) == 1:
+                at = frame.point(v[0])
+                if at is None:
+                    continue
+                shapes.points.append((at, colour))
             else:
-                closed = m.kind == "polygon"
-                runs = frame.runs(v, closed)
-                if closed:
-                    if frame.perspective:
-                        shapes.draped.append((v, colour))
-                    else:
-                        shapes.fills.append((frame.proj.pixels(frame.proj.clip(v)), colour))
-                if runs:
-                    shapes.lines.append((runs, colour))
-                anchor = runs[0][0] if runs else None
+                runs, whole = frame.runs(v, m.kind == "polygon")
+                if not runs:
+                    continue
+                shapes.lines.append((runs, colour))
+                if m.kind == "polygon" and whole:  # a ring partly hidden or clipped is not filled
+                    shapes.fills.append((runs[0], colour))
             text = _label_text(m.title, self.style.label_limit)
-            if anchor is not None and text:
-                shapes.labels.append((text, anchor))
-        return shapes
-
-    def _drape_fills(self, out: npt.NDArray[np.uint8], rings: list[tuple[npt.NDArray[np.float64], RGB]],
-                     frame: _Frame) -> None:
-        """Fill the pixels whose visible surface point lies inside each ring (3D views).
-
-        The ring is rasterised in the dataset frame (``DRAPE_GRID`` cells on
-        its longer side) and each pixel's surface point looked up in it.
-        """
-        from PIL import Image, ImageDraw
-
-        assert frame.depth is not None
-        flat, pts = frame.proj.unproject(frame.depth)
-        if len(flat) == 0:
-            return
-        a = self.style.fill_opacity
-        rgb = out.reshape(-1, out.shape[2])
-        for ring, colour in rings:
-            lo, hi = ring[:, :2].min(axis=0), ring[:, :2].max(axis=0)
-            near = np.flatnonzero((pts[:, 0] >= lo[0]) & (pts[:, 0] <= hi[0]) & (pts[:, 1] >= lo[1]) & (pts[:, 1] <= hi[1]))
-            if len(near) == 0:
+            if not text:
                 continue
-            cell = max(float(np.max(hi - lo)), 1e-9) / DRAPE_GRID
-            gw, gh = (int(np.ceil((hi - lo) / cell).max(initial=1)) + 1,) * 2
-            grid = Image.new("1", (gw, gh), 0)
-            q = (ring[:, :2] - lo) / cell - 0.5  # cell i spans [i, i + 1) in these units
-            ImageDraw.Draw(grid).polygon([(float(x), float(y)) for x, y in q], fill=1, outline=1)
-            mask = np.asarray(grid, dtype=bool)
-            g = np.floor((pts[near, :2] - lo) / cell).astype(np.intp)
-            g = np.clip(g, 0, [gw - 1, gh - 1])
-            cells = flat[near[mask[g[:, 1], g[:, 0]]]]
-            col = np.asarray(colour, dtype=np.float32)
-            rgb[cells, :3] = np.rint(rgb[cells, :3] * (1 - a) + col * a).astype(np.uint8)
+            anchor = label_anchor(m.kind, v)
+            if frame.perspective and m.kind != "point" and frame.heights is not None:
+                z = frame.heights(anchor[None, :2])[0]
+                anchor[2] = z if np.isfinite(z) else anchor[2]
+            at = frame.point(anchor)
+            if at is not None:
+                shapes.labels.append((text, at))
+        return shapes
 
     def _paint_shapes(self, out: npt.NDArray[np.uint8], shapes: _Shapes) -> None:
         """Fills, lines and points, supersampled in horizontal bands, composited over ``out``."""
@@ -621,36 +615,43 @@ class MarkPainter:
             band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0)
             for ring, colour in shapes.fills:
                 band.polygon(ring, (*colour, round(255 * st.fill_opacity)))
-            for runs, colour in shapes.lines:
+            for runs, _ in shapes.lines:
                 for run in runs:
                     band.stroke(run, st.line_width + 2 * st.halo_width, st.halo_colour)
-                for run in runs:
-                    band.stroke(run, st.line_width, colour)
-            for c, colour in shapes.points:
-                band.disc(c, st.point_radius + st.halo_width, st.halo_colour)
-                band.disc(c, st.point_radius, colour)
+            for colour in dict.fromkeys(c for _, c in shapes.lines):
+                for runs, c in shapes.lines:
+                    if c == colour:
+                        for run in runs:
+                            band.stroke(run, st.line_width, colour)
+            for at, _ in shapes.points:
+                band.disc(at, st.point_radius + st.halo_width, st.halo_colour)
+            for colour in dict.fromkeys(c for _, c in shapes.points):
+                for at, c in shapes.points:
+                    if c == colour:
+                        band.disc(at, st.point_radius, colour)
             _over(out[y0:y1], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
 
     def place_labels(self, labels: Sequence[tuple[str, npt.NDArray[np.float64]]], width: int,
                      height: int) -> list[tuple[str, tuple[float, float], tuple[float, float, float, float]]]:
-        """Greedy label placement: (text, baseline start, box) of each label that is drawn.
+        """Greedy label placement: (text, start of its middle line, box) of each label drawn.
 
-        A label starts ``labelOffsetPx`` from its anchor (left end of its
-        baseline); its box (glyphs, halo and ``labelPaddingPx``) must touch the
-        picture and miss every box placed before it, else it is left out.
+        As the viewer's ``placeLabels``: a label starts ``labelOffsetPx``
+        from its anchor, its vertical middle there; its box is the text's
+        advance by ``labelFontPx``, padded by ``labelPaddingPx``; it is drawn
+        only when the box lies wholly in the picture and misses every box
+        placed before it.
         """
-        from PIL import Image, ImageDraw
-
         st = self.style
-        measure = ImageDraw.Draw(Image.new("L", (1, 1)))
         pad = st.label_padding
         placed: list[tuple[str, tuple[float, float], tuple[float, float, float, float]]] = []
-        for text, anchor in labels:
+        for text, anchor in labels[:MAX_LABEL_CANDIDATES]:
+            if len(placed) >= MAX_LABELS:
+                break
             x = float(anchor[0]) + st.label_offset[0]
             y = float(anchor[1]) + st.label_offset[1]
-            x0, y0, x1, y1 = measure.textbbox((x, y), text, font=self.font, anchor="ls", stroke_width=st.label_halo)
-            box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-            if box[2] <= 0 or box[0] >= width or box[3] <= 0 or box[1] >= height:
+            box = (x - pad, y - st.label_font_px / 2 - pad, x + self.font.getlength(text) + pad,
+                   y + st.label_font_px / 2 + pad)
+            if box[0] < 0 or box[1] < 0 or box[2] > width or box[3] > height:
                 continue
             if any(box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3] for _, _, o in placed):
                 continue
@@ -670,12 +671,14 @@ class MarkPainter:
         draw = ImageDraw.Draw(layer, "RGBA")
         for text, (x, y), _box in placed:
             # Pillow draws the characters of the string, nothing else: markup stays text
-            draw.text((x, y), text, font=self.font, anchor="ls", fill=(*st.label_colour, 255),
+            draw.text((x, y), text, font=self.font, anchor="lm", fill=(*st.label_colour, 255),
                       stroke_width=st.label_halo, stroke_fill=(*st.halo_colour, 255))
-        x0 = int(max(0, math.floor(min(b[0] for _, _, b in placed))))
-        y0 = int(max(0, math.floor(min(b[1] for _, _, b in placed))))
-        x1 = int(min(w, math.ceil(max(b[2] for _, _, b in placed))))
-        y1 = int(min(h, math.ceil(max(b[3] for _, _, b in placed))))
+        # the halo may reach past the padded box
+        grow = st.label_halo + 1
+        x0 = int(max(0, math.floor(min(b[0] for _, _, b in placed) - grow)))
+        y0 = int(max(0, math.floor(min(b[1] for _, _, b in placed) - grow)))
+        x1 = int(min(w, math.ceil(max(b[2] for _, _, b in placed) + grow)))
+        y1 = int(min(h, math.ceil(max(b[3] for _, _, b in placed) + grow)))
         crop = layer.crop((x0, y0, x1, y1)).convert("RGBa")
         _over(out[y0:y1, x0:x1], np.asarray(crop, dtype=np.float32))
 
