@@ -65,6 +65,8 @@ FRUSTUM_MARGIN = 0.25
 #: Label candidates looked at and labels placed per picture (as the viewer's overlay).
 MAX_LABEL_CANDIDATES = 1500
 MAX_LABELS = 300
+#: Cosine of the largest turn of a path drawn without a round join (15 degrees).
+JOIN_COS = math.cos(math.radians(15))
 #: Hi-res pixels per band of the supersampled overlay (bounds its memory).
 BAND_PIXELS = 1 << 22
 
@@ -254,14 +256,14 @@ class _Projector:
 
     def clip(self, pts: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """(n, 3) dataset points -> (n, 4) clip coordinates."""
-        h = np.c_[pts, np.ones(len(pts))]
-        return np.asarray(h @ self.clip_matrix.T)
+        m = self.clip_matrix
+        return np.asarray(pts @ m[:, :3].T + m[:, 3])
 
     def pixels(self, clip: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """(n, 4) clip -> (n, 2) canvas pixels (x right, y down; pixel i spans [i, i + 1))."""
         w = clip[:, 3:4]
         ndc = clip[:, :2] / w
-        return np.c_[(ndc[:, 0] + 1) / 2 * self.width, (1 - ndc[:, 1]) / 2 * self.height]
+        return np.stack([(ndc[:, 0] + 1) / 2 * self.width, (1 - ndc[:, 1]) / 2 * self.height], axis=1)
 
     def eye_distance(self, clip: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Distance along the view axis of points given in clip space, (n,)."""
@@ -370,7 +372,7 @@ class _Frame:
         if len(verts) < 2:
             return [], False
         if not self.perspective:
-            v = np.r_[verts, verts[:1]] if closed else verts
+            v = np.concatenate([verts, verts[:1]]) if closed else verts
             return [self.proj.pixels(self.proj.clip(v))], True
         pts, brk, ring = self._drape(verts, closed)
         if len(pts) == 0:
@@ -384,7 +386,7 @@ class _Frame:
         cuts = np.flatnonzero(np.diff(run_id[kept])) + 1
         out = [pix[g] for g in np.split(kept, cuts) if len(g) >= 2]
         if ring and len(out) >= 2 and keep[0] and keep[-1]:
-            out = [np.r_[out[-1], out[0][1:]], *out[1:-1]]  # the run through the ring's first vertex
+            out = [np.concatenate([out[-1], out[0][1:]]), *out[1:-1]]  # the run through the ring's first vertex
         return out, ring and len(out) == 1 and bool(keep.all())
 
     def _drape(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[
@@ -395,7 +397,7 @@ class _Frame:
         (the first point, and where an edge lost its start to clipping); and
         whether the points are a whole unclipped ring (last point = first).
         """
-        b = np.r_[verts[1:], verts[:1]] if closed else verts[1:]
+        b = np.concatenate([verts[1:], verts[:1]]) if closed else verts[1:]
         a = verts[: len(b)]
         ca, cb = self.proj.clip(a), self.proj.clip(b)
         t0, t1, keep = _clip_ranges(ca, cb)
@@ -422,8 +424,8 @@ class _Frame:
         t_all = np.repeat(starts, counts) + local * np.repeat(steps, counts)
         edge = np.repeat(np.repeat(np.arange(len(a)), k), counts)
         # every edge's end point closes it
-        t_all = np.r_[t_all, t1]
-        edge = np.r_[edge, np.arange(len(a))]
+        t_all = np.concatenate([t_all, t1])
+        edge = np.concatenate([edge, np.arange(len(a))])
         order = np.lexsort((t_all, edge))
         t_all, edge = t_all[order], edge[order]
         pts = a[edge] + t_all[:, None] * (b - a)[edge]
@@ -432,8 +434,11 @@ class _Frame:
             z = np.asarray(self.heights(pts[interior, :2]), dtype=np.float64)
             pts[interior, 2] = np.where(np.isfinite(z), z, pts[interior, 2])
         # a point where an edge begins is a new run unless the previous edge ended there
-        new_edge = np.r_[True, edge[1:] != edge[:-1]]
-        continues = (t0 <= 0) & np.r_[False, t1[:-1] >= 1.0] & np.r_[False, np.diff(idx) == 1]
+        after = np.zeros(len(idx), bool)  # edge j starts where edge j - 1 ended
+        after[1:] = (t1[:-1] >= 1.0) & (np.diff(idx) == 1)
+        new_edge = np.ones(len(edge), bool)
+        new_edge[1:] = edge[1:] != edge[:-1]
+        continues = (t0 <= 0) & after
         brk = new_edge & ~continues[edge]
         # the shared vertex of consecutive unclipped edges appears twice: keep one
         dup = new_edge & continues[edge]
@@ -610,25 +615,27 @@ class MarkPainter:
             return
         lo = int(np.clip(np.floor(ys.min() - reach), 0, h))
         hi = int(np.clip(np.ceil(ys.max() + reach), 0, h))
+        lines = [([_Run.of(r) for r in runs], colour) for runs, colour in shapes.lines]
+        line_colours = list(dict.fromkeys(c for _, c in lines))
+        points = np.array([at for at, _ in shapes.points]).reshape(-1, 2)
+        point_colours = [c for _, c in shapes.points]
+        by_colour = {c: points[[k for k, pc in enumerate(point_colours) if pc == c]] for c in dict.fromkeys(point_colours)}
         for y0 in range(lo - lo % rows, hi, rows):
             y1 = min(h, y0 + rows)
-            band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0)
+            band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0, y1, reach)
             for ring, colour in shapes.fills:
                 band.polygon(ring, (*colour, round(255 * st.fill_opacity)))
-            for runs, _ in shapes.lines:
+            for runs, _ in lines:
                 for run in runs:
                     band.stroke(run, st.line_width + 2 * st.halo_width, st.halo_colour)
-            for colour in dict.fromkeys(c for _, c in shapes.lines):
-                for runs, c in shapes.lines:
+            for colour in line_colours:
+                for runs, c in lines:
                     if c == colour:
                         for run in runs:
                             band.stroke(run, st.line_width, colour)
-            for at, _ in shapes.points:
-                band.disc(at, st.point_radius + st.halo_width, st.halo_colour)
-            for colour in dict.fromkeys(c for _, c in shapes.points):
-                for at, c in shapes.points:
-                    if c == colour:
-                        band.disc(at, st.point_radius, colour)
+            band.discs(points, st.point_radius + st.halo_width, st.halo_colour)
+            for colour, at in by_colour.items():
+                band.discs(at, st.point_radius, colour)
             _over(out[y0:y1], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
 
     def place_labels(self, labels: Sequence[tuple[str, npt.NDArray[np.float64]]], width: int,
@@ -683,34 +690,64 @@ class MarkPainter:
         _over(out[y0:y1, x0:x1], np.asarray(crop, dtype=np.float32))
 
 
-class _Band:
-    """Rows ``y0..`` of the picture, ``s`` times supersampled, drawn with Pillow."""
+@dataclass
+class _Run:
+    """One stroked run: pixels (k, 2), the vertices that need a round join, its rows."""
 
-    def __init__(self, image: Any, s: int, y0: int) -> None:
+    pts: npt.NDArray[np.float64]
+    joins: npt.NDArray[np.float64]
+    y0: float
+    y1: float
+
+    @classmethod
+    def of(cls, pts: npt.NDArray[np.float64]) -> _Run:
+        # Round joins where the path turns (the densified pieces of a draped edge
+        # barely do: a disc at each would cost more than the whole line)
+        d = np.diff(pts, axis=0)
+        a, b = d[:-1], d[1:]
+        n = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.einsum("ij,ij->i", a, b) / n
+        turn = ~(cos > JOIN_COS)
+        joins = np.concatenate([pts[:1], pts[1:-1][turn], pts[-1:]])
+        return cls(pts, joins, float(pts[:, 1].min()), float(pts[:, 1].max()))
+
+
+class _Band:
+    """Rows ``y0..y1`` of the picture, ``s`` times supersampled, drawn with Pillow."""
+
+    def __init__(self, image: Any, s: int, y0: int, y1: int, reach: float) -> None:
         from PIL import ImageDraw
 
         self.image = image
         self.draw = ImageDraw.Draw(image, "RGBA")
         self.s = s
         self.y0 = y0
+        self.lo, self.hi = y0 - reach, y1 + reach
 
-    def xy(self, p: npt.NDArray[np.float64]) -> list[tuple[float, float]]:
-        # canvas pixel i spans [i, i + 1); Pillow's pixel i is centred on i
+    def xy(self, p: npt.NDArray[np.float64]) -> list[float]:
+        """Flat hi-res coordinates; canvas pixel i spans [i, i + 1), Pillow's pixel i is centred on i."""
         q = p * self.s - 0.5
         q[:, 1] -= self.y0 * self.s
-        return [(float(x), float(y)) for x, y in q]
+        return [float(v) for v in q.ravel()]
 
-    def disc(self, c: npt.NDArray[np.float64], r: float, colour: RGB) -> None:
-        (cx, cy), rr = self.xy(c[None, :])[0], r * self.s
-        self.draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=(*colour, 255))
+    def discs(self, cs: npt.NDArray[np.float64], r: float, colour: RGB) -> None:
+        cs = cs[(cs[:, 1] >= self.lo) & (cs[:, 1] <= self.hi)]
+        rr = r * self.s
+        flat = self.xy(cs)
+        for cx, cy in zip(flat[0::2], flat[1::2], strict=True):
+            self.draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=(*colour, 255))
 
-    def stroke(self, run: npt.NDArray[np.float64], width: float, colour: RGB) -> None:
+    def stroke(self, run: _Run, width: float, colour: RGB) -> None:
         """A polyline with round joins and caps."""
-        self.draw.line(self.xy(run), fill=(*colour, 255), width=max(1, round(width * self.s)), joint="curve")
-        for end in (run[0], run[-1]):
-            self.disc(end, width / 2, colour)
+        if run.y1 < self.lo or run.y0 > self.hi:
+            return
+        self.draw.line(self.xy(run.pts), fill=(*colour, 255), width=max(1, round(width * self.s)))
+        self.discs(run.joins, width / 2, colour)
 
     def polygon(self, ring: npt.NDArray[np.float64], rgba: tuple[int, int, int, int]) -> None:
+        if ring[:, 1].max() < self.lo or ring[:, 1].min() > self.hi:
+            return
         self.draw.polygon(self.xy(ring), fill=rgba)
 
 
