@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from isohypse.errors import InvalidParameter
-from isohypse.render.marks import MarkPainter, MarkStyle, _clip_ranges, label_anchor, mark_from_record
+from isohypse.render.marks import (
+    MarkPainter,
+    MarkStyle,
+    _clip_ranges,
+    label_anchor,
+    mark_from_record,
+)
 from isohypse.render.renderer import Scene, TerrainRenderer, scene_defaults
 from isohypse.render.service import RenderService
 from isohypse.render.tileset import Tileset, TileStore

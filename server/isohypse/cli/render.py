@@ -1,9 +1,12 @@
-"""``isohypse render INPUT_OR_TILESET -o out.png``: a picture without a browser.
+"""``isohypse render SOURCE -o out.png``: a picture without a browser.
 
-INPUT_OR_TILESET is a built tileset (its folder or its ``tileset.json``) or
-any surface ``isohypse build`` reads; a surface is built into a temporary
-folder first (removed afterwards). ``--view`` takes the viewer's URL-hash
-state (``v1;p:3;i:60``; a leading ``#`` is fine), ``--size`` is ``WxH``.
+SOURCE is a built tileset (its folder or its ``tileset.json``), any surface
+``isohypse build`` reads (built into a temporary folder first, removed
+afterwards), or, with ``--data-dir``, the id of a dataset of the server's
+data directory. ``--view`` takes the viewer's URL-hash state (``v1;p:3;i:60``;
+a leading ``#`` is fine) or, for a dataset, the id of a saved view: its state
+and its marks. ``--marks`` adds the marks of a GeoJSON file (the export's
+format). ``--size`` is ``WxH``.
 """
 
 from __future__ import annotations
@@ -11,10 +14,11 @@ from __future__ import annotations
 import re
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import click
 
-from ..errors import InvalidParameter
+from ..errors import Conflict, InvalidParameter, NotFound
 
 _SIZE = re.compile(r"^\s*(\d{1,5})\s*[xX]\s*(\d{1,5})\s*$")
 
@@ -37,35 +41,103 @@ def _tileset_folder(path: Path) -> Path | None:
     return None
 
 
+def _dataset(dataset_id: str, data_dir: Path | None, database_url: str | None,
+             view: str | None) -> tuple[Path, str | None, list[dict[str, Any]]]:
+    """Tileset folder, view state and marks of a ready dataset of the data directory."""
+    from ..render.views import resolve_view
+    from ..settings import load_settings
+    from ..store import open_stores
+    from ..store.files import check_id
+
+    check_id(dataset_id)
+    settings = load_settings(data_dir=data_dir.resolve() if data_dir else None, database_url=database_url, demo=False)
+    if not settings.data_dir.is_dir():
+        raise InvalidParameter(f"no data directory at {settings.data_dir}")
+    if database_url is None and not (settings.data_dir / "isohypse.db").is_file():
+        raise InvalidParameter(f"{settings.data_dir} holds no Isohypse database (isohypse.db)")
+    stores = open_stores(settings, run_migrations=True, pool=False)
+    try:
+        ds = stores.datasets.get(dataset_id)
+        if ds is None:
+            raise NotFound(f"no dataset {dataset_id!r}")
+        if ds.status != "ready":
+            raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
+        folder = stores.files.tileset_path(dataset_id)
+        if folder is None:
+            raise NotFound(f"dataset {dataset_id} has no local tileset")
+        state, marks = resolve_view(stores.annotations, dataset_id, view)
+    finally:
+        stores.close()
+    return folder, state, marks
+
+
+def _geojson_marks(path: Path, folder: Path) -> list[dict[str, Any]]:
+    """The marks of a GeoJSON file for the tileset in ``folder`` (lon/lat where its CRS is known)."""
+    from ..annotations.exchange import decode_geojson, tileset_crs
+    from ..annotations.geojson import parse_collection
+    from ..annotations.heights import HeightSampler
+
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InvalidParameter(f"--marks: cannot read {path} ({exc.strerror})") from None
+    parsed = parse_collection(decode_geojson(raw), tileset_crs(folder), HeightSampler(folder).sample)
+    return [{**m.model_dump(), "id": f"{i:032x}", "version": 0} for i, m in enumerate(parsed.marks)]
+
+
 @click.command("render")
-@click.argument("source", metavar="INPUT_OR_TILESET", type=click.Path(exists=True, path_type=Path))
+@click.argument("source", metavar="INPUT_OR_TILESET_OR_DATASET_ID")
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="PNG file to write.")
-@click.option("--view", "view", default=None, help="View state as in the viewer's URL hash (v1;...).")
+@click.option("--view", "view", default=None,
+              help="View state as in the viewer's URL hash (v1;...), or a saved view's id (with --data-dir).")
 @click.option("--size", "size", default="800x600", show_default=True, help="WIDTHxHEIGHT in pixels, at most 4096 each.")
 @click.option("--transparent", is_flag=True, help="Keep the background transparent (RGBA) instead of the map paper colour.")
-def render(source: Path, out: Path, view: str | None, size: str, transparent: bool) -> None:
-    """Render INPUT_OR_TILESET with the viewer's shaders to a PNG."""
+@click.option("--data-dir", "data_dir", default=None, type=click.Path(file_okay=False, path_type=Path),
+              help="The server's data directory: SOURCE is then a dataset id.")
+@click.option("--database-url", "database_url", default=None, help="SQLAlchemy URL when the server uses PostgreSQL.")
+@click.option("--marks", "marks_file", default=None, type=click.Path(dir_okay=False, path_type=Path),
+              help="GeoJSON file of marks to draw (as `isohypse annotations export` writes).")
+def render(source: str, out: Path, view: str | None, size: str, transparent: bool, data_dir: Path | None,
+           database_url: str | None, marks_file: Path | None) -> None:
+    """Render SOURCE with the viewer's shaders (and marks) to a PNG."""
+    from ..render.views import is_saved_view_id
+
     w, h = parse_size(size)
     if out.suffix.lower() != ".png":
         raise InvalidParameter(f"output must be a .png file, got {out.name!r}")
     if not out.parent.resolve().is_dir():
         raise InvalidParameter(f"output folder {out.parent} does not exist")
+    if marks_file is not None and not marks_file.is_file():
+        raise InvalidParameter(f"--marks: no file {marks_file}")
+    marks: list[dict[str, Any]] = []
+    folder: Path | None
+    if data_dir is not None or database_url is not None:
+        folder, view, marks = _dataset(source, data_dir, database_url, view)
+    else:
+        path = Path(source)
+        if not path.exists():
+            raise InvalidParameter(f"no file or folder {source!r} (a dataset id needs --data-dir)")
+        if is_saved_view_id(view):
+            raise InvalidParameter("--view: a saved view id needs a dataset id and --data-dir")
+        folder = _tileset_folder(path)
     from ..render.renderer import VIEWER_BACKGROUND
     from ..render.service import RenderService
 
     background = None if transparent else VIEWER_BACKGROUND
-    folder = _tileset_folder(source)
     with tempfile.TemporaryDirectory(prefix="isohypse-render-") as tmp:
         if folder is None:
             from ..build import build
 
             folder = Path(tmp) / "tileset"
-            build(source, folder)
+            build(Path(source), folder)
+        if marks_file is not None:
+            marks += _geojson_marks(marks_file, folder)
         with RenderService(workers=1) as svc:
-            job = svc.job(folder, w, h, view, background)  # a bad view fails before any GL work
+            job = svc.job(folder, w, h, view, background, marks=marks)  # a bad view fails before any GL work
             png = svc.render(job)
     partial = out.with_name(f".{out.name}.partial")
     partial.write_bytes(png)
     partial.replace(out)
-    click.echo(f"wrote {out} ({w}x{h}, {len(png):,} bytes)")
+    drawn = f", {len(marks)} marks" if marks else ""
+    click.echo(f"wrote {out} ({w}x{h}{drawn}, {len(png):,} bytes)")

@@ -45,11 +45,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ..annotations.facts import SCHEMA_PATH, load_facts
 from ..errors import InvalidParameter
 from .camera import Camera
 
-#: The shared facts about marks (docs/collaboration.md, "Drawing marks").
-SCHEMA_PATH = Path(__file__).resolve().parents[3] / "schema" / "annotations.json"
 #: DejaVu Sans of Debian's ``fonts-dejavu-core`` (the ``labelFont`` of the schema).
 FONT_PATH = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
 
@@ -106,7 +105,8 @@ class MarkStyle:
 
     @classmethod
     def load(cls, path: Path = SCHEMA_PATH) -> MarkStyle:
-        data = json.loads(Path(path).read_text("utf-8"))
+        """The style of ``schema/annotations.json``, read by core's one reader of it."""
+        data = load_facts(path).raw
         s = data["style"]
         return cls(
             point_radius=float(s["pointRadiusPx"]),
@@ -222,19 +222,21 @@ def style_fingerprint(path: Path = SCHEMA_PATH, font_path: Path = FONT_PATH) -> 
     return h.hexdigest()[:16]
 
 
-def surface_heights(tileset_dir: Path) -> Heights | None:
+def surface_heights(tileset_dir: Path) -> Heights:
     """The surface's elevation under (n, 2) dataset points of ``tileset_dir`` (NaN outside).
 
-    The sampler is :mod:`isohypse.annotations.heights`; without it edges
-    in 3D take z linearly between the mark's own vertices.
+    The full-resolution sampler of :mod:`isohypse.annotations.heights`, made
+    at the first call (a map view never needs it) and kept for the picture:
+    it keeps the leaf tiles it decoded.
     """
-    try:
-        from ..annotations.heights import sample_heights  # type: ignore[import-not-found]
-    except ImportError:
-        return None
+    from ..annotations.heights import HeightSampler
+
+    sampler: list[HeightSampler] = []
 
     def heights(xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        return np.asarray(sample_heights(tileset_dir, xy), dtype=np.float64)
+        if not sampler:
+            sampler.append(HeightSampler(tileset_dir))
+        return np.asarray(sampler[0].sample(xy), dtype=np.float64)
 
     return heights
 

@@ -1,7 +1,8 @@
 """``GET /api/datasets/{id}/thumbnail.png``: a server-side picture of a ready dataset.
 
-``view`` is the viewer's URL-hash encoding (``docs/view-state.md``); without
-it the default map view frames the whole surface. Width and height are at
+``view`` is the viewer's URL-hash encoding (``docs/view-state.md``) or the
+id of a saved view, drawn with its marks (``render/views.py``); without it
+the default map view frames the whole surface. Width and height are at
 most 4096 (else 422); a malformed view is 422 with the reason. PNGs are cached
 on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
 every parameter, so a repeated request is a file read. The render pool is
@@ -18,6 +19,7 @@ from fastapi import APIRouter, Query, Request, Response
 
 from ...errors import Conflict, NotFound
 from ...render.cache import PngCache
+from ...render.views import resolve_view
 from ...store.files import check_id
 from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
@@ -49,7 +51,7 @@ def render_service(services: Services) -> RenderService:
     response_class=Response,
     responses={200: {"content": {"image/png": {}}, "description": "The picture"},
                304: {"description": "Not modified"},
-               404: {"description": "No such dataset"},
+               404: {"description": "No such dataset or saved view"},
                409: {"description": "Dataset not ready"},
                413: {"description": "Too many renders queued"},
                422: {"description": "Size over 4096 or malformed view state (reason in detail)"}},
@@ -62,7 +64,7 @@ async def thumbnail(
     principal: PrincipalDep,
     w: int = Query(320, description="width in pixels, 1..4096"),
     h: int = Query(240, description="height in pixels, 1..4096"),
-    view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...)"),
+    view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...) or a saved view id"),
 ) -> Response:
     check_id(dataset_id)
     ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
@@ -71,8 +73,9 @@ async def thumbnail(
     folder = await asyncio.to_thread(services.stores.files.tileset_path, dataset_id)
     if folder is None:
         raise NotFound(f"dataset {dataset_id} has no local tileset")
+    state, marks = await asyncio.to_thread(resolve_view, services.stores.annotations, dataset_id, view)
     svc = render_service(services)
-    job = await asyncio.to_thread(svc.job, folder, w, h, view)
+    job = await asyncio.to_thread(svc.job, folder, w, h, state, marks=marks)
     cache = PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails")
     key = svc.key(job, dataset_id)
     etag = f'"{key[:32]}"'
