@@ -316,6 +316,16 @@ def _clip_ranges(ca: npt.NDArray[np.float64], cb: npt.NDArray[np.float64]) -> tu
 
 
 @dataclass
+class _Path:
+    """Points (n, 3) a line is drawn through; per point, a new run starts there / it is new; whole ring."""
+
+    pts: npt.NDArray[np.float64]
+    brk: npt.NDArray[np.bool_]
+    new: npt.NDArray[np.bool_]
+    ring: bool
+
+
+@dataclass
 class _Shapes:
     """What to paint, in canvas pixels."""
 
@@ -368,17 +378,21 @@ class _Frame:
             out[inside] = e <= surface + tol
         return out
 
-    def runs(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[list[npt.NDArray[np.float64]], bool]:
-        """Visible pieces of a polyline (or ring) as (k, 2) pixel arrays, k >= 2, and
-        whether it is all visible (a ring then is its one run, closed)."""
-        if len(verts) < 2:
-            return [], False
+    def path(self, verts: npt.NDArray[np.float64], closed: bool) -> _Path:
+        """The points a polyline (or ring) is drawn through, before surface heights."""
         if not self.perspective:
             v = np.concatenate([verts, verts[:1]]) if closed else verts
-            return [self.proj.pixels(self.proj.clip(v))], True
-        pts, brk, ring = self._drape(verts, closed)
-        if len(pts) == 0:
+            return _Path(v, np.zeros(len(v), bool), np.zeros(len(v), bool), True)
+        return _Path(*self._drape(verts, closed))
+
+    def runs(self, path: _Path) -> tuple[list[npt.NDArray[np.float64]], bool]:
+        """Visible pieces of a path as (k, 2) pixel arrays, k >= 2, and whether it is
+        all visible (a ring then is its one run, closed)."""
+        if len(path.pts) < 2:
             return [], False
+        if not self.perspective:
+            return [self.proj.pixels(self.proj.clip(path.pts))], True
+        pts, brk, ring = path.pts, path.brk, path.ring
         clip = self.proj.clip(pts)
         keep = self.visible(clip)
         pix = self.proj.pixels(np.where(keep[:, None], clip, 1.0))
@@ -391,13 +405,33 @@ class _Frame:
             out = [np.concatenate([out[-1], out[0][1:]]), *out[1:-1]]  # the run through the ring's first vertex
         return out, ring and len(out) == 1 and bool(keep.all())
 
-    def _drape(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[
-            npt.NDArray[np.float64], npt.NDArray[np.bool_], bool]:
-        """Edges clipped to the frustum and cut into pieces on the surface.
+    def lift(self, xyz: list[npt.NDArray[np.float64]], which: list[npt.NDArray[np.bool_]]) -> None:
+        """Surface heights for the points ``which`` selects in each array, in one call of the sampler.
 
-        Returns the (n, 3) points; per point, whether a new run starts there
-        (the first point, and where an edge lost its start to clipping); and
-        whether the points are a whole unclipped ring (last point = first).
+        One call for the whole picture: the sampler then walks its tiles once.
+        """
+        if self.heights is None or not xyz:
+            return
+        xy = np.concatenate([p[w, :2] for p, w in zip(xyz, which, strict=True)])
+        if len(xy) == 0:
+            return
+        z = np.asarray(self.heights(xy), dtype=np.float64)
+        k = 0
+        for p, w in zip(xyz, which, strict=True):
+            n = int(w.sum())
+            zz = z[k:k + n]
+            p[w, 2] = np.where(np.isfinite(zz), zz, p[w, 2])
+            k += n
+
+    def _drape(self, verts: npt.NDArray[np.float64], closed: bool) -> tuple[
+            npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], bool]:
+        """Edges clipped to the frustum and cut into pieces to lie on the surface.
+
+        Returns the (n, 3) points (z linear along each edge); per point,
+        whether a new run starts there (the first point, and where an edge
+        lost its start to clipping) and whether it is new (not one of the
+        mark's vertices: it takes the surface's height); and whether the
+        points are a whole unclipped ring (last point = first).
         """
         b = np.concatenate([verts[1:], verts[:1]]) if closed else verts[1:]
         a = verts[: len(b)]
@@ -405,7 +439,7 @@ class _Frame:
         t0, t1, keep = _clip_ranges(ca, cb)
         idx = np.flatnonzero(keep)
         if len(idx) == 0:
-            return np.zeros((0, 3)), np.zeros(0, bool), False
+            return np.zeros((0, 3)), np.zeros(0, bool), np.zeros(0, bool), False
         a, b, t0, t1 = a[idx], b[idx], t0[idx], t1[idx]
         # pixel length of each edge, measured on 16 sub-pieces (perspective is not linear in t)
         k = 16
@@ -432,9 +466,6 @@ class _Frame:
         t_all, edge = t_all[order], edge[order]
         pts = a[edge] + t_all[:, None] * (b - a)[edge]
         interior = (t_all > 0) & (t_all < 1)
-        if self.heights is not None and interior.any():
-            z = np.asarray(self.heights(pts[interior, :2]), dtype=np.float64)
-            pts[interior, 2] = np.where(np.isfinite(z), z, pts[interior, 2])
         # a point where an edge begins is a new run unless the previous edge ended there
         after = np.zeros(len(idx), bool)  # edge j starts where edge j - 1 ended
         after[1:] = (t1[:-1] >= 1.0) & (np.diff(idx) == 1)
@@ -445,7 +476,7 @@ class _Frame:
         # the shared vertex of consecutive unclipped edges appears twice: keep one
         dup = new_edge & continues[edge]
         ring = closed and len(idx) == len(verts) and bool(np.all(t0 <= 0) and np.all(t1 >= 1))
-        return pts[~dup], brk[~dup], ring
+        return pts[~dup], brk[~dup], interior[~dup], ring
 
     def point(self, v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None:
         """Pixel of a point, or None when behind the camera or hidden."""
@@ -566,36 +597,47 @@ class MarkPainter:
         return _rgb(m.colour) if m.colour else self.style.category_colour(self.style.default_category)
 
     def _place(self, marks: Sequence[Mark], frame: _Frame) -> _Shapes:
-        shapes = _Shapes()
+        kinds, verts = [], []
         for m in marks:
-            colour = self._colour(m)
             v = np.asarray(m.coordinates, dtype=np.float64).reshape(-1, 3)
-            if np.isnan(v[:, 2]).any():  # no elevation given: the surface's, else the lowest given
-                z = frame.heights(v[:, :2]) if frame.heights is not None else np.full(len(v), np.nan)
-                v[:, 2] = np.where(np.isnan(v[:, 2]), z, v[:, 2])
+            kinds.append("point" if len(v) == 1 else m.kind)
+            verts.append(v)
+        # vertices without elevation (a GeoJSON without z) take the surface's, else the lowest given
+        frame.lift(verts, [np.isnan(v[:, 2]) for v in verts])
+        for v in verts:
+            if np.isnan(v[:, 2]).any():
                 v[:, 2] = np.nan_to_num(v[:, 2], nan=float(np.nanmin(v[:, 2])) if np.isfinite(v[:, 2]).any() else 0.0)
-            if m.kind == "point" or len(v) == 1:
+        paths = [frame.path(v, k == "polygon") if k != "point" else None for k, v in zip(kinds, verts, strict=True)]
+        texts = [_label_text(m.title, self.style.label_limit) for m in marks]
+        anchors = [label_anchor(k, v) if t else None for k, v, t in zip(kinds, verts, texts, strict=True)]
+        # new vertices along 3D edges and the anchors of lines' labels lie on the surface
+        if frame.perspective:
+            lifted = [p.pts for p in paths if p is not None]
+            which = [p.new for p in paths if p is not None]
+            for k, a in zip(kinds, anchors, strict=True):
+                if a is not None and k != "point":
+                    lifted.append(a[None, :])
+                    which.append(np.ones(1, bool))
+            frame.lift(lifted, which)
+        shapes = _Shapes()
+        for m, kind, v, path, text, anchor in zip(marks, kinds, verts, paths, texts, anchors, strict=True):
+            colour = self._colour(m)
+            if path is None:
                 at = frame.point(v[0])
                 if at is None:
                     continue
                 shapes.points.append((at, colour))
             else:
-                runs, whole = frame.runs(v, m.kind == "polygon")
+                runs, whole = frame.runs(path)
                 if not runs:
                     continue
                 shapes.lines.append((runs, colour))
-                if m.kind == "polygon" and whole:  # a ring partly hidden or clipped is not filled
+                if kind == "polygon" and whole:  # a ring partly hidden or clipped is not filled
                     shapes.fills.append((runs[0], colour))
-            text = _label_text(m.title, self.style.label_limit)
-            if not text:
-                continue
-            anchor = label_anchor(m.kind, v)
-            if frame.perspective and m.kind != "point" and frame.heights is not None:
-                z = frame.heights(anchor[None, :2])[0]
-                anchor[2] = z if np.isfinite(z) else anchor[2]
-            at = frame.point(anchor)
-            if at is not None:
-                shapes.labels.append((text, at))
+            if anchor is not None:
+                at = frame.point(anchor)
+                if at is not None:
+                    shapes.labels.append((text, at))
         return shapes
 
     def _paint_shapes(self, out: npt.NDArray[np.uint8], shapes: _Shapes) -> None:

@@ -24,6 +24,7 @@ from ..shading import includes
 from ..shading.viewstate import decode_view_state, encode_view_state
 from .cache import PngCache, cache_key
 from .marks import (
+    Heights,
     Mark,
     MarkStyle,
     mark_from_record,
@@ -73,9 +74,21 @@ class _Worker:
     def __init__(self, store: TileStore, shaders_dir: Path) -> None:
         self.renderer = TerrainRenderer(store, shaders_dir=shaders_dir)
         self.renderer.warm_up()
+        self.samplers: OrderedDict[str, Heights] = OrderedDict()
+
+    def _heights(self, ts: Tileset) -> Heights:
+        """The surface sampler of a tileset, kept between pictures (it keeps the leaves it decoded)."""
+        key = f"{ts.folder}|{ts.identity}"
+        hit = self.samplers.get(key)
+        if hit is None:
+            hit = self.samplers[key] = surface_heights(ts.folder)
+            while len(self.samplers) > 4:
+                self.samplers.popitem(last=False)
+        self.samplers.move_to_end(key)
+        return hit
 
     def run(self, job: RenderJob) -> bytes:
-        heights = surface_heights(job.tileset.folder) if job.marks else None
+        heights = self._heights(job.tileset) if job.marks else None
         img = self.renderer.render(
             Scene(job.tileset, job.view, job.params, job.width, job.height, job.background, job.marks, heights)
         )
