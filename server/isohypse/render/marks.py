@@ -777,7 +777,7 @@ class _Band:
 
     def discs(self, cs: npt.NDArray[np.float64], r: float, colour: RGB) -> None:
         cs = cs[(cs[:, 1] >= self.lo) & (cs[:, 1] <= self.hi)]
-        rr = r * self.s
+        rr = r * self.s - 0.5  # Pillow's ellipse takes both edge pixels of its box
         flat = self.xy(cs)
         for cx, cy in zip(flat[0::2], flat[1::2], strict=True):
             self.draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=(*colour, 255))
