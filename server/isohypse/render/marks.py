@@ -649,24 +649,26 @@ class MarkPainter:
         h, w = out.shape[:2]
         s = SUPERSAMPLE
         st = self.style
-        rows = max(1, BAND_PIXELS // (w * s * s))
-        # only the bands the shapes reach (their vertices' rows, plus the widest stroke or disc)
-        ys = np.concatenate([r[:, 1] for r, _ in shapes.fills] + [run[:, 1] for runs, _ in shapes.lines for run in runs]
-                            + [c[1:2] for c, _ in shapes.points])
-        reach = max(st.point_radius, st.line_width / 2) + st.halo_width + 1
-        ys = ys[np.isfinite(ys)]
-        if len(ys) == 0:
+        # only the part of the picture the shapes reach (their vertices, plus the widest stroke or disc)
+        pts = np.concatenate([r for r, _ in shapes.fills] + [run for runs, _ in shapes.lines for run in runs]
+                             + [c[None, :] for c, _ in shapes.points])
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if len(pts) == 0:
             return
-        lo = int(np.clip(np.floor(ys.min() - reach), 0, h))
-        hi = int(np.clip(np.ceil(ys.max() + reach), 0, h))
+        reach = max(st.point_radius, st.line_width / 2) + st.halo_width + 1
+        x_lo, y_lo = (int(v) for v in np.clip(np.floor(pts.min(axis=0) - reach), 0, [w, h]))
+        x_hi, y_hi = (int(v) for v in np.clip(np.ceil(pts.max(axis=0) + reach), 0, [w, h]))
+        if x_hi <= x_lo or y_hi <= y_lo:
+            return
+        rows = max(1, BAND_PIXELS // ((x_hi - x_lo) * s * s))
         lines = [([_Run.of(r) for r in runs], colour) for runs, colour in shapes.lines]
         line_colours = list(dict.fromkeys(c for _, c in lines))
         points = np.array([at for at, _ in shapes.points]).reshape(-1, 2)
         point_colours = [c for _, c in shapes.points]
         by_colour = {c: points[[k for k, pc in enumerate(point_colours) if pc == c]] for c in dict.fromkeys(point_colours)}
-        for y0 in range(lo - lo % rows, hi, rows):
-            y1 = min(h, y0 + rows)
-            band = _Band(Image.new("RGBA", (w * s, (y1 - y0) * s), (0, 0, 0, 0)), s, y0, y1, reach)
+        for y0 in range(y_lo, y_hi, rows):
+            y1 = min(y_hi, y0 + rows)
+            band = _Band(Image.new("RGBA", ((x_hi - x_lo) * s, (y1 - y0) * s), (0, 0, 0, 0)), s, x_lo, y0, y1, reach)
             for ring, colour in shapes.fills:
                 band.polygon(ring, (*colour, round(255 * st.fill_opacity)))
             for runs, _ in lines:
@@ -680,7 +682,7 @@ class MarkPainter:
             band.discs(points, st.point_radius + st.halo_width, st.halo_colour)
             for colour, at in by_colour.items():
                 band.discs(at, st.point_radius, colour)
-            _over(out[y0:y1], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
+            _over(out[y0:y1, x_lo:x_hi], np.asarray(band.image.convert("RGBa").reduce(s), dtype=np.float32))
 
     def place_labels(self, labels: Sequence[tuple[str, npt.NDArray[np.float64]]], width: int,
                      height: int) -> list[tuple[str, tuple[float, float], tuple[float, float, float, float]]]:
@@ -758,21 +760,21 @@ class _Run:
 
 
 class _Band:
-    """Rows ``y0..y1`` of the picture, ``s`` times supersampled, drawn with Pillow."""
+    """Rows ``y0..y1`` of the picture from column ``x0``, ``s`` times supersampled, drawn with Pillow."""
 
-    def __init__(self, image: Any, s: int, y0: int, y1: int, reach: float) -> None:
+    def __init__(self, image: Any, s: int, x0: int, y0: int, y1: int, reach: float) -> None:
         from PIL import ImageDraw
 
         self.image = image
         self.draw = ImageDraw.Draw(image, "RGBA")
         self.s = s
+        self.x0 = x0
         self.y0 = y0
         self.lo, self.hi = y0 - reach, y1 + reach
 
     def xy(self, p: npt.NDArray[np.float64]) -> list[float]:
         """Flat hi-res coordinates; canvas pixel i spans [i, i + 1), Pillow's pixel i is centred on i."""
-        q = p * self.s - 0.5
-        q[:, 1] -= self.y0 * self.s
+        q = (p - (self.x0, self.y0)) * self.s - 0.5
         return [float(v) for v in q.ravel()]
 
     def discs(self, cs: npt.NDArray[np.float64], r: float, colour: RGB) -> None:
