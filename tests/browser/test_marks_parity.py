@@ -3,9 +3,9 @@
 For a map and an oblique 3D view of a terrain, marks of each kind (a point,
 a polyline, a polygon, each titled) are placed on the surface with the
 viewer's own ``pick`` at known canvas pixels, handed to the page
-(``window.isohypse.marksLayer.setMarks``) and to the server renderer with
-the page's exact view and parameters (3D edges draped on the server's
-surface sampler). Each side's marks are where its picture with marks
+(``window.isohypse.marksLayer.setMarks``) and, with the page's view state
+(``getState``), to the render service, as a saved view's thumbnail is made
+(3D edges draped on the server's surface sampler). Each side's marks are where its picture with marks
 differs from its picture without; the two footprints are compared.
 
 Tolerance. Antialiasing (Skia's coverage vs 4x supersampling), the two font
@@ -30,6 +30,7 @@ within 1 px, neighbourhood difference 14-17/255 on average, 85-88 % within
 
 from __future__ import annotations
 
+import io
 from typing import Any
 
 import numpy as np
@@ -59,16 +60,6 @@ def terrain(tileset) -> str:
 
     return tileset("marks-parity", lambda: terrain_surface(12000, origin=(780000.0, 3260000.0)),
                    options=TilingOptions(tile_triangles=2048))
-
-
-@pytest.fixture(scope="module")
-def server_renderer():
-    from isohypse.render.renderer import TerrainRenderer
-    from isohypse.render.tileset import TileStore
-
-    r = TerrainRenderer(TileStore())
-    yield r
-    r.close()
 
 
 def _oblique(viewer) -> None:
@@ -105,6 +96,13 @@ def marks_of(viewer, case: str) -> list[dict[str, Any]]:
     ]
 
 
+def png_image(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(io.BytesIO(png)) as im:
+        return np.asarray(im.convert("RGB"))
+
+
 def footprint(with_marks: np.ndarray, without: np.ndarray) -> np.ndarray:
     return np.any(np.abs(with_marks.astype(np.int16) - without.astype(np.int16)) > 8, axis=2)
 
@@ -125,11 +123,8 @@ def nearest_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_server_marks_match_the_browser(case: str, request, viewer, tiles_root, server_renderer) -> None:
-    from isohypse.annotations.heights import HeightSampler
-    from isohypse.render.marks import MarkStyle, mark_from_record
-    from isohypse.render.renderer import Scene
-    from isohypse.render.tileset import Tileset
+def test_server_marks_match_the_browser(case: str, request, viewer, tiles_root) -> None:
+    from isohypse.render.service import RenderService
 
     dataset = request.getfixturevalue("terrain")
     viewer.open(f"/view/{dataset}")
@@ -144,17 +139,15 @@ def test_server_marks_match_the_browser(case: str, request, viewer, tiles_root, 
     viewer.js("(m) => window.isohypse.marksLayer.setMarks(m)", records)
     frames(viewer)
     browser = viewer.canvas_image()
-    view = viewer.js("() => window.isohypse.getView()")
-    params = viewer.js("() => window.isohypse.getParams()")
+    state = viewer.js("() => window.isohypse.getState()")
 
+    # what a saved view is: the page's view state and its marks, through the service as the thumbnail route
     h, w = browser.shape[:2]
     folder = tiles_root / dataset
-    ts = Tileset(folder)
-    style = MarkStyle.load()
-    marks = tuple(mark_from_record(r, style) for r in records)
-    server_without = server_renderer.render(Scene(ts, view, params, w, h, PAGE_BACKGROUND))
-    server = server_renderer.render(Scene(ts, view, params, w, h, PAGE_BACKGROUND, marks=marks,
-                                          heights=HeightSampler(folder).sample))
+    with RenderService(workers=1) as svc:
+        server_without = png_image(svc.render(svc.job(folder, w, h, state, PAGE_BACKGROUND)))
+        server = png_image(svc.render(svc.job(folder, w, h, state, PAGE_BACKGROUND, marks=records)))
+        style = svc.mark_style
 
     fb, fs = footprint(browser, browser_without), footprint(server, server_without)
     union = fb | fs
