@@ -11,7 +11,10 @@ one page, the view is panned step by step and each frame is timed:
   event) plus a one-pixel ``getImageData`` of the overlay, which waits for
   its raster;
 - *rAF*: the interval between animation frames while the pan is driven
-  from ``requestAnimationFrame`` (what the person sees, compositing included).
+  from ``requestAnimationFrame`` (what the person sees, compositing included);
+- *rest*: after each pan, the overlay's redraw once the view rests (while
+  the view moves, the overlay shows its last picture moved with the view;
+  the redraw comes in a frame of its own, the viewer does not draw then).
 
 Prints one table (median and max per condition, ratio of 10,000 marks to 0)
 and the overlay's own draw time.
@@ -73,7 +76,12 @@ PAN = """async ([steps, stepPx]) => {
         const a = (2 * Math.PI * i) / steps, d = stepPx * mpp * 6;
         return [v0.target[0] + d * Math.cos(a), v0.target[1] + d * Math.sin(a), v0.target[2]];
     };
-    const draw = [], overlay = [];
+    const draw = [], overlay = [], rest = [];
+    // the overlay's redraw at rest: its duration once nothing is pending
+    const settled = () => new Promise((resolve) => {
+        const step = () => layer.stats().pending ? requestAnimationFrame(step) : resolve(layer.stats().ms);
+        requestAnimationFrame(step);
+    });
     for (let i = 0; i < steps; i++) {
         api.setView({target: at(i)});
         const t0 = performance.now();
@@ -84,6 +92,7 @@ PAN = """async ([steps, stepPx]) => {
         draw.push(performance.now() - t0);
         overlay.push(layer.stats().ms);
     }
+    rest.push(await settled());
     const raf = await new Promise((resolve) => {
         const out = [];
         let i = 0, last = 0;
@@ -96,8 +105,9 @@ PAN = """async ([steps, stepPx]) => {
         };
         requestAnimationFrame(step);
     });
+    rest.push(await settled());
     api.setView({target: v0.target});
-    return {draw, overlay, raf};
+    return {draw, overlay, raf, rest};
 }"""
 
 
@@ -153,9 +163,9 @@ def main() -> None:
                         open_ms.setdefault(projection, []).append((time.perf_counter() - t0) * 1000)
                     page.evaluate("() => window.isohypse.ready")
                     r = page.evaluate(PAN, [a.steps, 4])
-                    acc = results.setdefault((projection, n), {"draw": [], "overlay": [], "raf": []})
+                    acc = results.setdefault((projection, n), {"draw": [], "overlay": [], "raf": [], "rest": []})
                     for k in acc:
-                        acc[k].extend(r[k])
+                        acc[k].extend(r.get(k, []))
         browser.close()
 
     def cell(xs: list[float]) -> str:
@@ -172,11 +182,13 @@ def main() -> None:
             print(f"| {projection} | {label} | {cell(z[k])} | {cell(m[k])} | "
                   f"{statistics.median(m[k]) / statistics.median(z[k]):.2f} | {max(m[k]) / statistics.median(z[k]):.2f} |")
     print()
-    print("| view | overlay draw with marks: median / max ms | open (setMarks + first frame), median ms |")
-    print("|---|---|---|")
+    print("| view | overlay in a pan frame with marks: median / max ms | overlay redraw at rest: median / max ms | "
+          "open (setMarks + first frame), median ms |")
+    print("|---|---|---|---|")
     for projection in ("map", "3d"):
-        print(f"| {projection} | {cell(results[(projection, a.marks)]['overlay'])} | "
-              f"{statistics.median(open_ms[projection]):.0f} |")
+        m = results[(projection, a.marks)]
+        rest = cell(m["rest"]) if m["rest"] else "-"
+        print(f"| {projection} | {cell(m['overlay'])} | {rest} | {statistics.median(open_ms[projection]):.0f} |")
 
 
 if __name__ == "__main__":

@@ -319,3 +319,53 @@ def test_3d_hides_marks_behind_terrain(viewer, marks_terrain):
     assert len(hidden) >= 10 and len(shown) >= 50, (len(hidden), len(shown))
     assert sum(hidden) <= 0.1 * len(hidden), f"{sum(hidden)} of {len(hidden)} points behind hills drawn"
     assert sum(shown) >= 0.95 * len(shown), f"only {sum(shown)} of {len(shown)} visible points drawn"
+
+
+def test_a_pan_moves_the_picture_then_redraws_it_exactly(viewer, marks_terrain):
+    """While the view moves the last picture is moved with it (map view: exactly); at rest it is drawn afresh."""
+    open_view(viewer, marks_terrain, "map")
+    marks = three_marks(viewer)
+    set_marks(viewer, marks)
+    point = marks[0]["coordinates"][0]
+    vertices = [v for m in marks for v in m["coordinates"]]
+    moving = viewer.js("""async (vs) => {
+        const api = window.isohypse, overlay = api.marksLayer.overlay;
+        const before = vs.map((v) => api.project(v[0], v[1], v[2]));
+        const v0 = api.getView();
+        api.setView({target: [v0.target[0] + v0.distance * 0.05, v0.target[1] - v0.distance * 0.03, v0.target[2]],
+                     distance: v0.distance * 0.9, heading: 0.3});
+        await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+        const t = overlay.moved;
+        return {t, css: overlay.canvas.style.transform, pending: api.marksLayer.stats().pending, before,
+                after: vs.map((v) => api.project(v[0], v[1], v[2]))};
+    }""", vertices)
+    t = moving["t"]
+    assert t is not None and moving["css"].startswith("matrix(") and moving["pending"], moving
+    for (x, y), (x1, y1) in zip(moving["before"], moving["after"], strict=True):
+        assert abs(t[0] * x + t[2] * y + t[4] - x1) < 1e-3 and abs(t[1] * x + t[3] * y + t[5] - y1) < 1e-3
+    frames(viewer)  # the redraw when the view rests
+    rest = viewer.js("""() => {
+        const overlay = window.isohypse.marksLayer.overlay, c = overlay.canvas;
+        const ctx = c.getContext("2d", {willReadFrequently: true});
+        const a = ctx.getImageData(0, 0, c.width, c.height).data;
+        overlay.draw();  // a fresh draw of the same view
+        const b = ctx.getImageData(0, 0, c.width, c.height).data;
+        let differ = 0, inked = 0;
+        for (let i = 0; i < a.length; i++) { if (a[i] !== b[i]) differ++; if (i % 4 === 3 && a[i]) inked++; }
+        return {moved: overlay.moved, css: c.style.transform, differ, inked};
+    }""")
+    assert rest["moved"] is None and rest["css"] == "" and rest["differ"] == 0 and rest["inked"] > 1000, rest
+    img = viewer.canvas_image()
+    save_png(OUTPUT / "marks_map_after_pan.png", img)
+    for m in marks:
+        for v in m["coordinates"]:
+            assert near_colour(img, project(viewer, v), COLOURS[m["category"]]), (m["kind"], v)
+    # a hit test while the view moves answers for where the mark is now
+    hit = viewer.js("""async (p) => {
+        const api = window.isohypse, v0 = api.getView();
+        api.setView({target: [v0.target[0] - v0.distance * 0.04, v0.target[1], v0.target[2]]});
+        await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+        const moved = api.marksLayer.overlay.moved !== null;
+        return {moved, id: api.marksLayer.hitTest(...api.project(p[0], p[1], p[2]))};
+    }""", point)
+    assert hit == {"moved": True, "id": "p1"}

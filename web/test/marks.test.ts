@@ -2,8 +2,8 @@ import { describe, expect, it } from "vitest";
 import { Matrix4, OrthographicCamera, PerspectiveCamera, Vector3 } from "three";
 import annotations from "../../schema/annotations.json";
 import {
-  CATEGORIES, MARK_STYLE, distToSegment, frameBounds, hitTest, labelAnchor, labelRect, markBounds, markColour,
-  pathVertices, placeLabels, pointInPolygon, projectInto, pushDecimated, rectsOverlap, screenBounds, segmentSteps, unionBounds,
+  CATEGORIES, MARK_STYLE, applyAffine, distToSegment, frameBounds, hitTest, labelAnchor, labelRect, markBounds, markColour,
+  pathVertices, placeLabels, pointInPolygon, projectInto, pushDecimated, rectsOverlap, screenAffine, screenBounds, segmentSteps, unionBounds,
   type Projector, type ScreenMark,
 } from "../src/core/marks";
 import { FOV_DEG } from "../src/core/params";
@@ -198,5 +198,46 @@ describe("labels", () => {
     }
     // stable: the same input places the same labels
     expect(placeLabels(cands, [], { x0: 0, y0: 0, x1: 1000, y1: 700 })).toEqual(placed);
+  });
+});
+
+describe("screenAffine", () => {
+  const origin: [number, number, number] = [1000, 2000, 0];
+  const ortho = (x: number, y: number, halfHeight: number, heading: number) => {
+    const cam = new OrthographicCamera(-halfHeight * 1.6, halfHeight * 1.6, halfHeight, -halfHeight, 0.1, 1000);
+    cam.position.set(x, y, 100);
+    cam.up.set(Math.sin(heading), Math.cos(heading), 0);
+    cam.lookAt(x, y, 0);
+    return projectorOf(cam, origin, 640, 400);
+  };
+  const pts = [[1000, 2000, 5], [1040, 1990, 0], [970, 2030, 12], [1010, 2011, 3]];
+  const moved = (a: Projector, b: Projector, centre: number[]) => {
+    const t = screenAffine(a, b, centre, 10)!;
+    expect(t).not.toBeNull();
+    const pa = new Float64Array(3), pb = new Float64Array(3);
+    for (const p of pts) {
+      projectInto(a, p[0], p[1], p[2], pa);
+      projectInto(b, p[0], p[1], p[2], pb);
+      const [x, y] = applyAffine(t, pa[0], pa[1]);
+      expect(x).toBeCloseTo(pb[0], 6);
+      expect(y).toBeCloseTo(pb[1], 6);
+    }
+    return t;
+  };
+
+  it("maps a top-down orthographic view's old pixels exactly onto the new ones (pan, zoom, heading)", () => {
+    const a = ortho(5, -3, 50, 0);
+    expect(moved(a, ortho(12, 4, 50, 0), [1005, 1997, 0]).slice(0, 4)).toEqual([1, 0, 0, 1].map((v) => expect.closeTo(v, 9)));
+    moved(a, ortho(-20, 8, 35, 0), [1000, 2000, 0]);
+    moved(a, ortho(2, 1, 60, 0.7), [1002, 2001, 0]);
+  });
+
+  it("answers null where a fitting point leaves the view's depth range", () => {
+    const cam = new PerspectiveCamera(FOV_DEG, 1.6, 0.1, 1000);
+    cam.position.set(0, -50, 30);
+    cam.lookAt(0, 0, 0);
+    const p = projectorOf(cam, origin, 640, 400);
+    expect(screenAffine(p, p, [1000, 2000 - 80, 0], 10)).toBeNull();
+    expect(screenAffine(p, p, [1000, 2000, 0], 10)).toEqual([1, 0, 0, 1, 0, 0].map((v) => expect.closeTo(v, 9)));
   });
 });

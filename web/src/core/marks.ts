@@ -365,3 +365,45 @@ export function frameBounds(
     distance,
   };
 }
+
+// ------------------------------------------------------------------ moving picture
+
+/** A 2D affine map of screen px: (x, y) -> (a x + c y + e, b x + d y + f), CSS `matrix(a, b, c, d, e, f)`. */
+export type Affine = [number, number, number, number, number, number];
+
+/**
+ * The screen map taking where points were drawn under `from` to where
+ * `to` puts them, fitted on three points around `centre` (tileset frame)
+ * `size` apart. Exact for any change of an orthographic top-down view (pan,
+ * zoom, heading); for a perspective view, right near the centre's plane
+ * only, so a picture moved with it serves while the view moves.
+ *
+ * @returns null where a point falls outside either view's depth range or the map is degenerate
+ */
+export function screenAffine(from: Projector, to: Projector, centre: readonly number[], size: number): Affine | null {
+  const a = new Float64Array(3), b = new Float64Array(3);
+  const src: number[] = [], dst: number[] = [];
+  for (const [dx, dy] of [[0, 0], [size, 0], [0, size]]) {
+    const x = centre[0] + dx, y = centre[1] + dy, z = centre[2];
+    if (!projectInto(from, x, y, z, a) || !projectInto(to, x, y, z, b)) return null;
+    src.push(a[0], a[1]);
+    dst.push(b[0], b[1]);
+  }
+  // solve [X Y] = M [x y 1] from the three pairs, relative to the first point
+  const ux = src[2] - src[0], uy = src[3] - src[1], vx = src[4] - src[0], vy = src[5] - src[1];
+  const det = ux * vy - uy * vx;
+  if (!(Math.abs(det) > 1e-9)) return null;
+  const UX = dst[2] - dst[0], UY = dst[3] - dst[1], VX = dst[4] - dst[0], VY = dst[5] - dst[1];
+  // M2 [u v] = [U V]  =>  M2 = [U V] [u v]^-1
+  const ia = vy / det, ib = -uy / det, ic = -vx / det, id = ux / det;
+  const ma = UX * ia + VX * ib, mb = UY * ia + VY * ib;
+  const mc = UX * ic + VX * id, md = UY * ic + VY * id;
+  const e = dst[0] - (ma * src[0] + mc * src[1]), f = dst[1] - (mb * src[0] + md * src[1]);
+  const out: Affine = [ma, mb, mc, md, e, f];
+  return out.every(Number.isFinite) ? out : null;
+}
+
+/** Apply an affine screen map to one point. */
+export function applyAffine(t: Affine, x: number, y: number): [number, number] {
+  return [t[0] * x + t[2] * y + t[4], t[1] * x + t[3] * y + t[5]];
+}

@@ -150,11 +150,14 @@ export class MarksLayer {
 
   /** Ids of the marks with something on screen in the last draw, in list order. */
   drawnIds(): string[] {
+    this.overlay.settle();
     return this.overlay.screen.map((sm) => this.overlay.marks[sm.index].mark.id);
   }
 
   /** Id of the mark drawn under canvas pixel (x, y), or null. */
   hitTest(x: number, y: number): string | null {
+    // a picture moved with the view is not where `screen` says: draw it where it is first
+    this.overlay.settle();
     const i = hitTest(this.overlay.screen, x, y);
     return i >= 0 ? this.overlay.marks[i].mark.id : null;
   }

@@ -1,5 +1,7 @@
 // The marks drawn over the map: a 2D canvas above the WebGL one, redrawn
-// after every viewer frame. Drawing rules (the server renderer draws the
+// after every viewer frame that moved what it shows; while the view moves, the
+// last picture is moved with it (a CSS transform) and redrawn once the view
+// rests (see docs/viewer.md "Marks", "Costs"). Drawing rules (the server renderer draws the
 // same, see docs/viewer.md "Marks"): polygon fills, then every line's halo,
 // then the lines per colour, then point halos and discs, the selected mark
 // on top, then labels placed greedily in list order.
@@ -8,7 +10,7 @@ import type { Viewer } from "../three/viewer";
 import { SurfaceHeights, cameraWorldPosition } from "../three/surfaceHeight";
 import {
   MARK_STYLE, labelAnchor, markBounds, markColour, pathVertices, placeLabels, projectInto, screenBounds,
-  pushDecimated, segmentSteps, type Bounds, type LabelCandidate, type MarkKind, type MarkLike, type Projector, type Rect,
+  pushDecimated, screenAffine, segmentSteps, type Affine, type Bounds, type LabelCandidate, type MarkKind, type MarkLike, type Projector, type Rect,
   type ScreenMark, type Vertex,
 } from "../core/marks";
 import { FOV_DEG } from "../core/params";
@@ -28,6 +30,15 @@ const DRAPE_REFRESH_MS = 1000;
 const CULL_MARGIN_PX = 16;
 /** Screen vertices closer than this (px, both axes) to the previous one are dropped. */
 const DECIMATE_PX = 1;
+/**
+ * The view counts as resting after this long without a move (ms), or 1.5
+ * moves' intervals if longer (a slow machine's pan moves every 200-300 ms).
+ */
+const STILL_MS = 120;
+/** Gaps between moves longer than this start a new movement (ms). */
+const MOVE_GAP_MS = 600;
+/** A moved picture is redrawn at once if scaled more than this (either way). */
+const MAX_MOVE_SCALE = 3;
 export const LABEL_FONT = `${S.labelFontPx}px "${S.labelFont}", sans-serif`;
 
 interface Drape {
@@ -60,8 +71,17 @@ export interface OverlayStats {
   labels: number;
   /** Duration of the last draw (ms). */
   ms: number;
-  /** Whether draping or labelling left work for later frames. */
+  /** Whether draping or labelling left work for later frames (or a moved picture waits for its redraw). */
   pending: boolean;
+}
+
+/** What the picture on the canvas was drawn for. */
+interface Drawn {
+  m: Float64Array;
+  width: number;
+  height: number;
+  dpr: number;
+  projection: string;
 }
 
 export function overlayMark(mark: MarkLike): OverlayMark {
@@ -101,6 +121,12 @@ export class MarksOverlay {
   private readonly m = new Matrix4();
   private readonly eye = new Vector3();
   private readonly tmp = new Float64Array(3);
+  private drawn: Drawn | null = null;
+  /** The screen map the picture is shown under while the view moves (null: at rest, as drawn). */
+  moved: Affine | null = null;
+  private lastMove = 0;
+  private moveGap = 0;
+  private settleTimer = 0;
 
   /**
    * @param viewer the viewer drawn over
@@ -125,6 +151,8 @@ export class MarksOverlay {
     requestAnimationFrame(() => {
       this.queued = false;
       if (!this.stale) return;
+      // the view moves: its redraw comes when it rests
+      if (this.moved && this.settleTimer) return;
       // the viewer drew (and so did the overlay) since: no second draw in this frame
       if (this.draws !== draws) this.requestDraw();
       else this.draw();
@@ -166,13 +194,62 @@ export class MarksOverlay {
     const same = this.lastKey.length === key.length && key.every((k, i) => k === this.lastKey[i]);
     this.lastKey = key;
     if (same && !this.stale && !this.stats.pending) return;
+    if (!same && this.move()) return;
+    if (this.moved && this.settleTimer) return;
     this.draw();
   }
+
+  /** Draw now if the picture shown is a moved one (for hit tests and readers of `screen`). */
+  settle(): void {
+    if (this.moved) this.draw();
+  }
+
+  /**
+   * Show the last picture moved to where the current view puts it, and ask
+   * for a redraw when the view rests.
+   *
+   * @returns false where the picture cannot stand for the view (none drawn, resized, another projection, zoomed far)
+   */
+  private move(): boolean {
+    const d = this.drawn;
+    const v = this.viewer, rig = v.rig;
+    if (!d || this.isBlank && (this.marks.length > 0 || this.draft)) return false;
+    const t0 = performance.now();
+    const dpr = Math.min(window.devicePixelRatio || 1, 3);
+    if (d.width !== rig.width || d.height !== rig.height || d.dpr !== dpr || d.projection !== rig.view.projection) return false;
+    if (v.canvas.clientWidth !== d.width || v.canvas.clientHeight !== d.height) return false;
+    const to: Projector = { m: this.m.elements, origin: rig.origin, width: rig.width, height: rig.height };
+    const from: Projector = { m: d.m, origin: rig.origin, width: d.width, height: d.height };
+    const t = screenAffine(from, to, rig.view.target, rig.view.distance / 4);
+    if (!t) return false;
+    const scale = Math.sqrt(Math.abs(t[0] * t[3] - t[1] * t[2]));
+    const cx = t[0] * d.width / 2 + t[2] * d.height / 2 + t[4], cy = t[1] * d.width / 2 + t[3] * d.height / 2 + t[5];
+    if (scale > MAX_MOVE_SCALE || scale < 1 / MAX_MOVE_SCALE || cx < 0 || cx > d.width || cy < 0 || cy > d.height) return false;
+    this.moved = t;
+    this.canvas.style.transformOrigin = "0 0";
+    this.canvas.style.transform = `matrix(${t.join(",")})`;
+    this.draws++;
+    const now = performance.now();
+    const gap = now - this.lastMove;
+    this.moveGap = gap < MOVE_GAP_MS ? gap : 0;
+    this.lastMove = now;
+    this.stats = { ...this.stats, ms: now - t0, pending: true };
+    if (!this.settleTimer) this.settleTimer = window.setTimeout(this.rest, STILL_MS);
+    return true;
+  }
+
+  private readonly rest = (): void => {
+    const wait = Math.max(STILL_MS, 1.5 * this.moveGap) - (performance.now() - this.lastMove);
+    if (wait > 1) { this.settleTimer = window.setTimeout(this.rest, wait); return; }
+    this.settleTimer = 0;
+    if (this.moved) this.requestDraw();
+  };
 
   draw(): void {
     this.stale = false;
     this.draws++;
     const t0 = performance.now();
+    if (this.settleTimer) { clearTimeout(this.settleTimer); this.settleTimer = 0; }
     const v = this.viewer;
     const map = v.canvas;
     const w = map.clientWidth, h = map.clientHeight;
@@ -184,6 +261,7 @@ export class MarksOverlay {
     if (style.width !== `${w}px`) { style.width = `${w}px`; style.height = `${h}px`; }
     const cw = Math.max(1, Math.round(w * dpr)), ch = Math.max(1, Math.round(h * dpr));
     if (c.width !== cw || c.height !== ch) { c.width = cw; c.height = ch; }
+    if (this.moved) { style.transform = ""; this.moved = null; }
     const ctx = this.ctx;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
     ctx.clearRect(0, 0, cw, ch);
@@ -191,6 +269,7 @@ export class MarksOverlay {
     this.screen = [];
     this.labelRects = [];
     if (!v.meta || (this.marks.length === 0 && !this.draft)) {
+      this.drawn = null;
       this.blank();
       this.stats = { drawn: 0, labels: 0, ms: performance.now() - t0, pending: false };
       return;
@@ -198,6 +277,7 @@ export class MarksOverlay {
     const rig = v.rig;
     const cam = rig.camera;
     this.m.multiplyMatrices(cam.projectionMatrix, cam.matrixWorldInverse);
+    this.drawn = { m: Float64Array.from(this.m.elements), width: rig.width, height: rig.height, dpr, projection: rig.view.projection };
     const proj: Projector = { m: this.m.elements, origin: rig.origin, width: rig.width, height: rig.height };
     const is3d = rig.view.projection === "3d";
     const heights = is3d ? this.attach() : null;
