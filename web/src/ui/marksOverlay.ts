@@ -192,9 +192,11 @@ export class MarksOverlay {
     const key = [...this.m.elements, this.viewer.canvas.clientWidth, this.viewer.canvas.clientHeight,
       window.devicePixelRatio || 1, this.viewer.rig.view.projection === "3d" ? this.tileGen : -1];
     const same = this.lastKey.length === key.length && key.every((k, i) => k === this.lastKey[i]);
+    // the tiles alone changing (3D, streaming after a move) is no move: it must not put off the redraw at rest
+    const sameView = this.lastKey.length === key.length && key.every((k, i) => i === key.length - 1 || k === this.lastKey[i]);
     this.lastKey = key;
     if (same && !this.stale && !this.stats.pending) return;
-    if (!same && this.move()) return;
+    if (!sameView && this.move()) return;
     if (this.moved && this.settleTimer) return;
     this.draw();
   }
