@@ -77,9 +77,10 @@ PAN = """async ([steps, stepPx]) => {
         return [v0.target[0] + d * Math.cos(a), v0.target[1] + d * Math.sin(a), v0.target[2]];
     };
     const draw = [], overlay = [], rest = [];
-    // the overlay's redraw at rest: its duration once nothing is pending
+    // the overlay's redraw at rest: its duration once the moved picture is replaced
+    // (not waiting for 3D draping to finish: seconds of frames with 10,000 marks)
     const settled = () => new Promise((resolve) => {
-        const step = () => layer.stats().pending ? requestAnimationFrame(step) : resolve(layer.stats().ms);
+        const step = () => layer.overlay.moved ? requestAnimationFrame(step) : resolve(layer.stats().ms);
         requestAnimationFrame(step);
     });
     for (let i = 0; i < steps; i++) {
@@ -163,6 +164,7 @@ def main() -> None:
                         open_ms.setdefault(projection, []).append((time.perf_counter() - t0) * 1000)
                     page.evaluate("() => window.isohypse.ready")
                     r = page.evaluate(PAN, [a.steps, 4])
+                    print(f"{projection} {n} marks: {statistics.median(r['draw']):.0f} ms a draw", file=sys.stderr, flush=True)
                     acc = results.setdefault((projection, n), {"draw": [], "overlay": [], "raf": [], "rest": []})
                     for k in acc:
                         acc[k].extend(r.get(k, []))
