@@ -19,7 +19,7 @@ one page, the view is panned step by step and each frame is timed:
 Prints one table (median and max per condition, ratio of 10,000 marks to 0)
 and the overlay's own draw time.
 
-    .venv/bin/python bench/bench_marks.py [--triangles 100000] [--marks 10000] [--steps 30] [--rounds 3]
+    .venv/bin/python bench/bench_marks.py [--triangles 100000] [--marks 10000] [--steps 30] [--rounds 3] [--views map,3d]
 
 The terrain is ``../shared/bench/terrain.py`` (bench/out/, built once and reused).
 """
@@ -118,6 +118,7 @@ def main() -> None:
     ap.add_argument("--marks", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=30, help="pan steps per measurement")
     ap.add_argument("--rounds", type=int, default=3, help="alternations of 0 and N marks")
+    ap.add_argument("--views", default="map,3d", help="projections measured, comma-separated")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=800)
     a = ap.parse_args()
@@ -150,7 +151,8 @@ def main() -> None:
         page.wait_for_function("() => window.isohypse !== undefined && window.isohypse.marksLayer !== undefined")
         page.evaluate("() => window.isohypse.ready")
         page.evaluate(f"() => {{ window.__marks = ({MAKE_MARKS})([{a.marks}, 7]); }}")
-        for projection in ("map", "3d"):
+        views = [v for v in ("map", "3d") if v in a.views.split(",")]
+        for projection in views:
             if projection == "3d":
                 page.evaluate("() => window.isohypse.setView({projection: '3d', tilt: 45, heading: 20})")
                 page.evaluate("() => window.isohypse.ready")
@@ -178,7 +180,7 @@ def main() -> None:
     print(f"| view | frame | 0 marks: median / max ms | {a.marks:,} marks: median / max ms | "
           "ratio of medians | max with marks / median without |")
     print("|---|---|---|---|---|---|")
-    for projection in ("map", "3d"):
+    for projection in views:
         z, m = results[(projection, 0)], results[(projection, a.marks)]
         for k, label in (("draw", "draw (WebGL + overlay)"), ("raf", "rAF interval")):
             print(f"| {projection} | {label} | {cell(z[k])} | {cell(m[k])} | "
@@ -187,7 +189,7 @@ def main() -> None:
     print("| view | overlay in a pan frame with marks: median / max ms | overlay redraw at rest: median / max ms | "
           "open (setMarks + first frame), median ms |")
     print("|---|---|---|---|")
-    for projection in ("map", "3d"):
+    for projection in views:
         m = results[(projection, a.marks)]
         rest = cell(m["rest"]) if m["rest"] else "-"
         print(f"| {projection} | {cell(m['overlay'])} | {rest} | {statistics.median(open_ms[projection]):.0f} |")
