@@ -11,12 +11,15 @@ one page, the view is panned step by step and each frame is timed:
   event) plus a one-pixel ``getImageData`` of the overlay, which waits for
   its raster;
 - *rAF*: the interval between animation frames while the pan is driven
-  from ``requestAnimationFrame`` (what the person sees, compositing included).
+  from ``requestAnimationFrame`` (what the person sees, compositing included);
+- *rest*: after each pan, the overlay's redraw once the view rests (while
+  the view moves, the overlay shows its last picture moved with the view;
+  the redraw comes in a frame of its own, the viewer does not draw then).
 
 Prints one table (median and max per condition, ratio of 10,000 marks to 0)
 and the overlay's own draw time.
 
-    .venv/bin/python bench/bench_marks.py [--triangles 100000] [--marks 10000] [--steps 30] [--rounds 3]
+    .venv/bin/python bench/bench_marks.py [--triangles 100000] [--marks 10000] [--steps 30] [--rounds 3] [--views map,3d]
 
 The terrain is ``../shared/bench/terrain.py`` (bench/out/, built once and reused).
 """
@@ -73,7 +76,13 @@ PAN = """async ([steps, stepPx]) => {
         const a = (2 * Math.PI * i) / steps, d = stepPx * mpp * 6;
         return [v0.target[0] + d * Math.cos(a), v0.target[1] + d * Math.sin(a), v0.target[2]];
     };
-    const draw = [], overlay = [];
+    const draw = [], overlay = [], rest = [];
+    // the overlay's redraw at rest: its duration once the moved picture is replaced
+    // (not waiting for 3D draping to finish: seconds of frames with 10,000 marks)
+    const settled = () => new Promise((resolve) => {
+        const step = () => layer.overlay.moved ? requestAnimationFrame(step) : resolve(layer.stats().ms);
+        requestAnimationFrame(step);
+    });
     for (let i = 0; i < steps; i++) {
         api.setView({target: at(i)});
         const t0 = performance.now();
@@ -84,6 +93,7 @@ PAN = """async ([steps, stepPx]) => {
         draw.push(performance.now() - t0);
         overlay.push(layer.stats().ms);
     }
+    rest.push(await settled());
     const raf = await new Promise((resolve) => {
         const out = [];
         let i = 0, last = 0;
@@ -96,8 +106,9 @@ PAN = """async ([steps, stepPx]) => {
         };
         requestAnimationFrame(step);
     });
+    rest.push(await settled());
     api.setView({target: v0.target});
-    return {draw, overlay, raf};
+    return {draw, overlay, raf, rest};
 }"""
 
 
@@ -107,6 +118,7 @@ def main() -> None:
     ap.add_argument("--marks", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=30, help="pan steps per measurement")
     ap.add_argument("--rounds", type=int, default=3, help="alternations of 0 and N marks")
+    ap.add_argument("--views", default="map,3d", help="projections measured, comma-separated")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=800)
     a = ap.parse_args()
@@ -139,7 +151,8 @@ def main() -> None:
         page.wait_for_function("() => window.isohypse !== undefined && window.isohypse.marksLayer !== undefined")
         page.evaluate("() => window.isohypse.ready")
         page.evaluate(f"() => {{ window.__marks = ({MAKE_MARKS})([{a.marks}, 7]); }}")
-        for projection in ("map", "3d"):
+        views = [v for v in ("map", "3d") if v in a.views.split(",")]
+        for projection in views:
             if projection == "3d":
                 page.evaluate("() => window.isohypse.setView({projection: '3d', tilt: 45, heading: 20})")
                 page.evaluate("() => window.isohypse.ready")
@@ -153,9 +166,10 @@ def main() -> None:
                         open_ms.setdefault(projection, []).append((time.perf_counter() - t0) * 1000)
                     page.evaluate("() => window.isohypse.ready")
                     r = page.evaluate(PAN, [a.steps, 4])
-                    acc = results.setdefault((projection, n), {"draw": [], "overlay": [], "raf": []})
+                    print(f"{projection} {n} marks: {statistics.median(r['draw']):.0f} ms a draw", file=sys.stderr, flush=True)
+                    acc = results.setdefault((projection, n), {"draw": [], "overlay": [], "raf": [], "rest": []})
                     for k in acc:
-                        acc[k].extend(r[k])
+                        acc[k].extend(r.get(k, []))
         browser.close()
 
     def cell(xs: list[float]) -> str:
@@ -166,17 +180,19 @@ def main() -> None:
     print(f"| view | frame | 0 marks: median / max ms | {a.marks:,} marks: median / max ms | "
           "ratio of medians | max with marks / median without |")
     print("|---|---|---|---|---|---|")
-    for projection in ("map", "3d"):
+    for projection in views:
         z, m = results[(projection, 0)], results[(projection, a.marks)]
         for k, label in (("draw", "draw (WebGL + overlay)"), ("raf", "rAF interval")):
             print(f"| {projection} | {label} | {cell(z[k])} | {cell(m[k])} | "
                   f"{statistics.median(m[k]) / statistics.median(z[k]):.2f} | {max(m[k]) / statistics.median(z[k]):.2f} |")
     print()
-    print("| view | overlay draw with marks: median / max ms | open (setMarks + first frame), median ms |")
-    print("|---|---|---|")
-    for projection in ("map", "3d"):
-        print(f"| {projection} | {cell(results[(projection, a.marks)]['overlay'])} | "
-              f"{statistics.median(open_ms[projection]):.0f} |")
+    print("| view | overlay in a pan frame with marks: median / max ms | overlay redraw at rest: median / max ms | "
+          "open (setMarks + first frame), median ms |")
+    print("|---|---|---|---|")
+    for projection in views:
+        m = results[(projection, a.marks)]
+        rest = cell(m["rest"]) if m["rest"] else "-"
+        print(f"| {projection} | {cell(m['overlay'])} | {rest} | {statistics.median(open_ms[projection]):.0f} |")
 
 
 if __name__ == "__main__":
