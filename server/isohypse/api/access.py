@@ -246,11 +246,16 @@ async def authorize(request: Request, services: Annotated[Services, Depends(get_
     request.state.principal = Principal(role, share_id, user, dataset_id, admin, hashes)
 
 
-async def get_principal(request: Request) -> Principal:
+def principal_of(request: Request) -> Principal:
+    """The :class:`Principal` that :func:`authorize` left on the request."""
     principal = getattr(request.state, "principal", None)
     if not isinstance(principal, Principal):
         raise Forbidden("the access check did not run for this route")
     return principal
+
+
+async def get_principal(request: Request) -> Principal:
+    return principal_of(request)
 
 
 PrincipalDep = Annotated[Principal, Depends(get_principal)]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
-from ..access import PrincipalDep, requires
+from ..access import principal_of, requires
 from ..content import IMMUTABLE, IMMUTABLE_PRIVATE, respond
 from ..deps import ServicesDep
 
@@ -25,10 +25,12 @@ router = APIRouter(tags=["tiles"])
                409: {"description": "Dataset not ready"}},
     openapi_extra=requires("view"),
 )
-async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep,
-               principal: PrincipalDep) -> Response:
+async def tile(dataset_id: str, path: str, request: Request, services: ServicesDep) -> Response:
+    # The principal is read off the request, not through a dependency: on the
+    # hottest route, each dependency FastAPI solves is measurable.
     entry = await services.content.tile(dataset_id, path)
-    return respond(request, entry, IMMUTABLE if principal.role == "public" else IMMUTABLE_PRIVATE)
+    public = principal_of(request).role == "public"
+    return respond(request, entry, IMMUTABLE if public else IMMUTABLE_PRIVATE)
 
 
 router.add_api_route("/tiles/{dataset_id}/{path:path}", tile, methods=["HEAD"],
