@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -28,6 +27,7 @@ import numpy as np
 from .. import crs as crs_mod
 from ..errors import InvalidParameter
 from ..store.annotations import Mark
+from ..store.rows import iso_or_none, parse_time
 from .facts import load_facts
 from .models import MarkIn, parse_value
 
@@ -188,11 +188,7 @@ def _to_frame(raw: list[Any], *, lonlat: bool, crs: dict[str, Any] | None,
 def _iso_or_none(v: Any) -> str | None:
     if not isinstance(v, str) or len(v) > 64:
         return None
-    try:
-        t = datetime.fromisoformat(v)
-    except ValueError:
-        return None
-    return (t if t.tzinfo else t.replace(tzinfo=UTC)).astimezone(UTC).isoformat()
+    return iso_or_none(parse_time(v))
 
 
 def parse_collection(doc: Any, crs: dict[str, Any] | None, heights: Heights | None) -> Parsed:

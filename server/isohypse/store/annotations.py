@@ -19,10 +19,10 @@ import threading
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from typing import Any, cast
+from datetime import datetime
+from typing import Any
 
-from sqlalchemy import CursorResult, Engine, and_, delete, func, or_, select, update
+from sqlalchemy import Engine, and_, delete, func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -30,6 +30,7 @@ from ..annotations.facts import load_facts
 from ..annotations.models import MarkIn, check_geometry
 from ..errors import Conflict, NotFound
 from .models import AnnotationRow, ChangeRow, DatasetRow, ReplyRow, SavedViewRow
+from .rows import iso, parse_time, rowcount, utc_now
 
 #: Kinds of change rows (docs/collaboration.md, "Live changes").
 MARK_CREATED, MARK_UPDATED, MARK_DELETED = "mark.created", "mark.updated", "mark.deleted"
@@ -40,32 +41,8 @@ DATASET_DELETED = "dataset.deleted"
 _AUTHOR_MAX = 120  # the column; display names are limited to 80 before they get here
 
 
-def _now() -> datetime:
-    return datetime.now(UTC)
-
-
-def _iso(value: datetime) -> str:
-    if value.tzinfo is None:  # SQLite hands back naive datetimes; they were UTC
-        value = value.replace(tzinfo=UTC)
-    return value.astimezone(UTC).isoformat()
-
-
-def _parse_time(value: Any) -> datetime | None:
-    if not isinstance(value, str):
-        return None
-    try:
-        t = datetime.fromisoformat(value)
-    except ValueError:
-        return None
-    return (t if t.tzinfo else t.replace(tzinfo=UTC)).astimezone(UTC)
-
-
 def _new_id() -> str:
     return uuid.uuid4().hex
-
-
-def _rowcount(result: Any) -> int:
-    return int(cast(CursorResult[Any], result).rowcount)
 
 
 def _author(name: str) -> str:
@@ -100,7 +77,7 @@ class Mark:
             title=row.title, note=row.note or "", category=row.category,
             colour=colours.get(row.category, colours[load_facts().default_category]),
             properties=dict(row.properties or {}), author=row.author,
-            created_at=_iso(row.created_at), updated_at=_iso(row.updated_at),
+            created_at=iso(row.created_at), updated_at=iso(row.updated_at),
             version=int(row.version), replies=int(replies),
         )
 
@@ -125,7 +102,7 @@ class Reply:
     @classmethod
     def from_row(cls, row: ReplyRow) -> Reply:
         return cls(id=row.id, annotation_id=row.annotation_id, author=row.author,
-                   text=row.text, created_at=_iso(row.created_at))
+                   text=row.text, created_at=iso(row.created_at))
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "annotation_id": self.annotation_id, "author": self.author,
@@ -150,8 +127,8 @@ class SavedView:
     def from_row(cls, row: SavedViewRow) -> SavedView:
         return cls(id=row.id, dataset_id=row.dataset_id, name=row.name, state=row.state,
                    marks=list(row.marks) if row.marks is not None else None,
-                   author=row.author, created_at=_iso(row.created_at),
-                   updated_at=_iso(row.updated_at), version=int(row.version))
+                   author=row.author, created_at=iso(row.created_at),
+                   updated_at=iso(row.updated_at), version=int(row.version))
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "state": self.state, "marks": self.marks,
@@ -174,7 +151,7 @@ class Change:
     @classmethod
     def from_row(cls, row: ChangeRow) -> Change:
         return cls(seq=int(row.seq), dataset_id=row.dataset_id, kind=row.kind, id=row.entity_id,
-                   data=dict(row.data), author=row.author, at=_iso(row.created_at))
+                   data=dict(row.data), author=row.author, at=iso(row.created_at))
 
     def to_dict(self) -> dict[str, Any]:
         return {"seq": self.seq, "kind": self.kind, "id": self.id, "data": self.data,
@@ -317,16 +294,16 @@ class AnnotationRepository:
         """
         out: list[Mark] = []
         with self._write(dataset_id) as s:
-            now = _now()
+            now = utc_now()
             for i, m in enumerate(marks):
                 given = provenance[i] if provenance is not None else {}
-                created = _parse_time(given.get("created_at")) or now
+                created = parse_time(given.get("created_at")) or now
                 row = AnnotationRow(
                     id=_new_id(), dataset_id=dataset_id, kind=m.kind, coordinates=m.coordinates,
                     title=m.title, note=m.note, category=m.category, properties=m.properties,
                     author=_author(given.get("author") or author), share_id=share_id,
                     created_at=created,
-                    updated_at=_parse_time(given.get("updated_at")) or created, version=1,
+                    updated_at=parse_time(given.get("updated_at")) or created, version=1,
                 )
                 s.add(row)
                 mark = Mark.from_row(row)
@@ -367,8 +344,8 @@ class AnnotationRepository:
             if row is None or row.version != version:
                 raise self._current_or_missing(s, dataset_id, mark_id, version, "the edit was")
             check_geometry(values.get("kind", row.kind), values.get("coordinates", row.coordinates))
-            now = _now()
-            hit = _rowcount(s.execute(
+            now = utc_now()
+            hit = rowcount(s.execute(
                 update(AnnotationRow)
                 .where(AnnotationRow.id == mark_id, AnnotationRow.version == version)
                 .values(**values, version=version + 1, updated_at=now)
@@ -385,7 +362,7 @@ class AnnotationRepository:
     def delete_mark(self, dataset_id: str, mark_id: str, version: int, *, author: str) -> None:
         """Delete ``version`` of the mark and its replies; Conflict/NotFound as :meth:`update_mark`."""
         with self._write(dataset_id) as s:
-            hit = _rowcount(s.execute(
+            hit = rowcount(s.execute(
                 delete(AnnotationRow)
                 .where(AnnotationRow.id == mark_id, AnnotationRow.dataset_id == dataset_id,
                        AnnotationRow.version == version)
@@ -393,7 +370,7 @@ class AnnotationRepository:
             ))
             if not hit:
                 raise self._current_or_missing(s, dataset_id, mark_id, version, "the deletion was")
-            self._log(s, dataset_id, MARK_DELETED, mark_id, {"id": mark_id}, author, _now())
+            self._log(s, dataset_id, MARK_DELETED, mark_id, {"id": mark_id}, author, utc_now())
 
     # -- replies -------------------------------------------------------------------
 
@@ -411,7 +388,7 @@ class AnnotationRepository:
         with self._write(dataset_id) as s:
             if self._mark_row(s, dataset_id, mark_id) is None:
                 raise NotFound(f"no mark {mark_id!r}")
-            now = _now()
+            now = utc_now()
             row = ReplyRow(id=_new_id(), annotation_id=mark_id, dataset_id=dataset_id,
                            author=_author(author), share_id=share_id, text=text, created_at=now)
             s.add(row)
@@ -421,7 +398,7 @@ class AnnotationRepository:
 
     def delete_reply(self, dataset_id: str, mark_id: str, reply_id: str, *, author: str) -> None:
         with self._write(dataset_id) as s:
-            hit = _rowcount(s.execute(
+            hit = rowcount(s.execute(
                 delete(ReplyRow)
                 .where(ReplyRow.id == reply_id, ReplyRow.annotation_id == mark_id,
                        ReplyRow.dataset_id == dataset_id)
@@ -430,7 +407,7 @@ class AnnotationRepository:
             if not hit:
                 raise NotFound(f"no reply {reply_id!r} on mark {mark_id!r}")
             self._log(s, dataset_id, REPLY_DELETED, reply_id,
-                      {"id": reply_id, "annotation_id": mark_id}, author, _now())
+                      {"id": reply_id, "annotation_id": mark_id}, author, utc_now())
 
     # -- saved views ---------------------------------------------------------------
 
@@ -459,7 +436,7 @@ class AnnotationRepository:
     def create_view(self, dataset_id: str, *, name: str, state: str, marks: list[str] | None,
                     author: str) -> SavedView:
         with self._write(dataset_id) as s:
-            now = _now()
+            now = utc_now()
             row = SavedViewRow(id=_new_id(), dataset_id=dataset_id, name=name, state=state,
                                marks=marks, author=_author(author), created_at=now,
                                updated_at=now, version=1)
@@ -482,8 +459,8 @@ class AnnotationRepository:
         """Apply ``changes`` (``name``, ``state``, ``marks``) to ``version``; Conflict if stale."""
         values = {k: v for k, v in changes.items() if k in ("name", "state", "marks")}
         with self._write(dataset_id) as s:
-            now = _now()
-            hit = _rowcount(s.execute(
+            now = utc_now()
+            hit = rowcount(s.execute(
                 update(SavedViewRow)
                 .where(SavedViewRow.id == view_id, SavedViewRow.dataset_id == dataset_id,
                        SavedViewRow.version == version)
@@ -505,11 +482,11 @@ class AnnotationRepository:
             cond = [SavedViewRow.id == view_id, SavedViewRow.dataset_id == dataset_id]
             if version is not None:
                 cond.append(SavedViewRow.version == version)
-            hit = _rowcount(s.execute(
+            hit = rowcount(s.execute(
                 delete(SavedViewRow).where(*cond).execution_options(synchronize_session=False)))
             if not hit:
                 raise self._view_conflict(s, dataset_id, view_id, version or 0)
-            self._log(s, dataset_id, VIEW_DELETED, view_id, {"id": view_id}, author, _now())
+            self._log(s, dataset_id, VIEW_DELETED, view_id, {"id": view_id}, author, utc_now())
 
     # -- the change log ------------------------------------------------------------
 

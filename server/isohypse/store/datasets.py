@@ -9,34 +9,18 @@ lost its job (dataset deleted, job re-run after a restart) cannot write.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from datetime import UTC, datetime
-from typing import Any, cast
+from typing import Any
 
-from sqlalchemy import CursorResult, Engine, delete, select, update
+from sqlalchemy import Engine, delete, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from ..errors import NotFound
 from .models import DatasetRow, ServiceStateRow
+from .rows import iso_or_none, rowcount, utc_now
 
 QUEUED, BUILDING, READY, FAILED = "queued", "building", "ready", "failed"
 STATUSES = (QUEUED, BUILDING, READY, FAILED)
 TERMINAL = (READY, FAILED)
-
-
-def _now() -> datetime:
-    return datetime.now(UTC)
-
-
-def _rowcount(result: Any) -> int:
-    return int(cast(CursorResult[Any], result).rowcount)
-
-
-def _iso(value: datetime | None) -> str | None:
-    if value is None:
-        return None
-    if value.tzinfo is None:  # SQLite hands back naive datetimes; they were UTC
-        value = value.replace(tzinfo=UTC)
-    return value.isoformat()
 
 
 @dataclass(frozen=True)
@@ -77,10 +61,10 @@ class Dataset:
             origin=row.origin,
             visibility=row.visibility or "private",
             attempt=int(row.attempt),
-            created_at=_iso(row.created_at),
-            updated_at=_iso(row.updated_at),
-            started_at=_iso(row.started_at),
-            finished_at=_iso(row.finished_at),
+            created_at=iso_or_none(row.created_at),
+            updated_at=iso_or_none(row.updated_at),
+            started_at=iso_or_none(row.started_at),
+            finished_at=iso_or_none(row.finished_at),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -128,7 +112,7 @@ class DatasetRepository:
         origin: str = "upload",
         visibility: str = "private",
     ) -> Dataset:
-        now = _now()
+        now = utc_now()
         row = DatasetRow(
             id=dataset_id,
             name=name,
@@ -167,8 +151,8 @@ class DatasetRepository:
                     ).first()
                     if candidate is None:
                         return None
-                    now = _now()
-                    hit = _rowcount(s.execute(
+                    now = utc_now()
+                    hit = rowcount(s.execute(
                         update(DatasetRow)
                         .where(DatasetRow.id == candidate, DatasetRow.status == QUEUED)
                         .values(
@@ -187,9 +171,9 @@ class DatasetRepository:
         return None
 
     def _update_current(self, dataset_id: str, attempt: int, values: dict[str, Any]) -> bool:
-        values["updated_at"] = _now()
+        values["updated_at"] = utc_now()
         with self._session() as s, s.begin():
-            hit = _rowcount(s.execute(
+            hit = rowcount(s.execute(
                 update(DatasetRow)
                 .where(
                     DatasetRow.id == dataset_id,
@@ -208,12 +192,12 @@ class DatasetRepository:
     def mark_ready(self, dataset_id: str, attempt: int, summary: dict[str, Any]) -> bool:
         return self._update_current(dataset_id, attempt, {
             "status": READY, "progress": 1.0, "stage": "done", "summary": summary,
-            "error": None, "finished_at": _now(),
+            "error": None, "finished_at": utc_now(),
         })
 
     def mark_failed(self, dataset_id: str, attempt: int, error: str) -> bool:
         return self._update_current(dataset_id, attempt, {
-            "status": FAILED, "stage": "failed", "error": error[:2000], "finished_at": _now(),
+            "status": FAILED, "stage": "failed", "error": error[:2000], "finished_at": utc_now(),
         })
 
     def requeue(self, dataset_id: str, attempt: int, *, count_attempt: bool) -> bool:
@@ -234,7 +218,7 @@ class DatasetRepository:
         failed: list[str] = []
         with self._session() as s, s.begin():
             rows = s.scalars(select(DatasetRow).where(DatasetRow.status == BUILDING)).all()
-            now = _now()
+            now = utc_now()
             for row in rows:
                 if row.attempt < max_attempts:
                     row.status, row.progress, row.stage = QUEUED, 0.0, "queued again after restart"
@@ -251,7 +235,7 @@ class DatasetRepository:
 
     def delete(self, dataset_id: str) -> bool:
         with self._session() as s, s.begin():
-            return bool(_rowcount(s.execute(delete(DatasetRow).where(DatasetRow.id == dataset_id))))
+            return bool(rowcount(s.execute(delete(DatasetRow).where(DatasetRow.id == dataset_id))))
 
     # -- service facts -------------------------------------------------------
 

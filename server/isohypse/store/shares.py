@@ -23,6 +23,7 @@ from sqlalchemy.orm import sessionmaker
 
 from ..errors import InvalidParameter, NotFound
 from .models import ServiceStateRow, ShareRow
+from .rows import aware, iso_or_none
 
 ROLES = ("view", "edit", "owner")
 KEY_PREFIX = "ihk_"
@@ -40,17 +41,6 @@ def key_hash(key: str) -> str:
     return hashlib.sha256(key.encode("utf-8")).hexdigest()
 
 
-def _aware(value: datetime | None) -> datetime | None:
-    if value is not None and value.tzinfo is None:  # SQLite returns naive UTC
-        value = value.replace(tzinfo=UTC)
-    return value
-
-
-def _iso(value: datetime | None) -> str | None:
-    value = _aware(value)
-    return value.isoformat() if value is not None else None
-
-
 @dataclass(frozen=True)
 class Share:
     """A key's record, without the key."""
@@ -66,11 +56,11 @@ class Share:
 
     @classmethod
     def from_row(cls, row: ShareRow, now: datetime) -> Share:
-        expires = _aware(row.expires_at)
+        expires = aware(row.expires_at) if row.expires_at is not None else None
         active = row.revoked_at is None and (expires is None or expires > now)
         return cls(id=row.id, dataset_id=row.dataset_id, role=row.role, label=row.label,
-                   created_at=_iso(row.created_at), expires_at=_iso(row.expires_at),
-                   revoked_at=_iso(row.revoked_at), active=active)
+                   created_at=iso_or_none(row.created_at), expires_at=iso_or_none(row.expires_at),
+                   revoked_at=iso_or_none(row.revoked_at), active=active)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
