@@ -87,7 +87,9 @@ async def read_model(request: Request, model: type[M]) -> M:
     return parse_body(model, await read_body(request, MAX_BODY_BYTES))
 
 
-def _json(body: Any, status: int = 200, headers: dict[str, str] | None = None) -> JSONResponse:
+def no_store_json(body: Any, status: int = 200,
+                  headers: dict[str, str] | None = None) -> JSONResponse:
+    """A JSON answer that no cache keeps (marks change under the same URL)."""
     return JSONResponse(body, status_code=status, headers={**_NO_STORE, **(headers or {})})
 
 
@@ -98,7 +100,7 @@ _MARK = "/api/datasets/{dataset_id}/annotations"
 async def list_marks(dataset_id: str, services: ServicesDep) -> JSONResponse:
     """``{"annotations": [Mark...], "seq": n}``: stream changes from ``?since=n`` to stay current."""
     seq, marks = await asyncio.to_thread(services.stores.annotations.snapshot, dataset_id)
-    return _json({"annotations": [m.to_dict() for m in marks], "seq": seq})
+    return no_store_json({"annotations": [m.to_dict() for m in marks], "seq": seq})
 
 
 @router.post(_MARK, status_code=201,
@@ -109,14 +111,14 @@ async def create_mark(dataset_id: str, request: Request, services: ServicesDep,
     body = await read_model(request, MarkIn)
     mark = await asyncio.to_thread(services.stores.annotations.create_mark, dataset_id, body,
                                    author=principal.user, share_id=principal.share_id)
-    return _json(mark.to_dict(), 201, {"Location": f"{_MARK.format(dataset_id=dataset_id)}/{mark.id}"})
+    return no_store_json(mark.to_dict(), 201, {"Location": f"{_MARK.format(dataset_id=dataset_id)}/{mark.id}"})
 
 
 @router.get(_MARK + "/{mark_id}", openapi_extra=requires("view"))
 async def get_mark(dataset_id: str, mark_id: str, services: ServicesDep) -> JSONResponse:
     check_entity(mark_id, "mark")
     mark = await asyncio.to_thread(services.stores.annotations.require_mark, dataset_id, mark_id)
-    return _json(mark.to_dict())
+    return no_store_json(mark.to_dict())
 
 
 @router.patch(_MARK + "/{mark_id}",
@@ -129,7 +131,7 @@ async def update_mark(dataset_id: str, mark_id: str, request: Request, services:
     body = await read_model(request, MarkPatch)
     mark = await asyncio.to_thread(services.stores.annotations.update_mark, dataset_id, mark_id,
                                    body.version, body.changes(), author=principal.user)
-    return _json(mark.to_dict())
+    return no_store_json(mark.to_dict())
 
 
 @router.delete(_MARK + "/{mark_id}", status_code=204, openapi_extra=requires("edit"),
@@ -150,7 +152,7 @@ async def list_replies(dataset_id: str, mark_id: str, services: ServicesDep) -> 
     """``{"replies": [Reply...]}``, oldest first."""
     check_entity(mark_id, "mark")
     replies = await asyncio.to_thread(services.stores.annotations.list_replies, dataset_id, mark_id)
-    return _json({"replies": [r.to_dict() for r in replies]})
+    return no_store_json({"replies": [r.to_dict() for r in replies]})
 
 
 @router.post(_MARK + "/{mark_id}/replies", status_code=201,
@@ -161,7 +163,7 @@ async def add_reply(dataset_id: str, mark_id: str, request: Request, services: S
     body = await read_model(request, ReplyIn)
     reply = await asyncio.to_thread(services.stores.annotations.add_reply, dataset_id, mark_id,
                                     body.text, author=principal.user, share_id=principal.share_id)
-    return _json(reply.to_dict(), 201)
+    return no_store_json(reply.to_dict(), 201)
 
 
 @router.delete(_MARK + "/{mark_id}/replies/{reply_id}", status_code=204,
@@ -206,4 +208,4 @@ async def import_geojson(dataset_id: str, request: Request, services: ServicesDe
     doc = await asyncio.to_thread(decode_geojson, raw)
     result = await asyncio.to_thread(import_dataset, services.stores, dataset_id, doc,
                                      author=principal.user, share_id=principal.share_id)
-    return _json(result, 201)
+    return no_store_json(result, 201)

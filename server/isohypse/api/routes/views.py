@@ -10,19 +10,18 @@ from fastapi.responses import JSONResponse
 from ...annotations.models import ViewIn, ViewPatch, body_schema
 from ..access import PrincipalDep, requires
 from ..deps import ServicesDep
-from .annotations import check_entity, read_model, version_param
+from .annotations import check_entity, no_store_json, read_model, version_param
 
 router = APIRouter(tags=["annotations"])
 
 _VIEWS = "/api/datasets/{dataset_id}/views"
-_NO_STORE = {"Cache-Control": "no-store"}
 
 
 @router.get(_VIEWS, openapi_extra=requires("view"))
 async def list_views(dataset_id: str, services: ServicesDep) -> JSONResponse:
     """``{"views": [View...]}``, oldest first."""
     views = await asyncio.to_thread(services.stores.annotations.list_views, dataset_id)
-    return JSONResponse({"views": [v.to_dict() for v in views]}, headers=_NO_STORE)
+    return no_store_json({"views": [v.to_dict() for v in views]})
 
 
 @router.post(_VIEWS, status_code=201, openapi_extra={**requires("edit"), **body_schema(ViewIn)})
@@ -33,15 +32,15 @@ async def create_view(dataset_id: str, request: Request, services: ServicesDep,
     view = await asyncio.to_thread(services.stores.annotations.create_view, dataset_id,
                                    name=body.name, state=body.state, marks=body.marks,
                                    author=principal.user)
-    return JSONResponse(view.to_dict(), status_code=201,
-                        headers={**_NO_STORE, "Location": f"{_VIEWS.format(dataset_id=dataset_id)}/{view.id}"})
+    return no_store_json(view.to_dict(), 201,
+                         {"Location": f"{_VIEWS.format(dataset_id=dataset_id)}/{view.id}"})
 
 
 @router.get(_VIEWS + "/{view_id}", openapi_extra=requires("view"))
 async def get_view(dataset_id: str, view_id: str, services: ServicesDep) -> JSONResponse:
     check_entity(view_id, "saved view")
     view = await asyncio.to_thread(services.stores.annotations.require_view, dataset_id, view_id)
-    return JSONResponse(view.to_dict(), headers=_NO_STORE)
+    return no_store_json(view.to_dict())
 
 
 @router.patch(_VIEWS + "/{view_id}", openapi_extra={**requires("edit"), **body_schema(ViewPatch)},
@@ -53,7 +52,7 @@ async def update_view(dataset_id: str, view_id: str, request: Request, services:
     body = await read_model(request, ViewPatch)
     view = await asyncio.to_thread(services.stores.annotations.update_view, dataset_id, view_id,
                                    body.version, body.changes(), author=principal.user)
-    return JSONResponse(view.to_dict(), headers=_NO_STORE)
+    return no_store_json(view.to_dict())
 
 
 @router.delete(_VIEWS + "/{view_id}", status_code=204, openapi_extra=requires("edit"),
