@@ -34,6 +34,15 @@ def make_web_dir(root: Path) -> Path:
     return web
 
 
+def write_asc(path: Path, z: Any, x0: float, y0: float, cell: float) -> Path:
+    """Heights ``z`` (rows, cols) as an ESRI ASCII grid at lower-left corner (x0, y0)."""
+    rows = "\n".join(" ".join(f"{v:.3f}" for v in row) for row in z)
+    n_rows, n_cols = len(z), len(z[0])
+    path.write_text(f"ncols {n_cols}\nnrows {n_rows}\nxllcorner {x0}\nyllcorner {y0}\n"
+                    f"cellsize {cell}\nNODATA_value -9999\n{rows}\n")
+    return path
+
+
 def test_settings(tmp: Path, **kw: Any) -> Settings:
     """Settings of a test app; ``public`` unless the test is about keys (``public=False``)."""
     kw.setdefault("demo", False)

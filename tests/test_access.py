@@ -22,7 +22,7 @@ from fastapi.routing import APIRoute, iter_route_contexts
 from conftest import free_port
 from isohypse.api import create_app
 from isohypse.api.access import ACCESS_KEY, LEVELS, RANK
-from service_support import ServerProcess, test_settings
+from service_support import ServerProcess, make_web_dir, test_settings, write_asc
 
 ADMIN = "operator-token-for-tests-0123456789"
 #: Routes FastAPI adds itself (the API description), public by design.
@@ -34,18 +34,13 @@ def write_grid(path: Path, n: int = 24) -> Path:
     """A small ESRI ASCII grid: a hill, heights -5..20 m."""
     y, x = np.mgrid[0:n, 0:n] / (n - 1)
     z = 25 * np.exp(-((x - 0.5) ** 2 + (y - 0.5) ** 2) * 6) - 5
-    rows = "\n".join(" ".join(f"{v:.3f}" for v in row) for row in z)
-    path.write_text(f"ncols {n}\nnrows {n}\nxllcorner 1000\nyllcorner 2000\ncellsize 10\n{rows}\n")
-    return path
+    return write_asc(path, z, 1000, 2000, 10)
 
 
 @pytest.fixture(scope="module")
 def private_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     root = tmp_path_factory.mktemp("access")
-    web = root / "web"
-    (web / "assets").mkdir(parents=True)
-    (web / "index.html").write_text("<!doctype html><title>start</title>")
-    (web / "view.html").write_text("<!doctype html><title>viewer</title>")
+    web = make_web_dir(root)
     s = ServerProcess(root / "data", free_port(), private=True,
                       extra=["--no-demo", "--admin-token", ADMIN],
                       env={"ISOHYPSE_WEB_DIR": str(web)})

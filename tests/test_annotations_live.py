@@ -26,7 +26,7 @@ from isohypse.annotations.models import MarkIn
 from isohypse.store.annotations import AnnotationRepository
 from isohypse.store.datasets import DatasetRepository
 from isohypse.store.db import make_engine, migrate
-from service_support import ServerProcess
+from service_support import ServerProcess, make_web_dir
 
 
 class Stream:
@@ -83,10 +83,7 @@ class Stream:
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     root = tmp_path_factory.mktemp("live")
-    web = root / "web"
-    (web / "assets").mkdir(parents=True)
-    (web / "index.html").write_text("<!doctype html><title>start</title>")
-    (web / "view.html").write_text("<!doctype html><title>viewer</title>")
+    web = make_web_dir(root)
     s = ServerProcess(root / "data", free_port(), extra=["--no-demo"],
                       env={"ISOHYPSE_WEB_DIR": str(web)})
     try:

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from service_support import write_asc
+
 XSS = '<img src=x onerror="window.__xss=1">'
 
 
@@ -14,9 +16,7 @@ def small_grid(path: Path, n: int = 40) -> Path:
     """An ESRI ASCII grid of n x n cells: a hill and a hollow (a second to build)."""
     x, y = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
     z = 30 * np.exp(-((x - 0.3) ** 2 + y**2) * 4) - 20 * np.exp(-((x + 0.4) ** 2 + (y - 0.3) ** 2) * 6)
-    head = f"ncols {n}\nnrows {n}\nxllcorner 500000\nyllcorner 4000000\ncellsize 25\nNODATA_value -9999\n"
-    path.write_text(head + "\n".join(" ".join(f"{v:.3f}" for v in row) for row in z) + "\n")
-    return path
+    return write_asc(path, z, 500000, 4000000, 25)
 
 
 class Page:

@@ -34,7 +34,7 @@ import numpy as np
 import pytest
 
 from conftest import free_port
-from service_support import ServerProcess
+from service_support import ServerProcess, write_asc
 
 from .conftest import OUTPUT
 
@@ -52,10 +52,7 @@ def _grid(path: Path) -> Path:
     """A 24 x 24 ESRI ASCII grid with a bump (a few hundred triangles)."""
     yy, xx = np.mgrid[0:N, 0:N]
     z = 20.0 * np.exp(-(((xx - N / 2) ** 2 + (yy - N / 2) ** 2) / 40.0)) - 5.0
-    rows = "\n".join(" ".join(f"{v:.3f}" for v in row) for row in z)
-    path.write_text(f"ncols {N}\nnrows {N}\nxllcorner {X0}\nyllcorner {Y0}\ncellsize {CELL}\n"
-                    f"NODATA_value -9999\n{rows}\n")
-    return path
+    return write_asc(path, z, X0, Y0, CELL)
 
 
 class Service:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from .conftest import OUTPUT, REPO, save_png, terrain_surface
+from .marks_support import frames, pick
 
 pytestmark = pytest.mark.browser
 
@@ -35,19 +36,6 @@ def marks_terrain(tileset) -> str:
                    options=TilingOptions(tile_triangles=2048))
 
 
-def frames(viewer, n: int = 3) -> None:
-    """Let the overlay draw (its own animation frames), and draping finish."""
-    viewer.js("""(n) => new Promise((resolve) => {
-        let k = 0;
-        const step = () => (++k >= n && !window.isohypse.marksLayer.stats().pending) ? resolve() : requestAnimationFrame(step);
-        requestAnimationFrame(step);
-    })""", n)
-
-
-def pick(viewer, x: float, y: float) -> list[float]:
-    r = viewer.js("([x, y]) => window.isohypse.pick(x, y)", [x, y])
-    assert r is not None, f"nothing picked at {x}, {y}"
-    return [r["x"], r["y"], r["z"]]
 
 
 def project(viewer, p) -> list[float] | None:

@@ -37,6 +37,7 @@ import numpy as np
 import pytest
 
 from .conftest import OUTPUT, save_png, terrain_surface
+from .marks_support import frames, pick
 
 pytestmark = pytest.mark.browser
 
@@ -69,19 +70,6 @@ def _oblique(viewer) -> None:
 CASES = {"map": None, "oblique_3d": _oblique}
 
 
-def frames(viewer, n: int = 4) -> None:
-    """Let the overlay draw in its own animation frames, draping finished."""
-    viewer.js("""(n) => new Promise((resolve) => {
-        let k = 0;
-        const step = () => (++k >= n && !window.isohypse.marksLayer.stats().pending) ? resolve() : requestAnimationFrame(step);
-        requestAnimationFrame(step);
-    })""", n)
-
-
-def pick(viewer, x: float, y: float) -> list[float]:
-    r = viewer.js("([x, y]) => window.isohypse.pick(x, y)", [x, y])
-    assert r is not None, f"nothing picked at {x}, {y}"
-    return [r["x"], r["y"], r["z"]]
 
 
 def marks_of(viewer, case: str) -> list[dict[str, Any]]:

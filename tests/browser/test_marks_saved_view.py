@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from conftest import free_port
-from service_support import ServerProcess
+from service_support import ServerProcess, write_asc
 
 from .conftest import OUTPUT, VIEWPORT, save_png
 from .test_marks_parity import (
@@ -58,10 +58,7 @@ def _grid(path: Path) -> Path:
     """A 64 x 64 ESRI ASCII grid: a hill over a rippled plain."""
     yy, xx = np.mgrid[0:N, 0:N]
     z = 120.0 * np.exp(-(((xx - 28) ** 2 + (yy - 34) ** 2) / 120.0)) + 4 * np.sin(xx / 5.0) * np.cos(yy / 7.0) - 10
-    rows = "\n".join(" ".join(f"{v:.3f}" for v in row) for row in z)
-    path.write_text(f"ncols {N}\nnrows {N}\nxllcorner {X0}\nyllcorner {Y0}\ncellsize {CELL}\n"
-                    f"NODATA_value -9999\n{rows}\n")
-    return path
+    return write_asc(path, z, X0, Y0, CELL)
 
 
 @pytest.fixture(scope="module")
