@@ -17,7 +17,6 @@ from fastapi import APIRouter
 from fastapi.responses import StreamingResponse
 
 from ...store.datasets import TERMINAL
-from ...store.files import check_id
 from ..access import requires
 from ..deps import Services, ServicesDep
 from ..models import DatasetOut
@@ -65,7 +64,6 @@ async def _stream(services: Services, dataset_id: str) -> AsyncIterator[str]:
     openapi_extra=requires("view"),
 )
 async def dataset_events(dataset_id: str, services: ServicesDep) -> StreamingResponse:
-    check_id(dataset_id)
     await asyncio.to_thread(services.stores.datasets.require, dataset_id)
     return StreamingResponse(
         _stream(services, dataset_id),

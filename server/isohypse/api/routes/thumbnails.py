@@ -20,7 +20,6 @@ from fastapi import APIRouter, Query, Request, Response
 from ...errors import Conflict, NotFound
 from ...render.cache import PngCache
 from ...render.views import resolve_view
-from ...store.files import check_id
 from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
 
@@ -66,7 +65,6 @@ async def thumbnail(
     h: int = Query(240, description="height in pixels, 1..4096"),
     view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...) or a saved view id"),
 ) -> Response:
-    check_id(dataset_id)
     ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
     if ds.status != "ready":
         raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
