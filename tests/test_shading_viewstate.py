@@ -11,7 +11,9 @@ from typing import Any
 import pytest
 
 from isohypse.errors import InvalidParameter
-from isohypse.shading.params import default_params, default_view
+from isohypse.shading.lut import LUT_PRESETS
+from isohypse.shading.params import default_params, default_view, merge_params
+from isohypse.shading.schema import ParamError, validate_params
 from isohypse.shading.viewstate import (
     ViewStateError,
     decode_view_state,
@@ -103,3 +105,15 @@ def test_rounding_is_half_up_in_float64() -> None:
     assert round_to(1.0005, 3) == 1.001
     assert round_to(0.285, 2) == 0.28
     assert round_to(781234.56789, 3) == 781234.568
+
+
+@pytest.mark.parametrize("case", VECTORS["validate"], ids=lambda c: c["name"])
+def test_validate_params_gives_the_same_reasons(case: dict[str, Any]) -> None:
+    params = merge_params(DEFAULTS["params"], case["patch"])
+    registries = {"lutPresets": list(LUT_PRESETS)}
+    if case["reason"] is None:
+        validate_params(params, registries)
+    else:
+        with pytest.raises(ParamError) as info:
+            validate_params(params, registries)
+        assert str(info.value) == case["reason"]

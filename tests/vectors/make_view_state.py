@@ -11,7 +11,9 @@ import copy
 import json
 from pathlib import Path
 
-from isohypse.shading.params import default_params, default_view
+from isohypse.shading.lut import LUT_PRESETS
+from isohypse.shading.params import default_params, default_view, merge_params
+from isohypse.shading.schema import ParamError, validate_params
 from isohypse.shading.viewstate import ViewStateError, decode_view_state, encode_view_state
 
 meta = {
@@ -54,6 +56,11 @@ p2["fading"] = {"mode": "paper", "v0": 1e-7, "k": 0}
 p2["mapping"] = {"kind": "histogram", "power": 2.5, "scale": 1e21}
 v2 = {"projection": "map", "target": [-0.0004, 1e-9, 123456789.1234], "distance": 0.5, "heading": -90, "tilt": 0}
 cases.append(case("escaping, tiny and huge numbers, negative heading", v2, p2))
+p3 = copy.deepcopy(dp)
+p3["mapping"]["kind"] = "absolute"
+p3["fading"]["mode"] = "map"
+p3["baseInterval"] = "visible"
+cases.append(case("absolute tints, map line weights, visible base interval", dv, p3))
 v3 = dict(v2, heading=359.999, projection="3d", tilt=90)
 cases.append(case("heading wraps to 0, tilt 90", v3, dp))
 
@@ -78,6 +85,7 @@ invalid_inputs = [
     ("v1;q:1.5", "opacity over 1"), ("v1;n:1,8,4", "min over max"), ("v1;v:p,0,1", "V0 zero"),
     ("v1;f:%ZZ", "bad escape"), ("v1;f:%FF", "not UTF-8"), ("v1;f:a b", "space in name"), ("v1;;p:m", "empty entry"),
     ("v1;p", "no colon"), ("v1;:m", "empty key"), ("v1;x:0", "exaggeration 0"), ("v1;a:0,100,0.5", "light elevation over 90"),
+    ("v1;x:2000", "exaggeration over 1000"), ("v1;b:w", "unknown base word"), ("v1;1:1,v,a,ff0000,a", "visible tier interval"),
     ("v1;t:NaN,0,0", "NaN"), ("v1;s:Infinity", "Infinity"), ("v1;toString:1", "prototype key"), ("v1;" + "s:1;" * 1000, "too long"),
 ]
 invalid = []
@@ -88,8 +96,32 @@ for text, name in invalid_inputs:
         invalid.append({"name": name, "input": text, "reason": str(e)})
     else:
         raise SystemExit(f"accepted: {text}")
+# setParams and the panel accept exactly what a link can carry: the same reasons in both languages.
+validate_patches = [
+    ("exaggeration over the link's range", {"exaggeration": 2000}),
+    ("power 0", {"mapping": {"power": 0}}),
+    ("unknown mapping", {"mapping": {"kind": "cubic"}}),
+    ("max under min", {"density": {"minPx": 9}}),
+    ("tier interval 0", {"tiers": [None, {"interval": 0}]}),
+    ("colour name", {"tiers": [None, None, {"color": "red"}]}),
+    ("unknown preset", {"lut": {"preset": "nosuch"}}),
+    ("opacity over 1", {"opacity": 1.5}),
+    ("twenty colours needed", {"lut": {"colors": ["#000000"]}}),
+    ("a string for a number", {"seaLevel": "2"}),
+]
+validate = []
+for name, patch in validate_patches:
+    try:
+        validate_params(merge_params(dp, patch), {"lutPresets": list(LUT_PRESETS)})
+    except ParamError as e:
+        validate.append({"name": name, "patch": patch, "reason": str(e)})
+    else:
+        raise SystemExit(f"accepted: {patch}")
+for name, patch in [("visible base interval", {"baseInterval": "visible"}), ("custom LUT", {"lut": {"colors": ["#0a0b0c"] * 20}})]:
+    validate_params(merge_params(dp, patch), {"lutPresets": list(LUT_PRESETS)})
+    validate.append({"name": name, "patch": patch, "reason": None})
 out = {
     "comment": "View-state v1 vectors (docs/view-state.md), shared by web/test/viewState.test.ts and tests/test_shading_viewstate.py. defaults = defaultView/defaultParams(meta); roundtrip: encode(view, params) == encoded and decode(encoded) gives decodedView and params; decode: decode(input) == {view, params}; invalid: decoding raises with exactly this reason.",
-    "meta": meta, "defaults": defaults, "roundtrip": cases, "decode": decodes, "invalid": invalid,
+    "meta": meta, "defaults": defaults, "roundtrip": cases, "decode": decodes, "invalid": invalid, "validate": validate,
 }
 Path(__file__).with_name("view_state.json").write_text(json.dumps(out, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")

@@ -2,15 +2,20 @@
 
 Twin of ``web/src/core/params.ts``: the same structure as plain dicts with
 the same keys (camelCase, as in the JSON the viewer exchanges), the same
-defaults for the same metadata. ``meta`` is ``asset.extras.isohypse`` of the
-tileset (contract 3).
+defaults for the same metadata. Defaults, ranges and codes live in
+``shaders/params.json`` (``schema.py``); those that depend on the dataset are
+computed here from ``meta``, ``asset.extras.isohypse`` of the tileset
+(contract 3).
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from typing import Any
+
+from .schema import schema_defaults
 
 Params = dict[str, Any]
 View = dict[str, Any]
@@ -71,14 +76,6 @@ def default_exaggeration(meta: Meta) -> float:
     return float(min(100.0, max(1.0, e)))
 
 
-def default_tiers() -> list[dict[str, Any]]:
-    """Five tiers, every value derived (``None``) from base interval and extent."""
-    return [
-        {"enabled": True, "interval": None, "offset": None, "color": row["color"], "halfThickness": None}
-        for row in TIER_TABLE
-    ]
-
-
 def default_mapping_kind(meta: Meta) -> str:
     """``linear``, or ``histogram`` for a surface wholly on one side of sea level (``defaultMappingKind``)."""
     lo, hi = elevation_range(meta)
@@ -89,42 +86,43 @@ def default_mapping_kind(meta: Meta) -> str:
     return "histogram" if one_sided and hist and len(hist.get("counts") or []) > 0 else "linear"
 
 
+def _target(meta: Meta, _tier: int | None = None) -> list[float]:
+    lo, hi = meta["bounds"]
+    return [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2]
+
+
+def _distance(meta: Meta, _tier: int | None = None) -> float:
+    # The whole surface with a 10 % margin in a square viewport.
+    lo, hi = meta["bounds"]
+    size = max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
+    return float((1.1 * size) / (2 * math.tan((FOV_DEG * math.pi) / 360)))
+
+
+def _sea_level(meta: Meta, _tier: int | None = None) -> float:
+    sea = meta.get("seaLevel")
+    return float(sea) if sea is not None else 0.0
+
+
+#: The defaults the schema derives from the dataset (``{"derive": name}`` in
+#: ``shaders/params.json``); the same names as ``DERIVATIONS`` in params.ts.
+DERIVATIONS: dict[str, Callable[[Meta, int | None], Any]] = {
+    "seaLevel": _sea_level,
+    "exaggeration": lambda meta, _tier: default_exaggeration(meta),
+    "mappingKind": lambda meta, _tier: default_mapping_kind(meta),
+    "tierColor": lambda _meta, tier: TIER_TABLE[tier or 0]["color"],
+    "target": _target,
+    "distance": _distance,
+}
+
+
 def default_params(meta: Meta) -> Params:
     """Default shading parameters for a dataset (same as ``defaultParams``)."""
-    sea = meta.get("seaLevel")
-    return {
-        "seaLevel": float(sea) if sea is not None else 0.0,
-        "exaggeration": default_exaggeration(meta),
-        "field": None,
-        "pivot": None,
-        "mapping": {"kind": default_mapping_kind(meta), "power": 1.0, "scale": 0.25},
-        "lut": {"preset": "classic", "stepped": True, "colors": None},
-        "baseInterval": None,
-        "contours": True,
-        "tiers": default_tiers(),
-        "smoothing": 0.25,
-        "gradientExponent": 0.5,
-        "fading": {"mode": "paper", "v0": 1.0, "k": 0.6},
-        "density": {"enabled": True, "minPx": 4.0, "maxPx": 8.0},
-        "water": {"shininess": 60.0, "specular": 0.5},
-        "land": {"shininess": 8.0, "specular": 0.04},
-        "light": {"azimuth": 315.0, "elevation": 45.0, "ambient": 0.35},
-        "opacity": 1.0,
-    }
+    return schema_defaults("params", meta, DERIVATIONS)
 
 
 def default_view(meta: Meta) -> View:
     """Map view, north up, the whole surface with a 10 % margin (square viewport)."""
-    lo, hi = meta["bounds"]
-    size = max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
-    half = (FOV_DEG * math.pi) / 360
-    return {
-        "projection": "map",
-        "target": [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2],
-        "distance": (1.1 * size) / (2 * math.tan(half)),
-        "heading": 0.0,
-        "tilt": 0.0,
-    }
+    return schema_defaults("view", meta, DERIVATIONS)
 
 
 def merge_params(base: Params, patch: dict[str, Any]) -> Params:

@@ -52,7 +52,7 @@ def _field(params: Params, meta: Meta) -> dict[str, Any] | None:
 def resolve_base_interval(params: Params, meta: Meta) -> float:
     """Manual base interval, else automatic from the selected value's range."""
     b = params.get("baseInterval")
-    if b is not None and b > 0:
+    if isinstance(b, (int, float)) and b > 0:
         return float(b)
     field = _field(params, meta)
     if field is not None:

@@ -15,6 +15,7 @@ from typing import Any
 from .includes import SHADERS_DIR
 from .lut import LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
 from .params import Meta, Params
+from .schema import direct_uniforms, uniform_code
 from .tiers import LOD_FADE_END, LOD_FADE_START, resolve_tiers
 
 UniformValues = dict[str, float | int | list[float]]
@@ -93,7 +94,8 @@ def frame_uniforms(
         "u_exaggeration": float(params["exaggeration"]),
         "u_valueSource": 1 if field_index(params, meta) >= 0 else 0,
         "u_viewport": [float(viewport[0]), float(viewport[1])],
-        "u_mapping": {"linear": 0, "atan": 1, "histogram": 2}[mapping.kind],
+        **direct_uniforms(params),
+        "u_mapping": uniform_code("mapping.kind", mapping.kind),
         "u_mappingPower": float(params["mapping"]["power"]),
         "u_mappingScale": [mapping.scales[0], mapping.scales[1]],
         "u_histCdf": mapping.samples if mapping.samples is not None else [0.0] * 64,
@@ -108,11 +110,7 @@ def frame_uniforms(
         "u_tierSpacing": [t["spacing"] for t in tiers],
         "u_tierHalfWidthK": [math.pow(t["halfThickness"], params["fading"]["k"]) for t in tiers],
         "u_tierColor": [c for t in tiers for c in t["color"]],
-        "u_smoothing": float(params["smoothing"]),
-        "u_gradientExponent": float(params["gradientExponent"]),
-        "u_fadingMode": 0 if params["fading"]["mode"] == "paper" else 1,
-        "u_fadeV0": float(params["fading"]["v0"]),
-        "u_fadeK": float(params["fading"]["k"]),
+        "u_fadingMode": uniform_code("fading.mode", params["fading"]["mode"]),
         "u_density": [
             1.0 if params["density"]["enabled"] else 0.0,
             float(params["density"]["minPx"]),
@@ -120,10 +118,8 @@ def frame_uniforms(
         ],
         "u_lodFade": [LOD_FADE_START, LOD_FADE_END],
         "u_lightDirection": _normalise(_mat3_mul(rot, light_vector(light["azimuth"], light["elevation"]))),
-        "u_ambient": float(light["ambient"]),
         "u_shininess": [float(params["water"]["shininess"]), float(params["land"]["shininess"])],
         "u_specular": [float(params["water"]["specular"]), float(params["land"]["specular"])],
-        "u_opacity": float(params["opacity"]),
     }
 
 

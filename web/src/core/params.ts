@@ -3,19 +3,23 @@
  * edits, the URL hash encodes (see `docs/view-state.md`) and the uniforms are
  * built from. Pure data and pure functions; no three.js.
  *
- * Defaults come from the dataset metadata (`asset.extras.isohypse` of the
- * tileset, contract 3), so that any dataset, from a 2 m-relief wetland to a
- * 4,000 m-relief ocean basin, opens with visible, readable lines.
+ * Defaults, ranges and codes live in `shaders/params.json` (read through
+ * `paramSchema.ts`); the defaults that depend on the dataset are computed
+ * here from its metadata (`asset.extras.isohypse` of the tileset, contract
+ * 3), so that any dataset, from a 2 m-relief wetland to a 4,000 m-relief
+ * ocean basin, opens with visible, readable lines.
  *
  * The Python twin is `server/isohypse/shading/params.py`; both must produce
  * the same defaults for the same metadata (tested on `tests/vectors/`).
  */
 
+import { type Derivations, schemaDefaults } from "./paramSchema";
+
 /** How a value is mapped to the LUT index `t` in [0, 1]. */
-export type MappingKind = "linear" | "atan" | "histogram";
+export type MappingKind = "linear" | "atan" | "histogram" | "absolute";
 
 /** How the on-screen size of a line is measured for visibility fading. */
-export type FadingMode = "paper" | "screen";
+export type FadingMode = "paper" | "screen" | "map";
 
 /** Camera projection: orthographic top-down map, or perspective orbit. */
 export type Projection = "map" | "3d";
@@ -93,8 +97,11 @@ export interface Params {
     /** 20 `#rrggbb` entries overriding the preset (LUT editor), or `null`. */
     colors: string[] | null;
   };
-  /** Base interval `B`; `null` = automatic `10^floor(log10(range))`. */
-  baseInterval: number | null;
+  /**
+   * Base interval `B`; `null` = automatic `10^floor(log10(range))` of the
+   * dataset's range; `"visible"` = automatic from the visible range.
+   */
+  baseInterval: number | null | "visible";
   /** Master switch of the contour lines (the cheap path when off). */
   contours: boolean;
   /** Tiers 1..5 (index 0..4); composed 5 -> 1 so coarse tiers draw on top. */
@@ -220,18 +227,6 @@ export function defaultExaggeration(meta: DatasetMeta): number {
   return Math.min(100, Math.max(1, e));
 }
 
-/** The default tiers: all derived (null) from the base interval and extent. */
-export function defaultTiers(): [Tier, Tier, Tier, Tier, Tier] {
-  const t = TIER_TABLE.map((row) => ({
-    enabled: true,
-    interval: null,
-    offset: null,
-    color: row.color,
-    halfThickness: null,
-  }));
-  return [t[0], t[1], t[2], t[3], t[4]];
-}
-
 /**
  * The default tint mapping: linear for a surface that crosses sea level;
  * histogram-equalised for one that lies wholly on one side (an inland DEM at
@@ -245,27 +240,30 @@ export function defaultMappingKind(meta: DatasetMeta): MappingKind {
   return oneSided && meta.histogram && meta.histogram.counts.length > 0 ? "histogram" : "linear";
 }
 
+/**
+ * The defaults the schema derives from the dataset (`{"derive": name}` in
+ * `shaders/params.json`); the Python twin has the same names.
+ */
+export const DERIVATIONS: Derivations<DatasetMeta> = {
+  seaLevel: (meta) => meta.seaLevel ?? 0,
+  exaggeration: defaultExaggeration,
+  mappingKind: defaultMappingKind,
+  tierColor: (_meta, tier) => TIER_TABLE[tier ?? 0].color,
+  target: (meta) => {
+    const [lo, hi] = meta.bounds;
+    return [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
+  },
+  // The whole surface with a 10 % margin in a square viewport.
+  distance: (meta) => {
+    const [lo, hi] = meta.bounds;
+    const size = Math.max(hi[0] - lo[0], hi[1] - lo[1], 1e-9);
+    return (1.1 * size) / (2 * Math.tan((FOV_DEG * Math.PI) / 360));
+  },
+};
+
 /** Default parameters for a dataset. */
 export function defaultParams(meta: DatasetMeta): Params {
-  return {
-    seaLevel: meta.seaLevel ?? 0,
-    exaggeration: defaultExaggeration(meta),
-    field: null,
-    pivot: null,
-    mapping: { kind: defaultMappingKind(meta), power: 1, scale: 0.25 },
-    lut: { preset: "classic", stepped: true, colors: null },
-    baseInterval: null,
-    contours: true,
-    tiers: defaultTiers(),
-    smoothing: 0.25,
-    gradientExponent: 0.5,
-    fading: { mode: "paper", v0: 1, k: 0.6 },
-    density: { enabled: true, minPx: 4, maxPx: 8 },
-    water: { shininess: 60, specular: 0.5 },
-    land: { shininess: 8, specular: 0.04 },
-    light: { azimuth: 315, elevation: 45, ambient: 0.35 },
-    opacity: 1,
-  };
+  return schemaDefaults("params", meta, DERIVATIONS) as unknown as Params;
 }
 
 /**
@@ -273,16 +271,7 @@ export function defaultParams(meta: DatasetMeta): Params {
  * with a 10 % margin (for a square viewport; wider ones show more).
  */
 export function defaultView(meta: DatasetMeta): View {
-  const [lo, hi] = meta.bounds;
-  const size = Math.max(hi[0] - lo[0], hi[1] - lo[1], 1e-9);
-  const half = (FOV_DEG * Math.PI) / 360;
-  return {
-    projection: "map",
-    target: [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2],
-    distance: (1.1 * size) / (2 * Math.tan(half)),
-    heading: 0,
-    tilt: 0,
-  };
+  return schemaDefaults("view", meta, DERIVATIONS) as unknown as View;
 }
 
 /** A deep copy (Params is plain JSON data). */

@@ -56,7 +56,7 @@ export function autoBaseInterval(min: number, max: number): number {
 
 /** The base interval in use: manual, else from the selected field's (or elevation's) range. */
 export function resolveBaseInterval(params: Params, meta: DatasetMeta): number {
-  if (params.baseInterval !== null && params.baseInterval > 0) return params.baseInterval;
+  if (typeof params.baseInterval === "number" && params.baseInterval > 0) return params.baseInterval;
   const field = params.field === null ? undefined : meta.fields?.find((f) => f.name === params.field);
   if (field) return autoBaseInterval(field.min, field.max);
   const [lo, hi] = elevationRange(meta);

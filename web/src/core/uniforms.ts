@@ -9,6 +9,7 @@
  */
 import type { DatasetMeta, Params } from "./params";
 import { hexToRgb, LUT_SIZE, lutColors, makeMapping } from "./lut";
+import { directUniforms, uniformCode } from "./paramSchema";
 import { LOD_FADE_END, LOD_FADE_START, resolveTiers } from "./tiers";
 
 /** A uniform's value: a number, or a flat array of numbers. */
@@ -80,7 +81,6 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
   const tiers = resolveTiers(params, meta);
   const rot = rotationOf(frame.viewMatrix);
   const colors = lutColors(params);
-  const kind = { linear: 0, atan: 1, histogram: 2 }[mapping.kind];
   const samples = mapping.samples ?? new Array<number>(64).fill(0);
   return {
     u_projectionMatrix: Array.from(frame.projectionMatrix),
@@ -88,7 +88,8 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_exaggeration: params.exaggeration,
     u_valueSource: fieldIndex(params, meta) >= 0 ? 1 : 0,
     u_viewport: [frame.viewport[0], frame.viewport[1]],
-    u_mapping: kind,
+    ...directUniforms(params),
+    u_mapping: uniformCode("mapping.kind", mapping.kind),
     u_mappingPower: params.mapping.power,
     u_mappingScale: [mapping.scales[0], mapping.scales[1]],
     u_histCdf: samples,
@@ -103,18 +104,12 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_tierSpacing: tiers.map((t) => t.spacing),
     u_tierHalfWidthK: tiers.map((t) => Math.pow(t.halfThickness, params.fading.k)),
     u_tierColor: tiers.flatMap((t) => t.color),
-    u_smoothing: params.smoothing,
-    u_gradientExponent: params.gradientExponent,
-    u_fadingMode: params.fading.mode === "paper" ? 0 : 1,
-    u_fadeV0: params.fading.v0,
-    u_fadeK: params.fading.k,
+    u_fadingMode: uniformCode("fading.mode", params.fading.mode),
     u_density: [params.density.enabled ? 1 : 0, params.density.minPx, params.density.maxPx],
     u_lodFade: [LOD_FADE_START, LOD_FADE_END],
     u_lightDirection: normalise(mat3MulVec(rot, lightVector(params.light.azimuth, params.light.elevation))),
-    u_ambient: params.light.ambient,
     u_shininess: [params.water.shininess, params.land.shininess],
     u_specular: [params.water.specular, params.land.specular],
-    u_opacity: params.opacity,
   };
 }
 

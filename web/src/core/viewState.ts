@@ -2,12 +2,14 @@
  * The view-state encoding, version 1 (`docs/view-state.md`): camera,
  * projection and every shading parameter in one compact, URL-safe string,
  * shared by the URL hash, the thumbnail API, `isohypse render --view` and
- * saved views. Python twin: `server/isohypse/shading/viewstate.py`; both are
+ * saved views. The keys, their values, ranges and codes are those of
+ * `shaders/params.json` (`paramSchema.ts`). Python twin: `server/isohypse/shading/viewstate.py`; both are
  * tested on `tests/vectors/view_state.json` and must write identical strings.
  */
-import type { FadingMode, MappingKind, Params, Tier, View } from "./params";
+import type { Params, View } from "./params";
 import { cloneParams } from "./params";
-import { LUT_PRESETS, LUT_SIZE } from "./lut";
+import { LUT_PRESETS } from "./lut";
+import { getAt, inRange, KEYS, type KeySpec, type ParamSpec, rangeText, type Registries, setAt, spec } from "./paramSchema";
 
 /** The version token every state starts with. */
 export const VERSION = "v1";
@@ -88,86 +90,73 @@ function unescapeName(key: string, s: string): string {
   return text;
 }
 
-// ---------------------------------------------------------------- encode
+// ---------------------------------------------------------------- slots
 
-const bool = (b: boolean): string => (b ? "1" : "0");
-const auto = (x: number | null): string => (x === null ? "a" : formatNumber(x));
+const REGISTRIES: Registries = { lutPresets: Object.keys(LUT_PRESETS) };
+
 const colour = (hex: string): string => {
   const m = /^#?([0-9a-fA-F]{6})$/.exec(hex);
   if (!m) throw new ViewStateError(`cannot encode the colour '${hex}'`);
   return m[1].toLowerCase();
 };
-const MAPPING_CODE: Record<MappingKind, string> = { linear: "l", atan: "a", histogram: "h" };
-const FADING_CODE: Record<FadingMode, string> = { paper: "p", screen: "s" };
 
-/** Heading in [0, 360), rounded to 0.01 degrees. */
-function normaliseHeading(h: number): number {
-  let r = roundTo((((h % 360) + 360) % 360), 2);
-  if (r >= 360) r -= 360;
+/** `x` modulo `m` in [0, m), rounded to `n` decimals (heading). */
+function wrapTo(x: number, m: number, n: number): number {
+  let r = roundTo(((x % m) + m) % m, n);
+  if (r >= m) r -= m;
   return r;
 }
 
+/** How many strings a parameter takes in a state. */
+function width(s: ParamSpec): number {
+  return s.size ?? 1;
+}
+
+function encodeSlot(path: string, value: unknown): string[] {
+  const s = spec(path);
+  const word = s.special ? Object.entries(s.special).find(([, v]) => v === value) : undefined;
+  if (word) return [word[0]];
+  switch (s.type) {
+    case "number": {
+      const xs = (s.size ? value : [value]) as number[];
+      return xs.map((x) =>
+        formatNumber(s.wrap !== undefined ? wrapTo(x, s.wrap, s.round ?? 0) : s.round !== undefined ? roundTo(x, s.round) : x),
+      );
+    }
+    case "bool":
+      return [value ? "1" : "0"];
+    case "enum": {
+      const hit = (s.values ?? []).find((v) => v.value === value);
+      if (!hit) throw new ViewStateError(`cannot encode ${path} '${String(value)}'`);
+      return [hit.code];
+    }
+    case "name":
+      return [escapeName((value as string | null) ?? "")];
+    case "colour":
+      if (value === null) return [];
+      return s.size ? (value as string[]).map(colour) : [colour(value as string)];
+  }
+}
+
+// ---------------------------------------------------------------- encode
+
 /**
  * Encode a view and its parameters. Every key is written (in the order of
- * `docs/view-state.md`) so the picture survives a change of defaults; the
+ * `shaders/params.json`) so the picture survives a change of defaults; the
  * camera is rounded to 1 mm and 0.01 degrees.
  */
 export function encodeViewState(view: View, params: Params): string {
-  const n = formatNumber;
-  const entries: [string, string[]][] = [
-    ["p", [view.projection === "map" ? "m" : "3"]],
-    ["t", view.target.map((x) => n(roundTo(x, 3)))],
-    ["d", [n(roundTo(view.distance, 3))]],
-    ["h", [n(normaliseHeading(view.heading))]],
-    ["i", [n(roundTo(view.tilt, 2))]],
-    ["s", [n(params.seaLevel)]],
-    ["x", [n(params.exaggeration)]],
-    ["f", [escapeName(params.field ?? ""), auto(params.pivot)]],
-    ["m", [MAPPING_CODE[params.mapping.kind], n(params.mapping.power), n(params.mapping.scale)]],
-    ["l", [escapeName(params.lut.preset), params.lut.stepped ? "s" : "c", ...(params.lut.colors ?? []).map(colour)]],
-    ["b", [auto(params.baseInterval)]],
-    ["c", [bool(params.contours)]],
-    ...params.tiers.map(
-      (t, i): [string, string[]] => [
-        String(i + 1),
-        [bool(t.enabled), auto(t.interval), auto(t.offset), colour(t.color), auto(t.halfThickness)],
-      ],
-    ),
-    ["o", [n(params.smoothing)]],
-    ["g", [n(params.gradientExponent)]],
-    ["v", [FADING_CODE[params.fading.mode], n(params.fading.v0), n(params.fading.k)]],
-    ["n", [bool(params.density.enabled), n(params.density.minPx), n(params.density.maxPx)]],
-    ["w", [n(params.water.shininess), n(params.water.specular)]],
-    ["e", [n(params.land.shininess), n(params.land.specular)]],
-    ["a", [n(params.light.azimuth), n(params.light.elevation), n(params.light.ambient)]],
-    ["q", [n(params.opacity)]],
-  ];
-  return [VERSION, ...entries.map(([k, v]) => `${k}:${v.join(",")}`)].join(";");
+  const state = { view, params };
+  const entries = KEYS.map((k) => `${k.key}:${k.values.flatMap((path) => encodeSlot(path, getAt(state, path, k.tier))).join(",")}`);
+  return [VERSION, ...entries].join(";");
 }
 
 // ---------------------------------------------------------------- decode
 
-type Reader = (key: string, values: string[], state: ViewState) => void;
-
-function count(key: string, values: string[], ...allowed: number[]): void {
-  if (!allowed.includes(values.length)) {
-    throw new ViewStateError(`${key}: expected ${allowed.join(" or ")} values, got ${values.length}`);
-  }
-}
-
-function num(key: string, s: string, check?: (x: number) => boolean, what?: string): number {
+function num(key: string, s: string, ps: ParamSpec, state: ViewState, tier?: number): number {
   const x = parseNumber(key, s);
-  if (check && !check(x)) throw new ViewStateError(`${key}: ${s} is out of range (${what})`);
-  return x;
-}
-
-function autoNum(key: string, s: string, check?: (x: number) => boolean, what?: string): number | null {
-  return s === "a" ? null : num(key, s, check, what);
-}
-
-function flag(key: string, s: string): boolean {
-  if (s !== "0" && s !== "1") throw new ViewStateError(`${key}: expected 0 or 1, got '${s}'`);
-  return s === "1";
+  if (!inRange(ps, x, state, tier)) throw new ViewStateError(`${key}: ${s} is out of range (${rangeText(ps) ?? ""})`);
+  return ps.wrap !== undefined ? wrapTo(x, ps.wrap, ps.round ?? 0) : x;
 }
 
 function hex(key: string, s: string): string {
@@ -175,135 +164,53 @@ function hex(key: string, s: string): string {
   return "#" + s.toLowerCase();
 }
 
-/** `table` as pairs, not an object: the reason lists the codes in this order (objects put "3" first). */
-function choice<T>(key: string, s: string, table: [string, T][]): T {
-  const hit = table.find(([code]) => code === s);
-  if (!hit) throw new ViewStateError(`${key}: unknown value '${s}' (one of ${table.map(([c]) => c).join(", ")})`);
-  return hit[1];
+function decodeSlot(key: string, path: string, strs: string[], state: ViewState, tier?: number): unknown {
+  const s = spec(path);
+  if (strs.length === 0) return null; // an optional slot left out
+  if (s.special && Object.prototype.hasOwnProperty.call(s.special, strs[0])) return s.special[strs[0]];
+  switch (s.type) {
+    case "number": {
+      const xs = strs.map((x) => num(key, x, s, state, tier));
+      return s.size ? xs : xs[0];
+    }
+    case "bool":
+      if (strs[0] !== "0" && strs[0] !== "1") throw new ViewStateError(`${key}: expected 0 or 1, got '${strs[0]}'`);
+      return strs[0] === "1";
+    case "enum": {
+      const values = s.values ?? [];
+      const hit = values.find((v) => v.code === strs[0]);
+      if (!hit) throw new ViewStateError(`${key}: unknown value '${strs[0]}' (one of ${values.map((v) => v.code).join(", ")})`);
+      return hit.value;
+    }
+    case "name": {
+      const name = unescapeName(key, strs[0]);
+      if (s.oneOf && !(REGISTRIES[s.oneOf] ?? []).includes(name)) throw new ViewStateError(`${key}: unknown ${s.doc} '${name}'`);
+      return name === "" && s.emptyIs !== undefined ? s.emptyIs : name;
+    }
+    case "colour": {
+      const cs = strs.map((c) => hex(key, c));
+      return s.size ? cs : cs[0];
+    }
+  }
 }
 
-const positive = (x: number): boolean => x > 0;
-const nonNegative = (x: number): boolean => x >= 0;
-const unit = (x: number): boolean => x >= 0 && x <= 1;
-
-const READERS: Record<string, Reader> = {
-  p: (k, v, s) => {
-    count(k, v, 1);
-    s.view.projection = choice<View["projection"]>(k, v[0], [["m", "map"], ["3", "3d"]]);
-  },
-  t: (k, v, s) => {
-    count(k, v, 3);
-    s.view.target = [num(k, v[0]), num(k, v[1]), num(k, v[2])];
-  },
-  d: (k, v, s) => {
-    count(k, v, 1);
-    s.view.distance = num(k, v[0], positive, "> 0");
-  },
-  h: (k, v, s) => {
-    count(k, v, 1);
-    s.view.heading = normaliseHeading(num(k, v[0]));
-  },
-  i: (k, v, s) => {
-    count(k, v, 1);
-    s.view.tilt = num(k, v[0], (x) => x >= 0 && x <= 90, "0..90");
-  },
-  s: (k, v, s) => {
-    count(k, v, 1);
-    s.params.seaLevel = num(k, v[0]);
-  },
-  x: (k, v, s) => {
-    count(k, v, 1);
-    s.params.exaggeration = num(k, v[0], (x) => x > 0 && x <= 1000, "> 0, <= 1000");
-  },
-  f: (k, v, s) => {
-    count(k, v, 1, 2);
-    const name = unescapeName(k, v[0]);
-    s.params.field = name === "" ? null : name;
-    s.params.pivot = v.length > 1 ? autoNum(k, v[1]) : null;
-  },
-  m: (k, v, s) => {
-    count(k, v, 3);
-    s.params.mapping = {
-      kind: choice<MappingKind>(k, v[0], [["l", "linear"], ["a", "atan"], ["h", "histogram"]]),
-      power: num(k, v[1], (x) => x > 0 && x <= 100, "> 0, <= 100"),
-      scale: num(k, v[2], positive, "> 0"),
-    };
-  },
-  l: (k, v, s) => {
-    count(k, v, 2, 2 + LUT_SIZE);
-    const preset = unescapeName(k, v[0]);
-    if (!(preset in LUT_PRESETS)) throw new ViewStateError(`${k}: unknown LUT preset '${preset}'`);
-    s.params.lut = {
-      preset,
-      stepped: choice(k, v[1], [["s", true], ["c", false]]),
-      colors: v.length > 2 ? v.slice(2).map((c) => hex(k, c)) : null,
-    };
-  },
-  b: (k, v, s) => {
-    count(k, v, 1);
-    s.params.baseInterval = autoNum(k, v[0], positive, "> 0");
-  },
-  c: (k, v, s) => {
-    count(k, v, 1);
-    s.params.contours = flag(k, v[0]);
-  },
-  o: (k, v, s) => {
-    count(k, v, 1);
-    s.params.smoothing = num(k, v[0], nonNegative, ">= 0");
-  },
-  g: (k, v, s) => {
-    count(k, v, 1);
-    s.params.gradientExponent = num(k, v[0], (x) => x >= 0 && x <= 64, "0..64");
-  },
-  v: (k, v, s) => {
-    count(k, v, 3);
-    s.params.fading = {
-      mode: choice<FadingMode>(k, v[0], [["p", "paper"], ["s", "screen"]]),
-      v0: num(k, v[1], positive, "> 0"),
-      k: num(k, v[2], (x) => x >= 0 && x <= 4, "0..4"),
-    };
-  },
-  n: (k, v, s) => {
-    count(k, v, 3);
-    const minPx = num(k, v[1], nonNegative, ">= 0");
-    const maxPx = num(k, v[2], (x) => x >= minPx, ">= minPx");
-    s.params.density = { enabled: flag(k, v[0]), minPx, maxPx };
-  },
-  w: (k, v, s) => {
-    count(k, v, 2);
-    s.params.water = { shininess: num(k, v[0], nonNegative, ">= 0"), specular: num(k, v[1], nonNegative, ">= 0") };
-  },
-  e: (k, v, s) => {
-    count(k, v, 2);
-    s.params.land = { shininess: num(k, v[0], nonNegative, ">= 0"), specular: num(k, v[1], nonNegative, ">= 0") };
-  },
-  a: (k, v, s) => {
-    count(k, v, 3);
-    s.params.light = {
-      azimuth: num(k, v[0]),
-      elevation: num(k, v[1], (x) => x >= -90 && x <= 90, "-90..90"),
-      ambient: num(k, v[2], unit, "0..1"),
-    };
-  },
-  q: (k, v, s) => {
-    count(k, v, 1);
-    s.params.opacity = num(k, v[0], unit, "0..1");
-  },
-};
-
-for (let i = 0; i < 5; i++) {
-  READERS[String(i + 1)] = (k, v, s) => {
-    count(k, v, 5);
-    const tier: Tier = {
-      enabled: flag(k, v[0]),
-      interval: autoNum(k, v[1], positive, "> 0"),
-      offset: autoNum(k, v[2]),
-      color: hex(k, v[3]),
-      halfThickness: autoNum(k, v[4], positive, "> 0"),
-    };
-    s.params.tiers[i] = tier;
-  };
+/** Read one entry's values into `state`, slot by slot, as the schema lays them out. */
+function readEntry(k: KeySpec, values: string[], state: ViewState): void {
+  const widths = k.values.map((path) => width(spec(path)));
+  const allowed: number[] = [];
+  for (let r = k.required ?? k.values.length; r <= k.values.length; r++) allowed.push(widths.slice(0, r).reduce((a, b) => a + b, 0));
+  if (!allowed.includes(values.length)) {
+    throw new ViewStateError(`${k.key}: expected ${allowed.join(" or ")} values, got ${values.length}`);
+  }
+  let at = 0;
+  k.values.forEach((path, i) => {
+    const strs = values.slice(at, at + widths[i]);
+    at += widths[i];
+    setAt(state, path, decodeSlot(k.key, path, strs, state, k.tier), k.tier);
+  });
 }
+
+const BY_KEY: ReadonlyMap<string, KeySpec> = new Map(KEYS.map((k) => [k.key, k]));
 
 /**
  * Decode a view state; keys it does not contain keep the given defaults.
@@ -329,11 +236,11 @@ export function decodeViewState(text: string, defaults: ViewState): ViewState {
     const colon = entry.indexOf(":");
     if (colon <= 0) throw new ViewStateError(`malformed entry '${entry.slice(0, 40)}' (expected key:values)`);
     const key = entry.slice(0, colon);
-    const reader = Object.prototype.hasOwnProperty.call(READERS, key) ? READERS[key] : undefined;
-    if (!reader) throw new ViewStateError(`unknown key '${key.slice(0, 40)}'`);
+    const k = BY_KEY.get(key);
+    if (!k) throw new ViewStateError(`unknown key '${key.slice(0, 40)}'`);
     if (seen.has(key)) throw new ViewStateError(`repeated key '${key}'`);
     seen.add(key);
-    reader(key, entry.slice(colon + 1).split(","), state);
+    readEntry(k, entry.slice(colon + 1).split(","), state);
   }
   if (state.view.projection === "map") state.view.tilt = 0;
   return state;

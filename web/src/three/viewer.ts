@@ -12,6 +12,8 @@ import { Picker, type PickResult } from "./pick";
 import { localPositions, smoothNormals, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
+import { validateParams } from "../core/paramSchema";
+import { LUT_PRESETS } from "../core/lut";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
 export interface TilesetMeta extends DatasetMeta {
@@ -252,8 +254,14 @@ export class Viewer {
     return cloneParams(this.params);
   }
 
+  /**
+   * Apply a partial update. Throws `ParamError` (and changes nothing) for a
+   * value outside `shaders/params.json`: what is drawn can always be linked.
+   */
   setParams(partial: DeepPartial<Params>): void {
-    this.params = mergeParams(this.params, partial);
+    const next = mergeParams(this.params, partial);
+    validateParams(next, { lutPresets: Object.keys(LUT_PRESETS) });
+    this.params = next;
     this.applyParams();
     this.changed();
   }

@@ -2,6 +2,7 @@
 // applies at once through onChange(partial); update(params) refreshes it.
 import type { DeepPartial, Params } from "../core/params";
 import { LUT_SIZE, lutColors } from "../core/lut";
+import { getAt, ParamError, patchAt, spec } from "../core/paramSchema";
 
 export interface PanelOptions {
   /** LUT preset names. */
@@ -61,15 +62,20 @@ export class Panel {
         v = el.value.trim() === "" ? null : Number(el.value);
         if (v !== null && !Number.isFinite(v as number)) return;
       } else v = el.value;
-      this.o.onChange(set(v as never));
+      // What the viewer refuses (the ranges of shaders/params.json, which a
+      // link must be able to carry) marks the input instead of applying.
+      try {
+        this.o.onChange(set(v as never));
+        el.removeAttribute("aria-invalid");
+        el.title = "";
+      } catch (e) {
+        if (!(e instanceof ParamError)) throw e;
+        el.setAttribute("aria-invalid", "true");
+        el.title = e.message;
+      }
     };
     el.addEventListener(kind === "bool" || el.tagName === "SELECT" ? "change" : "input", fire);
     return el;
-  }
-
-  private num(label: string, get: (p: Params) => number, set: (v: number) => DeepPartial<Params>, step = "any", name = ""): HTMLLabelElement {
-    const el = h("input", { type: "number", step, name: name || label }) as HTMLInputElement;
-    return h("label", {}, label, this.bind(el, "num", get, set as never));
   }
 
   private range(label: string, min: number, max: number, step: number, get: (p: Params) => number, set: (v: number) => DeepPartial<Params>, name: string): HTMLLabelElement {
@@ -88,6 +94,35 @@ export class Panel {
     return h("label", {}, label, this.bind(el, "text", get, set as never));
   }
 
+  /**
+   * The input of one parameter, as `shaders/params.json` describes it:
+   * label and unit, a select for an enum, a checkbox for a flag, a number
+   * (or slider) with the schema's bounds.
+   */
+  private control(path: string): HTMLLabelElement {
+    const s = spec(path);
+    const name = s.panel?.name ?? path;
+    const label = (s.label ?? path) + (s.unit && s.unit !== "data" ? ` (${s.unit})` : "");
+    const get = (p: Params) => getAt({ params: p }, path);
+    const set = (v: unknown) => patchAt(path, v) as DeepPartial<Params>;
+    if (s.type === "bool" || (s.type === "enum" && s.values?.every((v) => typeof v.value === "boolean"))) {
+      return this.check(label, (p) => Boolean(get(p)), set, name);
+    }
+    if (s.type === "enum") {
+      const options = (s.values ?? []).map((v): [string, string] => [String(v.value), v.label]);
+      return this.select(label, options, (p) => String(get(p)), set, name);
+    }
+    const attrs: Record<string, string> = {};
+    const lo = typeof s.ge === "number" ? s.ge : typeof s.gt === "number" ? s.gt : undefined;
+    if (lo !== undefined) attrs.min = String(lo);
+    if (typeof s.le === "number") attrs.max = String(s.le);
+    if (s.panel?.control === "range") {
+      return this.range(label, lo ?? 0, typeof s.le === "number" ? s.le : 1, s.panel.step ?? 0.01, get as (p: Params) => number, set, name);
+    }
+    const el = h("input", { type: "number", step: "any", name, ...attrs }) as HTMLInputElement;
+    return h("label", {}, label, this.bind(el, "num", get, set as never));
+  }
+
   private viewGroup(): HTMLFieldSetElement {
     const map = h("button", { type: "button", name: "map" }, "Map");
     const d3 = h("button", { type: "button", name: "3d" }, "3D");
@@ -103,21 +138,20 @@ export class Panel {
     return h("fieldset", {}, h("legend", {}, "View"),
       h("div", { class: "buttons" }, map, d3, fit, link),
       this.select("Value", fields, (p) => p.field ?? "", (v) => ({ field: v === "" ? null : v }), "field"),
-      this.num("Sea level", (p) => p.seaLevel, (v) => ({ seaLevel: v }), "any", "seaLevel"),
-      this.num("Exaggeration", (p) => p.exaggeration, (v) => ({ exaggeration: v > 0 ? v : 1 }), "any", "exaggeration"),
+      this.control("seaLevel"),
+      this.control("exaggeration"),
     );
   }
 
   private surfaceGroup(): HTMLFieldSetElement {
     return h("fieldset", {}, h("legend", {}, "Tint"),
-      this.select("Mapping", [["linear", "linear"], ["atan", "arctangent"], ["histogram", "histogram"]],
-        (p) => p.mapping.kind, (v) => ({ mapping: { kind: v as Params["mapping"]["kind"] } }), "mapping"),
-      this.num("Exponent p", (p) => p.mapping.power, (v) => ({ mapping: { power: v } }), "any", "power"),
-      this.num("atan scale", (p) => p.mapping.scale, (v) => ({ mapping: { scale: v } }), "any", "scale"),
+      this.control("mapping.kind"),
+      this.control("mapping.power"),
+      this.control("mapping.scale"),
       this.select("LUT", this.o.presets.map((n): [string, string] => [n, n]), (p) => p.lut.preset, (v) => ({ lut: { preset: v, colors: null } }), "lut"),
-      this.check("Stepped bands", (p) => p.lut.stepped, (v) => ({ lut: { stepped: v } }), "stepped"),
+      this.control("lut.stepped"),
       this.lutEditor(),
-      this.range("Surface opacity", 0, 1, 0.01, (p) => p.opacity, (v) => ({ opacity: v }), "opacity"),
+      this.control("opacity"),
     );
   }
 
@@ -165,7 +199,7 @@ export class Panel {
       table.append(h("tr", { "data-tier": String(i + 1) }, h("td", {}, String(i + 1)), ...[on, iv, of, co, wd].map((e) => h("td", {}, e))));
     }
     return h("fieldset", {}, h("legend", {}, "Contours"),
-      this.check("Contour lines", (p) => p.contours, (v) => ({ contours: v }), "contours"),
+      this.control("contours"),
       h("label", {}, "Base interval", base),
       table,
     );
@@ -173,27 +207,15 @@ export class Panel {
 
   private lineGroup(): HTMLFieldSetElement {
     return h("fieldset", {}, h("legend", {}, "Lines"),
-      this.num("Smoothing", (p) => p.smoothing, (v) => ({ smoothing: v }), "any", "smoothing"),
-      this.num("Gradient exp. g", (p) => p.gradientExponent, (v) => ({ gradientExponent: v }), "any", "gradientExponent"),
-      this.select("Fading", [["paper", "paper (projected)"], ["screen", "screen (fwidth)"]], (p) => p.fading.mode,
-        (v) => ({ fading: { mode: v as Params["fading"]["mode"] } }), "fadingMode"),
-      this.num("Fading V0", (p) => p.fading.v0, (v) => ({ fading: { v0: v } }), "any", "v0"),
-      this.num("Fading k", (p) => p.fading.k, (v) => ({ fading: { k: v } }), "any", "k"),
-      this.check("Density fading", (p) => p.density.enabled, (v) => ({ density: { enabled: v } }), "density"),
-      this.num("Density min px", (p) => p.density.minPx, (v) => ({ density: { minPx: v } }), "any", "minPx"),
-      this.num("Density max px", (p) => p.density.maxPx, (v) => ({ density: { maxPx: v } }), "any", "maxPx"),
+      ...["smoothing", "gradientExponent", "fading.mode", "fading.v0", "fading.k"].map((p) => this.control(p)),
+      ...["density.enabled", "density.minPx", "density.maxPx"].map((p) => this.control(p)),
     );
   }
 
   private lightGroup(): HTMLFieldSetElement {
     return h("fieldset", {}, h("legend", {}, "Light"),
-      this.num("Water shininess", (p) => p.water.shininess, (v) => ({ water: { shininess: v } }), "any", "waterShininess"),
-      this.num("Water specular", (p) => p.water.specular, (v) => ({ water: { specular: v } }), "any", "waterSpecular"),
-      this.num("Land shininess", (p) => p.land.shininess, (v) => ({ land: { shininess: v } }), "any", "landShininess"),
-      this.num("Land specular", (p) => p.land.specular, (v) => ({ land: { specular: v } }), "any", "landSpecular"),
-      this.num("Light azimuth", (p) => p.light.azimuth, (v) => ({ light: { azimuth: v } }), "any", "azimuth"),
-      this.num("Light elevation", (p) => p.light.elevation, (v) => ({ light: { elevation: v } }), "any", "elevation"),
-      this.num("Ambient", (p) => p.light.ambient, (v) => ({ light: { ambient: v } }), "any", "ambient"),
+      ...["water.shininess", "water.specular", "land.shininess", "land.specular"].map((p) => this.control(p)),
+      ...["light.azimuth", "light.elevation", "light.ambient"].map((p) => this.control(p)),
     );
   }
 
