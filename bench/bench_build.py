@@ -1,6 +1,6 @@
 """Build benchmark: ``isohypse.build.build`` on synthetic terrains, beside gltfpack.
 
-Prints one table per run. For each mesh (``../shared/bench/terrain.py
+Prints one table per run. For each mesh (``bench/terrain.py
 --triangles N --origin 780000,3260000``, written once to bench/out/):
 
 - build wall seconds (median of repeats) in a fresh process, from the PLY
@@ -38,7 +38,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "bench" / "out"
-TERRAIN = REPO.parent / "shared" / "bench" / "terrain.py"
+TERRAIN = REPO / "bench" / "terrain.py"
 PY = sys.executable
 
 

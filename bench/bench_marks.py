@@ -21,7 +21,7 @@ and the overlay's own draw time.
 
     .venv/bin/python bench/bench_marks.py [--triangles 100000] [--marks 10000] [--steps 30] [--rounds 3] [--views map,3d]
 
-The terrain is ``../shared/bench/terrain.py`` (bench/out/, built once and reused).
+The terrain is ``bench/terrain.py`` (bench/out/, built once and reused).
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def main() -> None:
     ply = out / f"{name}.ply"
     tiles = out / "tiles"
     if not ply.exists():
-        subprocess.run([sys.executable, str(REPO.parent / "shared" / "bench" / "terrain.py"),
+        subprocess.run([sys.executable, str(REPO / "bench" / "terrain.py"),
                         "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)], check=True)
     if not (tiles / name / "tileset.json").exists():
         from isohypse.build import build

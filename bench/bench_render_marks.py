@@ -10,7 +10,7 @@ scattered over the surface.
 
     .venv/bin/python bench/bench_render_marks.py [--triangles 200000] [--repeats 5]
 
-The terrain is ``../shared/bench/terrain.py --triangles N --origin 780000,3260000``
+The terrain is ``bench/terrain.py --triangles N --origin 780000,3260000``
 (bench/out/, reused), built once to bench/out/render/.
 """
 
@@ -73,7 +73,7 @@ def main() -> None:
     ply = out / f"{name}.ply"
     folder = out / "render" / name
     if not ply.exists():
-        subprocess.run([sys.executable, str(REPO.parent / "shared" / "bench" / "terrain.py"),
+        subprocess.run([sys.executable, str(REPO / "bench" / "terrain.py"),
                         "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)],
                        check=True)
     if not (folder / "tileset.json").exists():

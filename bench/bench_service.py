@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_service.py [--triangles 2000000] [--runs 3] [--seconds 10]
 
 1. Upload to ``ready`` of the synthetic 2M-triangle terrain
-   (``../shared/bench/terrain.py --triangles 2000000 --origin 780000,3260000``)
+   (``bench/terrain.py --triangles 2000000 --origin 780000,3260000``)
    through a real ``isohypse serve`` (multipart upload, SSE followed to the
    end), against ``isohypse build`` of the same file alone, run alternately
    so both see the same machine load; medians and their ratio. While the
@@ -39,7 +39,7 @@ import httpx
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "bench" / "out"
-TERRAIN = REPO.parent / "shared" / "bench" / "terrain.py"
+TERRAIN = REPO / "bench" / "terrain.py"
 ISOHYPSE = [sys.executable, "-m", "isohypse"]
 
 

@@ -7,7 +7,7 @@ rounds, and the median of the per-round on/off ratios), and triangles drawn.
 
     .venv/bin/python bench/bench_viewer.py [--triangles 2000000] [--rounds 7] [--frames 6]
 
-The terrain is ``../shared/bench/terrain.py --triangles N --origin 780000,3260000``
+The terrain is ``bench/terrain.py --triangles N --origin 780000,3260000``
 (written to bench/out/, built to bench/out/tiles/ once and reused).
 """
 
@@ -43,7 +43,7 @@ def main() -> None:
     ply = out / f"{name}.ply"
     tiles = out / "tiles"
     if not ply.exists():
-        subprocess.run([sys.executable, str(REPO.parent / "shared" / "bench" / "terrain.py"),
+        subprocess.run([sys.executable, str(REPO / "bench" / "terrain.py"),
                         "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)], check=True)
     if not (tiles / name / "tileset.json").exists():
         from isohypse.build import build

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import importlib.util
+import os
 import shutil
 import socket
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-REAL_DATA = REPO.parent / "shared" / "data" / "real"
-TERRAIN_PY = REPO.parent / "shared" / "bench" / "terrain.py"
+#: The real samples, read in place: ISOHYPSE_REAL_DATA, else ../shared/data/real
+#: beside the clone. Tests that need them skip, with the reason, when absent.
+REAL_DATA = Path(os.environ.get("ISOHYPSE_REAL_DATA") or REPO.parent / "shared" / "data" / "real")
+TERRAIN_PY = REPO / "bench" / "terrain.py"
 OUTPUT = REPO / "tests" / "output"  # actual/diff images of failed comparisons
 
 
@@ -20,11 +25,28 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def real_sample(rel: str) -> Path:
+    """One real sample file, or a skip saying where it was looked for."""
+    path = REAL_DATA / rel
+    if not path.is_file():
+        pytest.skip(f"real sample {rel} not found under {REAL_DATA} (set ISOHYPSE_REAL_DATA)")
+    return path
+
+
+def terrain_module() -> ModuleType:
+    """``bench/terrain.py``, the repository's synthetic terrain generator."""
+    spec = importlib.util.spec_from_file_location("_isohypse_terrain", TERRAIN_PY)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 @pytest.fixture(scope="session")
 def real_data() -> Path:
     """Folder of the real sample datasets (read in place, never copied)."""
     if not REAL_DATA.is_dir():
-        pytest.fail(f"real sample data missing: {REAL_DATA}")
+        pytest.skip(f"real sample data not found at {REAL_DATA} (set ISOHYPSE_REAL_DATA)")
     return REAL_DATA
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -11,20 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import terrain_module
 from isohypse.build import build
 from isohypse.errors import InputError
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
 
 REPO = Path(__file__).resolve().parents[1]
-TERRAIN_PY = REPO.parent / "shared" / "bench" / "terrain.py"
 
 
 def write_terrain_ply(path: Path, triangles: int) -> None:
-    spec = importlib.util.spec_from_file_location("terrain", TERRAIN_PY)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = terrain_module()
     pts, faces = mod.build(triangles, 2000.0, -5.0, 3.0, (780000.0, 3260000.0), 0.35, 3.2, 5)
     mod.write_ply(str(path), pts, faces)
 

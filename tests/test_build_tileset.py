@@ -10,7 +10,6 @@ of mixed levels, honest geometric errors, node extras, tileset metadata.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import subprocess
@@ -22,12 +21,12 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from conftest import terrain_module
 from isohypse.build import build
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
 
 REPO = Path(__file__).resolve().parents[1]
-TERRAIN_PY = REPO.parent / "shared" / "bench" / "terrain.py"
 
 ORIGIN = (780000.0, 3260000.0)
 TILE = 1000  # triangles per tile: 20k triangles give 4 levels
@@ -35,10 +34,7 @@ TILE = 1000  # triangles per tile: 20k triangles give 4 levels
 
 def terrain(triangles: int, size: float = 20000.0, seed: int = 7) -> Surface:
     """The benchmark generator's terrain as a Surface, in memory."""
-    spec = importlib.util.spec_from_file_location("terrain", TERRAIN_PY)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = terrain_module()
     pts, faces = mod.build(triangles, size, -60.0, 40.0, ORIGIN, 0.35, 3.2, seed)
     return Surface(pts.astype(np.float64), faces.astype(np.int64), name="terrain").validate()
 

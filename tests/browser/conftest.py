@@ -32,13 +32,23 @@ VIEWPORT = {"width": 940, "height": 400}
 PHI = (1 + 5**0.5) / 2
 
 
-def chromium_args() -> list[str]:
-    """CHROMIUM_ARGS of tests/conftest.py, however pytest named that module."""
+def _load_tests_conftest():
+    """tests/conftest.py, however pytest named that module."""
     spec = importlib.util.spec_from_file_location("_isohypse_tests_conftest", REPO / "tests" / "conftest.py")
     assert spec and spec.loader
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return list(mod.CHROMIUM_ARGS)
+    return mod
+
+
+_TESTS_CONFTEST = _load_tests_conftest()
+real_sample = _TESTS_CONFTEST.real_sample
+terrain_module = _TESTS_CONFTEST.terrain_module
+
+
+def chromium_args() -> list[str]:
+    """CHROMIUM_ARGS of tests/conftest.py."""
+    return list(_TESTS_CONFTEST.CHROMIUM_ARGS)
 
 
 # --------------------------------------------------------------------------- surfaces
@@ -63,13 +73,10 @@ def icosahedron_surface(subdivisions: int = 5):
 
 def terrain_surface(triangles: int, origin=(780000.0, 3260000.0), size: float = 20000.0,
                     zmin: float = -60.0, zmax: float = 40.0, seed: int = 7):
-    """The shared synthetic terrain (../shared/bench/terrain.py) as a Surface."""
+    """The synthetic terrain of bench/terrain.py as a Surface."""
     from isohypse.surface import Surface
 
-    spec = importlib.util.spec_from_file_location("_terrain", REPO.parent / "shared" / "bench" / "terrain.py")
-    assert spec and spec.loader
-    terrain = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(terrain)
+    terrain = terrain_module()
     pts, faces = terrain.build(triangles, size, zmin, zmax, list(origin), 0.35, 3.2, seed)
     faces = np.asarray(faces, np.int64)
     # Delaunay does not promise an orientation: make every face counter-clockwise from above.

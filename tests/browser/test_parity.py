@@ -18,11 +18,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from .conftest import OUTPUT, REPO, icosahedron_surface, save_png, terrain_surface
+from .conftest import OUTPUT, icosahedron_surface, real_sample, save_png, terrain_surface
 
 pytestmark = pytest.mark.browser
 
-SHEDIAC = REPO.parent / "shared" / "data" / "real" / "shediac-nb-topobathy-geotiff" / "TopoBathy.tif"
 PAGE_BACKGROUND = (0xF4, 0xF2, 0xEE)  # #view in web/src/view.css, behind the transparent canvas
 MAX_MEAN = 4.0  # of 255, per channel
 MIN_WITHIN = 0.99
@@ -43,7 +42,8 @@ def ico(tileset) -> str:
 
 @pytest.fixture(scope="module")
 def shediac(tileset) -> str:
-    return tileset("shediac", lambda: SHEDIAC)
+    path = real_sample("shediac-nb-topobathy-geotiff/TopoBathy.tif")
+    return tileset("shediac", lambda: path)
 
 
 @pytest.fixture(scope="module")

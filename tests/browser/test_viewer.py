@@ -11,11 +11,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from .conftest import REPO, compare_golden, icosahedron_surface, save_png, terrain_surface
+from .conftest import (
+    REPO,
+    compare_golden,
+    icosahedron_surface,
+    real_sample,
+    save_png,
+    terrain_surface,
+)
 
 pytestmark = pytest.mark.browser
 
-SHEDIAC = REPO.parent / "shared" / "data" / "real" / "shediac-nb-topobathy-geotiff" / "TopoBathy.tif"
 TERRAIN_ORIGIN = (780000.0, 3260000.0)
 
 
@@ -46,7 +52,8 @@ def terrain(tileset, terrain_source) -> str:
 
 @pytest.fixture(scope="module")
 def shediac(tileset) -> str:
-    return tileset("shediac", lambda: SHEDIAC)
+    path = real_sample("shediac-nb-topobathy-geotiff/TopoBathy.tif")
+    return tileset("shediac", lambda: path)
 
 
 def colour_mask(img: np.ndarray, rgb, tol: float) -> np.ndarray:
