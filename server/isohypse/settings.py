@@ -15,9 +15,10 @@ from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from .errors import InvalidParameter
+from .resources import data_dir
 
-#: The built web app (``npm run build``) next to the Python package in a checkout.
-DEFAULT_WEB_DIR = Path(__file__).resolve().parents[2] / "web" / "dist"
+#: The built web app (``npm run build``): package data, or ``web/dist`` of the checkout.
+DEFAULT_WEB_DIR = data_dir("web")
 
 
 class Settings(BaseSettings):

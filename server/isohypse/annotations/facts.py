@@ -12,7 +12,9 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-SCHEMA_PATH = Path(__file__).resolve().parents[3] / "schema" / "annotations.json"
+from isohypse.resources import data_dir
+
+SCHEMA_PATH = data_dir("schema") / "annotations.json"
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from isohypse.errors import IsohypseError
+from isohypse.resources import data_dir
 
-#: Folder of the shared GLSL sources (repository root ``shaders/``).
-SHADERS_DIR = Path(__file__).resolve().parents[3] / "shaders"
+#: Folder of the shared GLSL sources (``shaders/``: package data or the checkout).
+SHADERS_DIR = data_dir("shaders")
 
 _INCLUDE = re.compile(r"^[ \t]*#[ \t]*include[ \t]*<([A-Za-z0-9_\-/]+)>[ \t]*$")
 _ANY_INCLUDE = re.compile(r"^[ \t]*#[ \t]*include\b")
