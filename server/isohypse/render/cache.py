@@ -21,12 +21,6 @@ from typing import Any
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def tileset_identity(tileset_dir: Path) -> str:
-    """Size and mtime of ``tileset.json``: changes whenever the dataset is rebuilt."""
-    st = (tileset_dir / "tileset.json").stat()
-    return f"{st.st_size}:{st.st_mtime_ns}"
-
-
 def cache_key(parts: dict[str, Any]) -> str:
     """Hex SHA-256 of the canonical JSON of ``parts`` (sorted keys, no spaces)."""
     blob = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=str)

@@ -75,13 +75,6 @@ class Camera:
 
     mpp: float = 1.0
 
-    def metres_per_pixel_at(self, world_point: npt.NDArray[np.float64]) -> float:
-        """Ground metres of one pixel at a world point (the viewer's ``metresPerPixelAt``)."""
-        if self.orthographic:
-            return self.mpp
-        d = float(np.linalg.norm(np.asarray(world_point) - self.position))
-        return 2 * d * math.tan(FOV_DEG * D2R / 2) / self.height
-
 
 def look_at(
     eye: npt.NDArray[np.float64], target: npt.NDArray[np.float64], up: npt.NDArray[np.float64]

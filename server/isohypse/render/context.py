@@ -9,14 +9,12 @@ offer). Only where a driver lacks it is the ``#version`` line swapped for
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
 import moderngl
 
 ES_VERSION = "#version 300 es"
-DESKTOP_VERSION = "#version 330"
-_VERSION_LINE = re.compile(r"^\s*#version[^\n]*", re.MULTILINE)
+DESKTOP_VERSION = "#version 330"  # what a desktop core context compiles
 
 
 class RendererUnavailable(RuntimeError):
@@ -56,12 +54,3 @@ def describe(ctx: moderngl.Context) -> dict[str, str]:
 def supports_es3_shaders(ctx: moderngl.Context) -> bool:
     """Whether GLSL ES 3.00 sources compile as they are."""
     return "GL_ARB_ES3_compatibility" in ctx.extensions or ctx.version_code >= 430
-
-
-def with_version(source: str, es: bool) -> str:
-    """The source with its ``#version`` line for this context (unchanged when ``es``)."""
-    if es:
-        return source
-    if _VERSION_LINE.search(source):
-        return _VERSION_LINE.sub(DESKTOP_VERSION, source, count=1)
-    return f"{DESKTOP_VERSION}\n{source}"

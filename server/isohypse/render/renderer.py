@@ -31,7 +31,7 @@ from ..errors import InvalidParameter
 from ..shading import includes, tiers, uniforms
 from ..shading import params as shading_params
 from .camera import Camera, CameraView, build_camera
-from .context import create_context, supports_es3_shaders
+from .context import DESKTOP_VERSION, create_context, supports_es3_shaders
 from .marks import Heights, Mark, MarkPainter
 from .select import Frame, select_tiles
 from .tileset import TileMesh, Tileset, TileStore
@@ -178,7 +178,7 @@ class TerrainRenderer:
         self.gpu_bytes = gpu_bytes
         self.thread = threading.get_ident()
         es = supports_es3_shaders(self.ctx)
-        vs, fs = includes.load_program(shaders_dir, None if es else "#version 330")
+        vs, fs = includes.load_program(shaders_dir, None if es else DESKTOP_VERSION)
         self.program = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
         self._specs: dict[str, dict[str, Any]] = UNIFORM_MAP["uniforms"]
         self._gpu: OrderedDict[str, _GpuTile] = OrderedDict()
