@@ -18,6 +18,10 @@ REAL_DATA = Path(os.environ.get("ISOHYPSE_REAL_DATA") or REPO.parent / "shared" 
 TERRAIN_PY = REPO / "bench" / "terrain.py"
 OUTPUT = REPO / "tests" / "output"  # actual/diff images of failed comparisons
 
+# Job workers would compile numba's kernels afresh (9 s) in every test's new
+# data directory; one cache for the whole run, as a long-lived service has.
+os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".venv" / "numba-cache"))
+
 
 def free_port() -> int:
     with socket.socket() as s:

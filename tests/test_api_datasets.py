@@ -203,3 +203,11 @@ def test_demo_datasets_are_built_once(tmp_path: Path) -> None:
     run_with_client(settings, first)
     run_with_client(settings, second)
     assert list((settings.data_dir / "tmp").iterdir()) == []
+
+
+def test_job_workers_keep_compiled_kernels_in_the_data_directory(tmp_path: Path) -> None:
+    from isohypse.jobs import kernel_cache_dir
+
+    settings = test_settings(tmp_path)
+    assert kernel_cache_dir(settings) == settings.data_dir / "numba"
+    assert kernel_cache_dir(settings).is_relative_to(settings.data_dir)

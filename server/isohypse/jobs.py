@@ -2,7 +2,8 @@
 
 The event loop never converts. :class:`JobRunner` keeps ``settings.workers``
 worker processes ready (spawned, so they share no threads or sockets with the
-server, and warmed by importing the pipeline); each runs one job and exits,
+server, and warmed by importing the pipeline and loading its compiled
+kernels while idle); each runs one job and exits,
 and a fresh one takes its place. The database is
 the queue: the runner claims the oldest ``queued`` dataset and sends its
 ``(id, attempt)`` down a pipe to an idle worker. The worker opens its own
@@ -37,6 +38,7 @@ import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
+from pathlib import Path
 from typing import Any
 
 from .errors import IsohypseError
@@ -145,14 +147,27 @@ def run_job(settings: Settings, dataset_id: str, attempt: int, parent_pid: int |
         stores.close()
 
 
+def kernel_cache_dir(settings: Settings) -> Path:
+    """Where the job workers keep numba's compiled kernels: under the data
+    directory, which this service writes, not beside the installed sources."""
+    return settings.data_dir / "numba"
+
+
 def _worker_main(settings: Settings, conn: Connection, parent_pid: int) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the server, which stops us
     if os.getppid() != parent_pid:
         return
-    # Import the pipeline now, so a job does not wait for numpy and friends.
+    # Read by numba at import; an operator's NUMBA_CACHE_DIR wins.
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(kernel_cache_dir(settings)))
+    # Import the pipeline and load its kernels while idle, so a job waits for
+    # neither (about 1 s of imports and 1-1.5 s of kernel loading per worker,
+    # 9 s the first time they compile).
     with contextlib.suppress(Exception):
         from . import build  # noqa: F401
+        from .tiling import warm_up
+
+        warm_up()
     try:
         msg = conn.recv()
     except (EOFError, OSError):

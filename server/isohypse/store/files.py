@@ -10,6 +10,7 @@ implementation keeps everything under the data directory::
     DATA_DIR/tilesets/<id>/tileset/...     the published tileset
     DATA_DIR/tilesets/<id>/...             build scratch (build()'s temporary sibling)
     DATA_DIR/cache/<id>/...                derived files (thumbnails)
+    DATA_DIR/numba/                        compiled pipeline kernels (the job workers')
 """
 
 from __future__ import annotations
