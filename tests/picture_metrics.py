@@ -154,10 +154,12 @@ def depth_visibility(
         The camera's clip planes.
     orthographic : bool
     rel_tol, abs_tol : float
-        A point is visible when its eye distance is at most the nearest
-        surface's within a 3x3 neighbourhood times ``1 + rel_tol`` plus
-        ``abs_tol`` (world units): the drawn tiles may lie a little off the
-        full-resolution surface the contours come from.
+        A point is visible when its eye distance is at most the farthest
+        drawn surface's within its 3x3 pixel neighbourhood times
+        ``1 + rel_tol`` plus ``abs_tol`` (world units): depth varies across
+        a pixel of a slope seen obliquely, and the drawn tiles may lie a
+        little off the full-resolution surface the contours come from. An
+        occluded point lies far behind the surface in front of it.
 
     Returns
     -------
@@ -172,8 +174,9 @@ def depth_visibility(
         ndc = 2 * z - 1
         return np.asarray(2 * near * far / (far + near - ndc * (far - near)))
 
-    drawn = ndimage.minimum_filter(d, size=3)
-    surface = linear(drawn)
+    # the farthest drawn depth around each pixel; -inf where nothing is drawn near
+    drawn = ndimage.maximum_filter(np.where(d < 1.0, d, -np.inf), size=3, mode="constant", cval=-np.inf)
+    surface = linear(np.where(np.isfinite(drawn), drawn, 1.0))
     h, w = d.shape
 
     def visible(px: F64) -> Mask:
@@ -181,7 +184,7 @@ def depth_visibility(
         col = np.clip(np.floor(np.nan_to_num(px[:, 0])).astype(int), 0, w - 1)
         row = np.clip(np.floor(np.nan_to_num(px[:, 1])).astype(int), 0, h - 1)
         s = surface[row, col]
-        hit = drawn[row, col] < 1.0
+        hit = np.isfinite(drawn[row, col])
         z = linear(np.nan_to_num(px[:, 2]))
         return np.asarray(ok & hit & (z <= s * (1 + rel_tol) + abs_tol))
 
