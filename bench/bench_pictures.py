@@ -1,7 +1,7 @@
 """Pictures of the real samples: a contact sheet per sample and the picture metrics per zoom.
 
-Every sample of ``../shared/data/real/*/`` (its largest file other than
-SOURCE.md) is read and built once into ``bench/out/pictures/builds/``, keyed
+Every sample of ``../shared/data/real/*/`` (or ``$ISOHYPSE_REAL_DATA``; its
+largest file other than SOURCE.md) is read and built once into ``bench/out/pictures/builds/``, keyed
 by the input's size and mtime and by a hash of the reader/tiling/build code,
 so reruns only render. Each sample is then drawn by the server renderer
 (in-process, one GL context) at 1x, 4x, 16x and 64x of the default map
@@ -43,6 +43,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
+import os
 import shutil
 import statistics
 import sys
@@ -60,7 +61,8 @@ sys.path.insert(0, str(REPO / "tests"))
 
 import picture_metrics as pm  # noqa: E402
 
-SAMPLES = REPO.parent / "shared" / "data" / "real"
+#: The real samples, read in place (as tests/conftest.py finds them).
+SAMPLES = Path(os.environ.get("ISOHYPSE_REAL_DATA") or REPO.parent / "shared" / "data" / "real")
 OUT = REPO / "bench" / "out" / "pictures"
 PAPER = (0xF4, 0xF2, 0xEE)  # the viewer page behind a transparent surface
 #: One colour per tier for the measuring pictures: far from each other and from the page.
@@ -74,7 +76,7 @@ BLOB_WIDTH = 3.0
 #: What the drawn (simplified) tiles may be off the full-resolution contours, px.
 SLACK_PX = 3.0
 #: Levels x visible triangles above which a tier's exact contours are not computed (seconds each).
-MAX_CONTOUR_WORK = 4e7
+MAX_CONTOUR_WORK = 1e8
 
 F64 = npt.NDArray[np.float64]
 
@@ -439,6 +441,8 @@ def main() -> None:
     from isohypse.render.tileset import TileStore
 
     t_all = time.perf_counter()
+    if not SAMPLES.is_dir():
+        sys.exit(f"no real samples at {SAMPLES} (set ISOHYPSE_REAL_DATA)")
     folders = sorted(p for p in SAMPLES.iterdir() if p.is_dir() and (not a.only or any(s in p.name for s in a.only)))
     version = code_version()
     OUT.mkdir(parents=True, exist_ok=True)

@@ -254,25 +254,93 @@ def project_polylines(lines: Sequence[F64], project: Callable[[F64], F64]) -> li
     return [project(p) for p in lines]
 
 
+def resample(polylines: Sequence[F64], step: float) -> tuple[F64, npt.NDArray[np.int64]]:
+    """Points every ``step`` of arc length (in the first two columns) along every polyline, at once.
+
+    A non-finite point (behind the camera) splits its line; a run shorter
+    than ``step`` gives no sample.
+
+    Parameters
+    ----------
+    polylines : list of (p, k)
+        k >= 2; all lines are cut to the smallest k among them.
+
+    Returns
+    -------
+    points : (n, k)
+        Every column interpolated linearly along the arc.
+    run : (n,) int
+        Which unbroken run of which line each point lies on (increasing).
+    """
+    lines = [np.asarray(q, dtype=np.float64) for q in polylines if len(q) >= 2]
+    if not lines:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    k = min(q.shape[1] for q in lines)
+    gap = np.full((1, k), np.nan)
+    allp = np.concatenate([x for q in lines for x in (q[:, :k], gap)])
+    finite = np.all(np.isfinite(allp), axis=1)
+    run_all = np.cumsum(~finite)
+    pts, run = allp[finite], run_all[finite]
+    if len(pts) < 2:
+        return np.zeros((0, k)), np.zeros(0, dtype=np.int64)
+    same = run[1:] == run[:-1]
+    seg = np.where(same, np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1), 0.0)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    ids, first, counts = np.unique(run, return_index=True, return_counts=True)
+    last = first + counts - 1
+    length = arc[last] - arc[first]
+    n = np.where(length >= step, np.floor(length / step + 1e-9).astype(np.int64) + 1, 0)
+    if n.sum() == 0:
+        return np.zeros((0, k)), np.zeros(0, dtype=np.int64)
+    r = np.repeat(np.arange(len(ids)), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    at = arc[first][r] + local * step
+    j = np.searchsorted(arc, at, side="right") - 1
+    j = np.clip(j, first[r], np.maximum(last[r] - 1, first[r]))
+    span = arc[j + 1] - arc[j]
+    t = np.where(span > 0, (at - arc[j]) / np.where(span > 0, span, 1.0), 0.0)
+    out = pts[j] + t[:, None] * (pts[j + 1] - pts[j])
+    return out, np.asarray(ids[r], dtype=np.int64)
+
+
 @dataclass
 class Walk:
     """Samples of contour polylines every ``step`` pixels, split where a line leaves the picture.
 
     Attributes
     ----------
-    points : list of (s, 2)
-        x, y of the samples of each visible piece.
+    xy : (n, 2)
+        x, y of every sample, piece after piece.
+    piece : (n,) int
+        Piece of each sample (0, 1, ...: consecutive samples of one piece).
     step : float
         Pixels between samples.
     """
 
-    points: list[F64]
+    xy: F64
+    piece: npt.NDArray[np.int64]
     step: float
+
+    @property
+    def points(self) -> list[F64]:
+        """The samples of each visible piece, (s, 2) each."""
+        if len(self.xy) == 0:
+            return []
+        cut = np.flatnonzero(np.diff(self.piece)) + 1
+        return list(np.split(self.xy, cut))
 
     @property
     def length(self) -> float:
         """Pixels of contour walked (visible, inside the picture)."""
-        return float(sum(max(len(p) - 1, 0) for p in self.points) * self.step)
+        pieces = len(np.unique(self.piece)) if len(self.piece) else 0
+        return float((len(self.xy) - pieces) * self.step)
+
+    def neighbours(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Index of the previous and next sample on the same piece (itself at a piece's end)."""
+        i = np.arange(len(self.xy))
+        prev = np.where((i > 0) & (np.roll(self.piece, 1) == self.piece), i - 1, i)
+        nxt = np.where((i < len(i) - 1) & (np.roll(self.piece, -1) == self.piece), i + 1, i)
+        return prev, nxt
 
 
 def walk(
@@ -284,42 +352,36 @@ def walk(
     Parameters
     ----------
     polylines_px : list of (p, 2|3)
-        Projected contours (x, y[, depth]).
+        Projected contours (x, y[, depth]); a non-finite point splits a line.
     shape : (h, w)
         Picture size.
     margin : float
         Samples closer than this to the picture's border are dropped.
     visible : callable, optional
-        Samples it rejects (occluded, off the drawn surface) are dropped.
+        Samples it rejects (occluded, off the drawn surface) are dropped
+        (needs the depth column).
+
+    Returns
+    -------
+    Walk
+        Pieces of at least two samples.
     """
     h, w = shape
-    pieces: list[F64] = []
-    for line in polylines_px:
-        p = np.asarray(line, dtype=np.float64)
-        finite = np.all(np.isfinite(p), axis=1)
-        # a point behind the camera splits the line
-        bounds = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(np.int8), [0]])))
-        for a0, b0 in zip(bounds[0::2], bounds[1::2], strict=True):
-            part = p[a0:b0]
-            if len(part) < 2:
-                continue
-            seg = np.linalg.norm(np.diff(part[:, :2], axis=0), axis=1)
-            arc = np.concatenate([[0.0], np.cumsum(seg)])
-            if arc[-1] < step:
-                continue
-            s = np.arange(0.0, arc[-1] + 1e-9, step)
-            q = np.stack([np.interp(s, arc, part[:, k]) for k in range(part.shape[1])], axis=1)
-            keep = (
-                (q[:, 0] >= margin) & (q[:, 0] <= w - margin)
-                & (q[:, 1] >= margin) & (q[:, 1] <= h - margin)
-            )
-            if visible is not None and q.shape[1] >= 3:
-                keep &= visible(q)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
-            for a, b in zip(edges[0::2], edges[1::2], strict=True):
-                if b - a >= 2:
-                    pieces.append(q[a:b, :2])
-    return Walk(pieces, step)
+    q, run = resample(polylines_px, step)
+    keep = (q[:, 0] >= margin) & (q[:, 0] <= w - margin) & (q[:, 1] >= margin) & (q[:, 1] <= h - margin)
+    if visible is not None and q.shape[1] >= 3 and len(q):
+        keep &= visible(q)
+    # a piece: consecutive kept samples of one run
+    start = keep & ~np.concatenate([[False], keep[:-1] & (run[1:] == run[:-1])])
+    piece = np.cumsum(start) - 1
+    piece = piece[keep]
+    xy = q[keep, :2]
+    if len(xy):
+        sizes = np.bincount(piece)
+        ok = sizes[piece] >= 2
+        xy, piece = xy[ok], piece[ok]
+        piece = np.unique(piece, return_inverse=True)[1].astype(np.int64)
+    return Walk(np.asarray(xy, dtype=np.float64), np.asarray(piece, dtype=np.int64), step)
 
 
 def _sample(img: F64, xy: F64, order: int = 1) -> F64:
@@ -421,31 +483,35 @@ def line_width_across(
     """
     du = 0.25
     u = np.arange(-reach, reach + du / 2, du)
-    centre = np.abs(u) <= 2.0
-    out: list[float] = []
-    for p in contours.points:
-        if len(p) < 3:
-            continue
-        t = np.gradient(p, axis=0)
-        t /= np.maximum(np.linalg.norm(t, axis=1), 1e-12)[:, None]
-        nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        idx = np.arange(0, len(p), every)
-        pts = p[idx, None, :] + u[None, :, None] * nrm[idx, None, :]
-        prof = _sample(strength, pts.reshape(-1, 2)).reshape(len(idx), len(u))
-        for row in prof:
-            c = np.flatnonzero(centre)[np.argmax(row[centre])]
-            if row[c] < 0.25:
-                continue
-            lo = c
-            while lo > 0 and row[lo - 1] > floor:
-                lo -= 1
-            hi = c
-            while hi < len(row) - 1 and row[hi + 1] > floor:
-                hi += 1
-            if lo == 0 or hi == len(row) - 1:
-                continue  # the ink runs past the reach: a blob, not a line
-            out.append(float(row[lo : hi + 1].sum() * du))
-    return float(np.median(out)) if out else math.nan
+    if len(contours.xy) == 0:
+        return math.nan
+    p = contours.xy
+    prev, nxt = contours.neighbours()
+    t = p[nxt] - p[prev]
+    norm = np.linalg.norm(t, axis=1)
+    first = np.concatenate([[0], np.flatnonzero(np.diff(contours.piece)) + 1])
+    local = np.arange(len(p)) - first[contours.piece]
+    idx = np.flatnonzero((norm > 0) & (local % every == 0))
+    if len(idx) == 0:
+        return math.nan
+    t = t[idx] / norm[idx, None]
+    nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    pts = p[idx, None, :] + u[None, :, None] * nrm[:, None, :]
+    prof = _sample(strength, pts.reshape(-1, 2)).reshape(len(idx), len(u))
+    centre = np.flatnonzero(np.abs(u) <= 2.0)
+    c = centre[np.argmax(prof[:, centre], axis=1)]
+    rows = np.arange(len(idx))
+    peak = prof[rows, c]
+    cols = np.arange(len(u))[None, :]
+    gap = prof <= floor
+    last_gap = np.maximum.accumulate(np.where(gap, cols, -1), axis=1)  # last gap at or before
+    next_gap = np.minimum.accumulate(np.where(gap, cols, len(u))[:, ::-1], axis=1)[:, ::-1]
+    lo, hi = last_gap[rows, c] + 1, next_gap[rows, c] - 1
+    cs = np.concatenate([np.zeros((len(idx), 1)), np.cumsum(prof, axis=1)], axis=1)
+    width = (cs[rows, hi + 1] - cs[rows, lo]) * du
+    # no ink near the contour is a gap; ink running past the reach is a blob, not a line
+    good = (peak >= 0.25) & (lo > 0) & (hi < len(u) - 1)
+    return float(np.median(width[good])) if good.any() else math.nan
 
 
 # ---------------------------------------------------------------- (b) abrupt ends
@@ -476,10 +542,10 @@ class AbruptEnds:
         return 1000.0 * self.count / self.length if self.length > 0 else math.nan
 
 
-def ink_along(strength: F64, contours: Walk, reach: float = 1.5) -> list[F64]:
-    """The strongest ink within ``reach`` px of each sample of the walk: one (s,) array per piece."""
+def ink_along(strength: F64, contours: Walk, reach: float = 1.5) -> F64:
+    """The strongest ink within ``reach`` px of each sample of the walk, (n,)."""
     near = ndimage.maximum_filter(strength, footprint=_disk(reach), mode="constant")
-    return [_sample(near, p, order=0) for p in contours.points]
+    return _sample(near, contours.xy, order=0) if len(contours.xy) else np.zeros(0)
 
 
 def abrupt_ends(
@@ -507,19 +573,18 @@ def abrupt_ends(
     -------
     AbruptEnds
     """
-    count = 0
-    samples = 0
-    on = 0
-    for ink in ink_along(strength, contours, reach):
-        samples += len(ink)
-        on += int((ink >= present).sum())
-        state = np.where(ink >= present, 1, np.where(ink <= absent, -1, 0))
-        last_state, last_index = 0, -1
-        for i in np.flatnonzero(state != 0):
-            if last_state != 0 and state[i] != last_state and (i - last_index - 1) * contours.step <= within:
-                count += 1
-            last_state, last_index = int(state[i]), int(i)
-    return AbruptEnds(count, contours.length, on / samples if samples else math.nan)
+    ink = ink_along(strength, contours, reach)
+    if len(ink) == 0:
+        return AbruptEnds(0, contours.length, math.nan)
+    state = np.where(ink >= present, 1, np.where(ink <= absent, -1, 0))
+    i = np.flatnonzero(state != 0)
+    a, b = i[:-1], i[1:]
+    cut = (
+        (contours.piece[a] == contours.piece[b])
+        & (state[a] != state[b])
+        & ((b - a - 1) * contours.step <= within)
+    )
+    return AbruptEnds(int(cut.sum()), contours.length, float((ink >= present).mean()))
 
 
 # ---------------------------------------------------------------- (c) strays
@@ -533,16 +598,9 @@ def distance_to_contours(shape: tuple[int, int], polylines_px: Sequence[F64]) ->
     """
     h, w = shape
     on = np.zeros((h, w), dtype=bool)
-    for line in polylines_px:
-        p = np.asarray(line, dtype=np.float64)[:, :2]
-        p = p[np.all(np.isfinite(p), axis=1)]
-        if len(p) < 2:
-            continue
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
-        s = np.arange(0.0, arc[-1] + 0.25, 0.25)
-        x, y = np.interp(s, arc, p[:, 0]), np.interp(s, arc, p[:, 1])
-        c, r = np.floor(x).astype(int), np.floor(y).astype(int)
+    q, _ = resample(polylines_px, 0.25)
+    if len(q):
+        c, r = np.floor(q[:, 0]).astype(int), np.floor(q[:, 1]).astype(int)
         ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
         on[r[ok], c[ok]] = True
     if not on.any():
