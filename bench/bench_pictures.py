@@ -33,9 +33,11 @@ tier (every tenth minor line lies under a major one) are left out.
 
     .venv/bin/python bench/bench_pictures.py [--size 512] [--quick] [--only NAME]
 
-``--quick``: 256 px pictures, zooms 1x and 16x. The default run (512 px,
-four zooms) takes about N minutes on the 2-core machine once the builds are
-cached.
+``--quick``: 256 px pictures, zooms 1x and 16x. The default run (512 px
+pictures, four zooms, 224 renders) took 170 s on the shared 2-core machine
+(load average 5-7) with the builds cached; building the eight samples adds
+about 10 s. The pictures are 512 px rather than a thumbnail's 800 to keep it
+there.
 """
 
 from __future__ import annotations
@@ -75,6 +77,8 @@ TILT = 55.0
 BLOB_WIDTH = 3.0
 #: What the drawn (simplified) tiles may be off the full-resolution contours, px.
 SLACK_PX = 3.0
+#: Levels of one tier in view above which its contours are not computed (density fading must hide most).
+MAX_LEVELS = 400
 #: Levels x visible triangles above which a tier's exact contours are not computed (seconds each).
 MAX_CONTOUR_WORK = 1e8
 
@@ -242,7 +246,7 @@ def tier_lines(built: Built, faces: npt.NDArray[np.int64], resolved: list[dict[s
             continue
         D, o = float(t["interval"]), float(t["offset"])
         levels = pm.tier_levels(D, o, lo, hi, sea)
-        if len(levels) * len(faces) > MAX_CONTOUR_WORK:
+        if len(levels) > MAX_LEVELS or len(levels) * len(faces) > MAX_CONTOUR_WORK:
             # so many lines that density fading must hide them all; not measured (their ink is left out)
             taken.append((D, o))
             continue
