@@ -66,7 +66,8 @@ def test_geotiff_nodata_cells_left_out(tmp_path: Path) -> None:
     write_geotiff(p, z, nodata="-9999")
     s = read(p)
     assert s.n_vertices == 24
-    assert s.n_faces == 2 * (16 - 4)  # the four cells around the hole are gone
+    # The four cells around the hole keep the triangle of their three valid corners.
+    assert s.n_faces == 2 * (16 - 4) + 4
     assert s.vertices[:, 2].min() == 10.0  # no spike down to -9999
     assert s.meta["nodata_pixels"] == 1
 
@@ -144,7 +145,7 @@ def test_netcdf_lonlat_packed_fill(tmp_path: Path, fmt: str) -> None:
     s = read(p)
     assert s.meta["data_model"] == fmt
     assert s.n_vertices == 19  # one filled node left out
-    assert s.n_faces == 2 * 12 - 2
+    assert s.n_faces == 2 * 12 - 1  # its cell keeps the triangle of the other three
     assert s.crs["kind"] == "geographic-projected"
     lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
     # scale_factor/add_offset applied (0.5 m steps) at the right place; no fill value.
@@ -206,14 +207,14 @@ def test_asc_corner_and_nodata(tmp_path: Path) -> None:
         "1 2 3\n4 5 6\n7 8 -9999\n"
     )
     s = read(p)
-    assert (s.n_vertices, s.n_faces) == (8, 6)
+    assert (s.n_vertices, s.n_faces) == (8, 7)
     lo, hi = s.bounds()
     assert lo[0] == 1005 and hi[1] == 2025  # centres, first row north
     assert s.vertices[np.argmax(s.vertices[:, 1] - s.vertices[:, 0])][2] == 1.0
-    # Every cell touches a centre hole: nothing is left to draw.
+    # A chequerboard of nodata: every cell has two valid corners, no triangle.
     p.write_text(
         "ncols 3\nnrows 3\nxllcorner 1000\nyllcorner 2000\ncellsize 10\nNODATA_value -9999\n"
-        "1 2 3\n4 -9999 6\n7 8 9\n"
+        "1 -9999 3\n-9999 5 -9999\n7 -9999 9\n"
     )
     with pytest.raises(InputError, match="no cell"):
         read(p)
@@ -228,7 +229,7 @@ def test_asc_hole_removes_its_cells(tmp_path: Path) -> None:
         f"ncols 5\nnrows 5\nxllcenter 0\nyllcenter 0\ncellsize 1\nnodata_value -9999\n{rows}\n"
     )
     s = read(p)
-    assert s.n_faces == 2 * 12 and s.vertices[:, 2].min() == 5
+    assert s.n_faces == 2 * 12 + 4 and s.vertices[:, 2].min() == 5
 
 
 def test_npy_grid_and_points(tmp_path: Path) -> None:

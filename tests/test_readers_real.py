@@ -122,7 +122,8 @@ def test_shediac_geotiff(real_data: Path) -> None:
 def test_pennsylvania_geotiff_in_feet(real_data: Path) -> None:
     s = read(real_data / "pennsylvania-terrain-stl/example.tif")
     # Tagged EPSG:32128 (metres) but the numbers only fit in US survey feet.
-    assert s.meta["source_units"] == "US survey ft"
+    assert s.meta["units"]["xy"]["unit"] == "US survey ft"
+    assert s.meta["units"]["z"]["unit"] == "US survey ft"  # no vertical unit: as x, y
     assert (s.n_vertices, s.n_faces) == (46 * 38, 2 * 45 * 37)
     lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
     assert lat.mean() == pytest.approx(41.92, abs=0.02) and lon.mean() == pytest.approx(

@@ -33,6 +33,11 @@ def format_description(d: dict[str, Any]) -> str:
         f"elevation  {_fmt(z0)} .. {_fmt(z1)} {d['units']}  (mean {_fmt(d['elevation']['mean'])})",
         f"crs        {crs_text}",
     ]
+    # What the reader found for the units of each axis and what it did (converted, projected).
+    notes = d["meta"].get("units") or {}
+    for axis, label in (("xy", "x, y units"), ("z", "z units")):
+        if isinstance(notes.get(axis), dict):
+            lines.append(f"{label:<10} {notes[axis].get('text', '')}")
     lonlat = d["meta"].get("lonlat_bounds")
     if lonlat:
         (lo0, la0), (lo1, la1) = lonlat
@@ -43,7 +48,7 @@ def format_description(d: dict[str, Any]) -> str:
     else:
         lines.append("fields     (none)")
     for k, v in d["meta"].items():
-        if k in ("format", "lonlat_bounds"):
+        if k in ("format", "lonlat_bounds", "units"):
             continue
         text = v if isinstance(v, str) else json.dumps(v, default=str)
         lines.append(f"  {k}: {str(text)[:200]}")

@@ -12,6 +12,7 @@ import numpy as np
 from .. import crs as crs_mod
 from ..errors import InputError
 from ..surface import Surface
+from .units import units_note
 
 
 def file_size(path: Path) -> int:
@@ -184,6 +185,14 @@ def drop_unused(
     )
 
 
+def _degrees_note(stated: bool, crs: dict[str, Any]) -> dict[str, Any]:
+    """Units note for lon/lat input projected by :func:`isohypse.crs.project`."""
+    why = "stated by the file" if stated else "the numbers look like lon/lat"
+    target = f"EPSG:{crs['epsg']}" if crs.get("epsg") else "transverse Mercator"
+    text = f"degrees ({why}), projected to metres ({target})"
+    return {"unit": "degrees", "source": why, "to_metres": 1.0, "text": text}
+
+
 def finish(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -269,11 +278,18 @@ def finish(
         x, y, crs_out = crs_mod.project(lon, lat)
         vertices = np.column_stack([x, y, vertices[:, 2]])
         units = "m"
+        notes = meta.setdefault("units", {})
+        if notes.get("xy", {}).get("unit") in (None, "degrees"):
+            stated = bool(crs and crs.get("kind") == "geographic")
+            notes["xy"] = _degrees_note(stated, crs_out)
     elif crs_out.get("kind") == "geographic":
         raise InputError("geographic coordinates outside the longitude/latitude range")
     faces, flipped = orient_ccw(vertices, faces)
     if flipped:
         meta["faces_flipped"] = flipped
+    notes = meta.setdefault("units", {})
+    for axis in ("xy", "z"):
+        notes.setdefault(axis, units_note(None, None))
     return Surface(
         vertices=vertices,
         faces=faces,

@@ -1,9 +1,14 @@
-"""GeoTIFF rasters (tifffile) with their georeferencing tags.
+"""GeoTIFF rasters, read through tifffile and its decoded GeoTIFF metadata.
 
-Pixel positions come from ModelTiepoint + ModelPixelScale (or
-ModelTransformation); PixelIsArea rasters place values at pixel centres.
-The CRS comes from the GeoKeys (ProjectedCSType / GeographicType); geographic
-rasters are projected, rasters in feet are scaled to metres.
+tifffile decodes the GeoKey directory (``TiffPage.geotiff_tags``: key names,
+EPSG codes as enums, tiepoint, pixel scale, transformation); this module
+turns that into pixel positions, a CRS and units. Pixel positions come from
+ModelTiepoint + ModelPixelScale (or ModelTransformation); PixelIsArea
+rasters place values at pixel centres. Units: ProjLinearUnitsGeoKey for x, y,
+VerticalUnitsGeoKey (else GDAL's band ``UNITTYPE``, else the horizontal
+unit) for z; everything is converted to metres. GDAL's band scale/offset and
+its ``GDAL_NODATA`` tag are honoured. Colour images (RGB, palette, JPEG) are
+refused: their 0-255 values are not elevations.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ from __future__ import annotations
 import logging
 import re
 import warnings
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
@@ -20,53 +26,114 @@ from ..errors import InputError
 from ..surface import Surface
 from ._base import default_name, file_size, finish
 from .grid import check_grid_size, grid_mesh
+from .units import EPSG_UNITS, METRE, US_FOOT, Length, epsg_length, parse_length, units_note
 
-US_FOOT = 1200.0 / 3937.0
-LINEAR_UNITS = {9001: ("m", 1.0), 9002: ("ft", 0.3048), 9003: ("US survey ft", US_FOOT)}
+# Photometric interpretations that mean a picture, not one band of numbers.
+_COLOUR = {2: "RGB", 3: "palette (colour-mapped)", 5: "CMYK", 6: "YCbCr", 8: "CIELab",
+           9: "ICCLab", 10: "ITULab"}  # fmt: skip
+_JPEG = {6, 7, 33007, 34892}  # old JPEG, JPEG, alternative JPEG, lossy JPEG (DNG)
+_USER_DEFINED = 32767
 
 
-def _geokeys(tags: Any) -> dict[int, Any]:
-    """Decode GeoKeyDirectory into key id -> value (ints, doubles or strings)."""
-    out: dict[int, Any] = {}
-    gkd = tags.get("GeoKeyDirectoryTag")
-    if gkd is None:
+def _refuse_pictures(page: Any) -> None:
+    """Refuse an image that holds colours rather than elevations.
+
+    Parameters
+    ----------
+    page : tifffile.TiffPage
+
+    Raises
+    ------
+    InputError
+        For RGB/YCbCr/palette/CMYK photometry, JPEG compression, or 3-4 bands
+        of 8-bit samples, with a one-line reason.
+    """
+    photometric = int(page.photometric)
+    compression = int(page.compression)
+    samples = int(page.samplesperpixel)
+    kind = _COLOUR.get(photometric)
+    if kind is None and samples in (3, 4) and np.dtype(page.dtype).itemsize == 1:
+        kind = f"{samples}-band 8-bit"
+    jpeg = compression in _JPEG
+    if kind is None and not jpeg:
+        return
+    what = f"{kind} image" if kind else "image"
+    if samples > 1:
+        what += f" ({samples} bands of {np.dtype(page.dtype).name}"
+        what += ", JPEG-compressed)" if jpeg else ")"
+    elif jpeg:
+        what += " (JPEG-compressed, lossy)"
+    raise InputError(
+        f"{what} is a picture, not an elevation raster: give a single-band DEM "
+        "(elevations as numbers, e.g. float32 or int16, losslessly compressed)"
+    )
+
+
+def _nodata(page: Any) -> float | None:
+    # tifffile casts GDAL_NODATA to the raster's dtype and gives 0 when that
+    # fails ("-3.4e+038" in float32 rasters): parse the tag's text instead.
+    text = page.tags.valueof(42113)
+    if text is None:
+        return None
+    try:
+        return float(str(text).strip().strip("\x00"))
+    except ValueError:
+        return None
+
+
+def _gdal_band(page: Any) -> dict[str, str]:
+    """Band-1 items of GDAL's metadata (``UNITTYPE``, ``scale``, ``offset`` roles)."""
+    text = page.tags.valueof(42112)
+    out: dict[str, str] = {}
+    if not text:
         return out
-    d = [int(v) for v in gkd.value]
-    if len(d) < 4:
+    try:
+        root = ET.fromstring(str(text)[:100_000])
+    except ET.ParseError:
         return out
-    n = d[3]
-    doubles = tags.get("GeoDoubleParamsTag")
-    ascii_ = tags.get("GeoAsciiParamsTag")
-    for i in range(min(n, (len(d) - 4) // 4)):
-        key, loc, count, off = d[4 + 4 * i : 8 + 4 * i]
-        if loc == 0:
-            out[key] = off
-        elif loc == 34736 and doubles is not None:
-            vals = doubles.value[off : off + count]
-            out[key] = vals[0] if count == 1 else tuple(vals)
-        elif loc == 34737 and ascii_ is not None:
-            out[key] = str(ascii_.value)[off : off + count].rstrip("|")
+    for item in root.iter("Item"):
+        if item.get("sample", "0") != "0" or item.text is None:
+            continue
+        key = item.get("role") or item.get("name") or ""
+        out[key.lower()] = item.text.strip()
     return out
 
 
-def _tag_values(tags: Any, name: str) -> tuple[float, ...] | None:
-    tag = tags.get(name)
-    if tag is None:
+def _tiepoint(geo: dict[str, Any]) -> list[float] | None:
+    tie = geo.get("ModelTiepoint")
+    if tie is None:
         return None
-    try:
-        return tuple(float(v) for v in np.ravel(tag.value))
-    except (TypeError, ValueError):
-        return None
+    arr = np.asarray(tie, dtype=np.float64).reshape(-1)
+    return [float(v) for v in arr[:6]] if arr.size >= 6 else None
 
 
-def _nodata(tags: Any) -> float | None:
-    tag = tags.get("GDAL_NODATA")
-    if tag is None:
-        return None
-    try:
-        return float(str(tag.value).strip().strip("\x00"))
-    except ValueError:
-        return None
+def _pixel_axes(
+    geo: dict[str, Any], rows: int, cols: int, half: float
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Node coordinates in the raster's own units.
+
+    Returns
+    -------
+    x, y : (cols,) and (rows,) float64, or both (rows, cols) for rotated rasters
+    georeferenced : bool
+        False when the file places its pixels nowhere (pixel indices returned).
+    """
+    col_idx = np.arange(cols, dtype=np.float64) + half
+    row_idx = np.arange(rows, dtype=np.float64) + half
+    trans = geo.get("ModelTransformation")
+    scale = geo.get("ModelPixelScale")
+    tie = _tiepoint(geo)
+    if trans is not None and np.asarray(trans).size >= 16:
+        m = np.asarray(trans, dtype=np.float64).reshape(-1)[:16].reshape(4, 4)
+        if m[0, 1] == 0.0 and m[1, 0] == 0.0:
+            return m[0, 3] + m[0, 0] * col_idx, m[1, 3] + m[1, 1] * row_idx, True
+        cc, rr = np.meshgrid(col_idx, row_idx)
+        return m[0, 3] + m[0, 0] * cc + m[0, 1] * rr, m[1, 3] + m[1, 0] * cc + m[1, 1] * rr, True
+    if scale is not None and len(scale) >= 2 and tie is not None:
+        sx, sy = float(scale[0]), float(scale[1])
+        ti, tj, _, tx, ty, _ = tie
+        return tx + (col_idx - ti) * sx, ty - (row_idx - tj) * sy, True
+    return col_idx - half, -(row_idx - half), False
 
 
 def _feet_hint(epsg: int, x: float, y: float) -> bool:
@@ -123,19 +190,105 @@ def _metric_crs(crs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
-    """Read band 1 of a GeoTIFF as a grid surface.
+def _code(geo: dict[str, Any], key: str) -> int | None:
+    value = geo.get(key)
+    if value is None:
+        return None
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _crs(
+    geo: dict[str, Any], x0: float, y0: float, meta: dict[str, Any]
+) -> tuple[dict[str, Any], Length | None, dict[str, Any]]:
+    """The CRS the GeoKeys state and the unit of x, y.
 
     Returns
     -------
-    Surface
-        One vertex per valid pixel (its centre for PixelIsArea), two
-        triangles per cell of four valid pixels; ``crs`` from the GeoKeys.
+    crs : dict
+        ``{"kind": "geographic", "epsg"}``, ``{"kind": "projected", ...}``
+        or ``{"kind": "local"}``.
+    unit : Length or None
+        Unit of x, y of a projected raster (None: degrees, or unknown).
+    note : dict
+        The x, y units note (:func:`~isohypse.readers.units.units_note`).
     """
+    model = _code(geo, "GTModelTypeGeoKey") or 0  # 1 projected, 2 geographic
+    pcs = _code(geo, "ProjectedCSTypeGeoKey")
+    gcs = _code(geo, "GeographicTypeGeoKey")
+    if model == 2 or (model == 0 and gcs and not pcs):
+        epsg = gcs if gcs and gcs != _USER_DEFINED else 4326
+        note = {"unit": "degrees", "source": "GeoTIFF GTModelTypeGeoKey", "to_metres": 1.0,
+                "text": "degrees (geographic CRS), projected to metres"}  # fmt: skip
+        return {"kind": "geographic", "epsg": epsg}, None, note
+    if not (model == 1 or pcs):
+        return {"kind": "local"}, None, units_note(None, None)
+    crs: dict[str, Any] = {"kind": "projected"}
+    if pcs and pcs != _USER_DEFINED:
+        crs["epsg"] = pcs
+    if "PCSCitationGeoKey" in geo:
+        crs["citation"] = str(geo["PCSCitationGeoKey"])
+    code = _code(geo, "ProjLinearUnitsGeoKey")
+    if code is not None and code != _USER_DEFINED:
+        unit, source = epsg_length(code), f"GeoTIFF ProjLinearUnitsGeoKey {code}"
+        if unit is None:
+            return crs, None, units_note(None, source, stated=f"EPSG unit {code}")
+    elif "epsg" in crs:
+        unit, source = _epsg_axis_unit(int(crs["epsg"])), f"the axes of EPSG:{crs['epsg']}"
+    else:
+        unit, source = METRE, "the default of projected GeoTIFFs"
+    if (
+        (unit is None or unit.metres == 1.0)
+        and "epsg" in crs
+        and _feet_hint(int(crs["epsg"]), x0, y0)
+    ):
+        unit = Length("US survey ft", US_FOOT)
+        source = f"coordinates that fit EPSG:{crs['epsg']}'s area only in feet"
+        meta["units_note"] = (
+            f"EPSG:{crs['epsg']} says metres but the coordinates fit its area only in "
+            "US survey feet; x, y, z read as US survey feet"
+        )
+    return crs, unit, units_note(unit, source)
+
+
+def _epsg_axis_unit(epsg: int) -> Length | None:
+    try:
+        from pyproj import CRS
+
+        info = CRS.from_epsg(epsg).axis_info
+    except Exception:  # unknown code: unit unknown
+        return None
+    if not info:
+        return None
+    factor = float(info[0].unit_conversion_factor)
+    known = [u for u in EPSG_UNITS.values() if abs(u.metres - factor) < 1e-12 * u.metres]
+    return known[0] if known else Length(info[0].unit_name, factor)
+
+
+def _vertical_unit(
+    geo: dict[str, Any], band: dict[str, str], horizontal: Length | None
+) -> dict[str, Any]:
+    """Units note for z: VerticalUnitsGeoKey, else GDAL UNITTYPE, else the x, y unit."""
+    code = _code(geo, "VerticalUnitsGeoKey")
+    if code is not None and code != _USER_DEFINED:
+        unit = epsg_length(code)
+        if unit is not None:
+            return units_note(unit, f"GeoTIFF VerticalUnitsGeoKey {code}")
+        return units_note(None, "GeoTIFF VerticalUnitsGeoKey", stated=f"EPSG unit {code}")
+    unittype = band.get("unittype")
+    if unittype:
+        return units_note(parse_length(unittype), "GDAL band UNITTYPE", stated=unittype)
+    if horizontal is not None and horizontal.metres != 1.0:
+        return units_note(horizontal, "the x, y unit; no vertical unit stated")
+    return units_note(None, None)
+
+
+def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | None, dict[str, str]]:
     import tifffile
 
     size = file_size(path)
-    meta: dict[str, Any] = {}
     log = logging.getLogger("tifffile")
     level = log.level
     try:
@@ -149,7 +302,7 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
             page = tif.pages.first
             if not isinstance(page, tifffile.TiffPage):
                 raise InputError("TIFF first page is not an image")
-            shape = page.shape
+            _refuse_pictures(page)
             rows, cols = int(page.imagelength), int(page.imagewidth)
             check_grid_size(rows, cols)
             # An uncompressed raster cannot be larger than the file.
@@ -158,13 +311,9 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
                 raise InputError(
                     f"TIFF claims {cols} x {rows} uncompressed pixels but the file has {size} bytes"
                 )
-            tags = page.tags
-            keys = _geokeys(tags)
-            nodata = _nodata(tags)
-            scale = _tag_values(tags, "ModelPixelScaleTag")
-            tie = _tag_values(tags, "ModelTiepointTag")
-            trans = _tag_values(tags, "ModelTransformationTag")
-            compression = str(getattr(page.compression, "name", page.compression))
+            geo = dict(page.geotiff_tags or {})
+            nodata = _nodata(page)
+            band = _gdal_band(page)
             data = page.asarray()
     except InputError:
         raise
@@ -175,12 +324,33 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
         raise InputError(f"cannot read TIFF: {text[:160]}") from None
     finally:
         log.setLevel(level)
+    return page, data, geo, nodata, band
+
+
+def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
+    """Read band 1 of a GeoTIFF as a grid surface.
+
+    Returns
+    -------
+    Surface
+        One vertex per valid pixel (its centre for PixelIsArea), triangles
+        between valid pixels (:func:`~isohypse.readers.grid.grid_mesh`);
+        ``crs`` from the GeoKeys; x, y, z in metres.
+
+    Raises
+    ------
+    InputError
+        Colour images (RGB, palette, JPEG-compressed), unreadable files.
+    """
+    page, data, geo, nodata, band = _read_page(path)
+    rows, cols = int(page.imagelength), int(page.imagewidth)
+    meta: dict[str, Any] = {}
     if data.ndim == 3:
         # (samples, rows, cols) or (rows, cols, samples): keep the first band.
+        meta["bands"] = int(data.shape[0] if data.shape[0] != rows else data.shape[-1])
         data = data[0] if data.shape[0] != rows else data[:, :, 0]
-        meta["bands"] = int(shape[0] if shape[0] != rows else shape[-1])
     if data.ndim != 2:
-        raise InputError(f"TIFF image has shape {tuple(shape)}, expected one 2-D band")
+        raise InputError(f"TIFF image has shape {tuple(page.shape)}, expected one 2-D band")
     z = data.astype(np.float64)
     valid = np.isfinite(z)
     if nodata is not None and np.isfinite(nodata):
@@ -188,84 +358,57 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
         if data.dtype.kind == "f":
             valid &= data != np.asarray(nodata).astype(data.dtype)
         valid &= z != nodata
+    if nodata is not None:
         meta["nodata"] = nodata
     # Values near -3.4e38 (float32 minimum) are nodata however they are tagged.
     valid &= np.abs(z) < 1e30
     meta["nodata_pixels"] = int(valid.size - valid.sum())
-    area = int(keys.get(1025, 1)) != 2  # GTRasterTypeGeoKey: 1 PixelIsArea, 2 PixelIsPoint
-    half = 0.5 if area else 0.0
+    scale, offset = _band_affine(band, meta)
+    if scale != 1.0 or offset != 0.0:
+        z = z * scale + offset
+    area = _code(geo, "GTRasterTypeGeoKey") != 2  # 1 PixelIsArea, 2 PixelIsPoint
     meta["raster_type"] = "PixelIsArea" if area else "PixelIsPoint"
-    col_idx = np.arange(cols, dtype=np.float64) + half
-    row_idx = np.arange(rows, dtype=np.float64) + half
-    georef = True
-    if trans is not None and len(trans) >= 16:
-        m = np.asarray(trans[:16], dtype=np.float64).reshape(4, 4)
-        if m[0, 1] == 0.0 and m[1, 0] == 0.0:
-            x: np.ndarray = m[0, 3] + m[0, 0] * col_idx
-            y: np.ndarray = m[1, 3] + m[1, 1] * row_idx
-        else:
-            cc, rr = np.meshgrid(col_idx, row_idx)
-            x = m[0, 3] + m[0, 0] * cc + m[0, 1] * rr
-            y = m[1, 3] + m[1, 0] * cc + m[1, 1] * rr
-    elif scale is not None and tie is not None and len(scale) >= 2 and len(tie) >= 6:
-        sx, sy = scale[0], scale[1]
-        ti, tj, _, tx, ty, _ = tie[:6]
-        x = tx + (col_idx - ti) * sx
-        y = ty - (row_idx - tj) * sy
-    else:
-        georef = False
-        x, y = col_idx - half, -(row_idx - half)
+    x, y, georef = _pixel_axes(geo, rows, cols, 0.5 if area else 0.0)
+    if not georef:
         meta["georeferencing"] = "none (pixel units)"
-    crs: dict[str, Any] = {"kind": "local"}
-    units = "m"
-    model = int(keys.get(1024, 0))  # GTModelTypeGeoKey: 1 projected, 2 geographic
-    pcs = keys.get(3072)
-    gcs = keys.get(2048)
-    factor = 1.0
-    if georef and model == 2 or (georef and model == 0 and gcs and not pcs):
-        crs = {"kind": "geographic", "epsg": int(gcs) if gcs and gcs != 32767 else 4326}
-    elif georef and (model == 1 or pcs):
-        crs = {"kind": "projected"}
-        if pcs and int(pcs) != 32767:
-            crs["epsg"] = int(pcs)
-        unit_code = int(keys.get(3076, 9001))
-        unit_name, factor = LINEAR_UNITS.get(unit_code, ("m", 1.0))
-        if unit_code == 9001 and "epsg" in crs:
-            x0 = float(np.ravel(x)[0])
-            y0 = float(np.ravel(y)[0])
-            if _feet_hint(int(crs["epsg"]), x0, y0):
-                unit_name, factor = "US survey ft", US_FOOT
-                meta["units_note"] = (
-                    f"EPSG:{crs['epsg']} says metres but the coordinates fit its area only in "
-                    "US survey feet; x, y, z read as US survey feet"
-                )
-        if factor != 1.0:
-            meta["source_units"] = unit_name
-        if 3073 in keys:
-            crs["citation"] = str(keys[3073])
-    # Elevation units: VerticalUnitsGeoKey when given, else those of x, y.
-    vfactor = factor
-    vunit = keys.get(4099)
-    if vunit is not None and int(vunit) in LINEAR_UNITS:
-        vfactor = LINEAR_UNITS[int(vunit)][1]
-        if vfactor != 1.0:
-            meta["source_vertical_units"] = LINEAR_UNITS[int(vunit)][0]
-    if factor != 1.0 or vfactor != 1.0:
-        x, y, z = x * factor, y * factor, z * vfactor
-    if factor != 1.0 and "epsg" in crs:
-        crs = _metric_crs(crs)
+        crs: dict[str, Any] = {"kind": "local"}
+        unit, xy_note = None, units_note(None, None, assumed="pixel units")
+    else:
+        crs, unit, xy_note = _crs(geo, float(np.ravel(x)[0]), float(np.ravel(y)[0]), meta)
+    z_note = _vertical_unit(geo, band, unit)
+    meta["units"] = {"xy": xy_note, "z": z_note}
+    factor = float(xy_note["to_metres"])
+    if factor != 1.0:
+        x, y = x * factor, y * factor
+        if "epsg" in crs:
+            crs = _metric_crs(crs)
+    if z_note["to_metres"] != 1.0:
+        z = z * float(z_note["to_metres"])
     if crs["kind"] == "geographic":
         meta["geographic_crs"] = crs.get("epsg")
         crs = {"kind": "geographic"}
     vertices, faces = grid_mesh(z, x, y, valid)
-    meta.update({"rows": rows, "cols": cols, "compression": compression})
+    meta.update({"rows": rows, "cols": cols, "compression": page.compression.name})
     return finish(
         vertices,
         faces,
         name=name or default_name(path),
         fmt="geotiff",
         crs=crs,
-        units=units,
         meta=meta,
         maybe_geographic=crs["kind"] == "geographic",
     )
+
+
+def _band_affine(band: dict[str, str], meta: dict[str, Any]) -> tuple[float, float]:
+    """GDAL's band scale and offset (value = raw * scale + offset), (1, 0) if absent."""
+    try:
+        scale = float(band.get("scale", 1.0))
+        offset = float(band.get("offset", 0.0))
+    except ValueError:
+        return 1.0, 0.0
+    if not (np.isfinite(scale) and np.isfinite(offset)) or scale == 0.0:
+        return 1.0, 0.0
+    if scale != 1.0 or offset != 0.0:
+        meta["band_scale_offset"] = [scale, offset]
+    return scale, offset

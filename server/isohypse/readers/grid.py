@@ -1,4 +1,4 @@
-"""Regular grids to triangles: two per cell, cells touching nodata left out."""
+"""Regular grids to triangles: two per cell of valid nodes, one where a corner is nodata."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def check_grid_size(rows: int, cols: int) -> None:
 def grid_mesh(
     z: np.ndarray, x: np.ndarray, y: np.ndarray, valid: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulate a regular (or affine) grid.
+    """Triangulate a regular (or affine) grid, leaving nodata nodes out.
 
     Parameters
     ----------
@@ -37,10 +37,15 @@ def grid_mesh(
     Returns
     -------
     vertices : (n, 3) float64
-        The valid nodes, row-major.
+        The valid nodes, row-major (nodes no triangle uses are still here:
+        :func:`~isohypse.readers._base.finish` drops them).
     faces : (m, 3) int64
         Two triangles for every cell whose four corners are valid, split
-        along the same diagonal everywhere; winding not yet normalised.
+        along the same diagonal everywhere, then one triangle for every cell
+        with exactly three valid corners (so an edge of nodata is cut
+        diagonally through the cell instead of in steps of whole cells). A
+        valid node with no valid cell around it (a lone pixel, or a line of
+        pixels one wide) makes no triangle. Wound counter-clockwise in x, y.
     """
     z = np.asarray(z)
     rows, cols = z.shape
@@ -59,25 +64,30 @@ def grid_mesh(
     vertices[:, 0] = xx[ok]
     vertices[:, 1] = yy[ok]
     vertices[:, 2] = z[ok]
-    cell = ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:]
-    a = index[:-1, :-1][cell]
-    b = index[:-1, 1:][cell]
-    c = index[1:, 1:][cell]
-    d = index[1:, :-1][cell]
-    if a.size == 0:
-        raise InputError("grid has no cell whose four corners all hold data")
-    # Wind counter-clockwise seen from above: the diagonal is the same, the
-    # corner order depends on which way the axes run.
-    if rows > 1 and cols > 1:
-        dx = (xx[0, 1] - xx[0, 0], yy[0, 1] - yy[0, 0])
-        dy = (xx[1, 0] - xx[0, 0], yy[1, 0] - yy[0, 0])
-        with np.errstate(over="ignore", invalid="ignore"):
-            flip = dx[0] * dy[1] - dx[1] * dy[0] < 0
-        if flip:
-            b, d = d, b
+    # Corners of every cell in order around it: a (r, c), b (r, c+1), c (r+1, c+1), d (r+1, c).
+    corners = [index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]]
+    has = [k >= 0 for k in corners]
+    count = has[0].astype(np.int8) + has[1] + has[2] + has[3]
+    full = count == 4
+    a, b, c, d = (k[full] for k in corners)
+    # Three corners: the triangle of the three, in the same cyclic order (same winding).
+    three = count == 3
+    tri = [np.stack([corners[j][three & ~has[i]] for j in range(4) if j != i], axis=1)
+           for i in range(4)]  # fmt: skip
     faces = np.empty((2 * a.size, 3), dtype=np.int64)
     faces[0::2, 0], faces[0::2, 1], faces[0::2, 2] = a, b, c
     faces[1::2, 0], faces[1::2, 1], faces[1::2, 2] = a, c, d
+    faces = np.concatenate([faces, *tri]).astype(np.int64, copy=False)
+    if faces.shape[0] == 0:
+        raise InputError("grid has no cell with three or more corners holding data")
+    # Wind counter-clockwise seen from above: which way round a-b-c-d runs
+    # depends on which way the axes run.
+    dx = (xx[0, 1] - xx[0, 0], yy[0, 1] - yy[0, 0])
+    dy = (xx[1, 0] - xx[0, 0], yy[1, 0] - yy[0, 0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        flip = dx[0] * dy[1] - dx[1] * dy[0] < 0
+    if flip:
+        faces = faces[:, ::-1].copy()
     return vertices, faces
 
 
