@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from grid_files import write_geotiff
 from isohypse import crs as crs_mod
 from isohypse.errors import InputError
 from isohypse.readers import read
@@ -14,28 +15,6 @@ from isohypse.readers import read
 Z = np.array(
     [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0], [10.0, 11.0, 12.0]]
 )  # 4 rows, 3 cols
-
-
-def write_geotiff(path: Path, z: np.ndarray, *, epsg: int = 32615, origin=(500000.0, 4000000.0),
-                  scale=(2.0, 3.0), nodata: str | None = None, geographic: bool = False,
-                  point: bool = False, compression: str | None = None,
-                  linear_units: int | None = None) -> None:  # fmt: skip
-    import tifffile
-
-    model = 2 if geographic else 1
-    keys = [1, 1, 0, 3, 1024, 0, 1, model, 1025, 0, 1, 2 if point else 1]
-    keys += [2048, 0, 1, epsg] if geographic else [3072, 0, 1, epsg]
-    if linear_units is not None:
-        keys += [3076, 0, 1, linear_units]
-    keys[3] = (len(keys) - 4) // 4
-    extratags = [
-        (33550, 12, 3, (scale[0], scale[1], 0.0), False),
-        (33922, 12, 6, (0.0, 0.0, 0.0, origin[0], origin[1], 0.0), False),
-        (34735, 3, len(keys), tuple(keys), False),
-    ]
-    if nodata is not None:
-        extratags.append((42113, 2, 0, nodata, False))
-    tifffile.imwrite(path, z.astype(np.float32), extratags=extratags, compression=compression)
 
 
 def test_geotiff_pixel_centres_and_epsg(tmp_path: Path) -> None:

@@ -161,3 +161,21 @@ def test_describe_every_sample(real_data: Path) -> None:
         d = describe(f)
         assert d["vertices"] > 1000 and d["faces"] > 1000, f
         assert d["elevation"]["min"] < d["elevation"]["max"], f
+
+
+def test_grid_samples_say_their_units_and_nodata(real_data: Path) -> None:
+    # ETOPO2 via GMT: lon/lat degrees, no 'units' on z (metres by SOURCE.md), _FillValue unused.
+    fr = read(real_data / "france-italy-etopo2-netcdf/FR+IT.nc")
+    assert fr.meta["units"]["z"]["text"] == "not stated; read as metres"
+    assert fr.meta["units"]["xy"]["unit"] == "degrees"
+    assert fr.meta["nodata"] == {"_FillValue": -32768.0} and fr.meta["nodata_nodes"] == 0
+    assert fr.meta["layout"].startswith("COARDS/CF")
+    # Both GeoTIFFs: metres by ProjLinearUnitsGeoKey 9001, no vertical unit key,
+    # GDAL_NODATA near the float32 minimum and no pixel carrying it.
+    for rel, nodata in (("minnesota-lidar-dem-geotiff/dem.tif", -3.402823e38),
+                        ("shediac-nb-topobathy-geotiff/TopoBathy.tif", -3.4e38)):  # fmt: skip
+        s = read(real_data / rel)
+        assert s.meta["units"]["xy"]["text"] == "m (from GeoTIFF ProjLinearUnitsGeoKey 9001)", rel
+        assert s.meta["units"]["z"]["text"] == "not stated; read as metres", rel
+        assert s.meta["nodata"] == pytest.approx(nodata, rel=1e-6) and s.meta["nodata_pixels"] == 0
+        assert "unused_vertices_dropped" not in s.meta

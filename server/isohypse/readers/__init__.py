@@ -46,6 +46,12 @@ READERS: dict[str, tuple[str, str]] = {
     "xyz": ("xyz", "read_xyz"),
 }
 
+# format -> (module, function) refusing from the header what the reader would refuse
+# after decoding everything (a colour image offered as a DEM); run by detect().
+CHECKS: dict[str, tuple[str, str]] = {
+    "geotiff": ("geotiff", "check_geotiff"),
+}
+
 EXTENSIONS: dict[str, str] = {
     ".ply": "ply", ".stl": "stl", ".obj": "obj", ".off": "off", ".glb": "glb", ".gltf": "gltf",
     ".14": "adcirc", ".grd": "adcirc", ".gr3": "adcirc", ".ll": "adcirc", ".2dm": "2dm",
@@ -144,7 +150,8 @@ def detect(path: str | os.PathLike[str]) -> str:
     Raises
     ------
     InputError
-        Missing, unreadable or empty file.
+        Missing, unreadable or empty file, or one its format's header check
+        (:data:`CHECKS`) refuses, such as a colour image offered as a DEM.
     UnsupportedFormat
         Neither content nor name match a reader.
     """
@@ -163,6 +170,9 @@ def detect(path: str | os.PathLike[str]) -> str:
     if by_content == "usd" and by_name == "usdz":
         by_content = "usdz"
     if by_content is not None:
+        if by_content in CHECKS:
+            module, func = CHECKS[by_content]
+            getattr(importlib.import_module(f"{__name__}.{module}"), func)(p)
         return by_content
     if by_name in ("ply", "glb", "geotiff", "netcdf", "usdz", "npy", "npz"):
         # These have a signature; its absence means the file is not what it says.

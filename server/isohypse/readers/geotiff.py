@@ -29,7 +29,7 @@ from .grid import check_grid_size, grid_mesh
 from .units import EPSG_UNITS, METRE, US_FOOT, Length, epsg_length, parse_length, units_note
 
 # Photometric interpretations that mean a picture, not one band of numbers.
-_COLOUR = {2: "RGB", 3: "palette (colour-mapped)", 5: "CMYK", 6: "YCbCr", 8: "CIELab",
+_COLOUR = {2: "RGB", 3: "palette (colour-mapped)", 5: "CMYK", 6: "RGB (as YCbCr)", 8: "CIELab",
            9: "ICCLab", 10: "ITULab"}  # fmt: skip
 _JPEG = {6, 7, 33007, 34892}  # old JPEG, JPEG, alternative JPEG, lossy JPEG (DNG)
 _USER_DEFINED = 32767
@@ -67,6 +67,36 @@ def _refuse_pictures(page: Any) -> None:
         f"{what} is a picture, not an elevation raster: give a single-band DEM "
         "(elevations as numbers, e.g. float32 or int16, losslessly compressed)"
     )
+
+
+def check_geotiff(path: Path) -> None:
+    """Refuse a colour image from its first page's tags alone, before any pixel is decoded.
+
+    Called by :func:`isohypse.readers.detect`, so an upload is answered at
+    once; other problems are left to :func:`read_geotiff`, which reports them.
+
+    Raises
+    ------
+    InputError
+        The image is a picture (see :func:`_refuse_pictures`).
+    """
+    import tifffile
+
+    log = logging.getLogger("tifffile")
+    level = log.level
+    try:
+        log.setLevel(logging.CRITICAL)
+        with warnings.catch_warnings(), tifffile.TiffFile(path) as tif:
+            warnings.simplefilter("ignore")
+            page = tif.pages.first if tif.pages else None
+            if isinstance(page, tifffile.TiffPage):
+                _refuse_pictures(page)
+    except InputError:
+        raise
+    except Exception:  # unreadable: read_geotiff says why
+        return
+    finally:
+        log.setLevel(level)
 
 
 def _nodata(page: Any) -> float | None:
