@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import re
 import struct
 import zipfile
 from pathlib import Path
@@ -25,46 +24,7 @@ import numpy as np
 
 from ..errors import InputError, UnsupportedFormat
 from ..surface import Surface
-
-# format -> (module, function); the function takes (path, elevation_up=, name=).
-READERS: dict[str, tuple[str, str]] = {
-    "ply": ("mesh", "read_ply"),
-    "stl": ("mesh", "read_stl"),
-    "obj": ("mesh", "read_obj"),
-    "off": ("mesh", "read_off"),
-    "glb": ("mesh", "read_glb"),
-    "gltf": ("mesh", "read_gltf"),
-    "adcirc": ("adcirc", "read_adcirc"),
-    "2dm": ("sms2dm", "read_2dm"),
-    "usd": ("usd", "read_usd"),
-    "usdz": ("usd", "read_usd"),
-    "geotiff": ("geotiff", "read_geotiff"),
-    "netcdf": ("netcdf", "read_netcdf"),
-    "asc": ("asc", "read_asc"),
-    "npy": ("npy", "read_npy"),
-    "npz": ("npy", "read_npz"),
-    "xyz": ("xyz", "read_xyz"),
-}
-
-# format -> (module, function) refusing from the header what the reader would refuse
-# after decoding everything (a colour image offered as a DEM); run by detect().
-CHECKS: dict[str, tuple[str, str]] = {
-    "geotiff": ("geotiff", "check_geotiff"),
-}
-
-EXTENSIONS: dict[str, str] = {
-    ".ply": "ply", ".stl": "stl", ".obj": "obj", ".off": "off", ".glb": "glb", ".gltf": "gltf",
-    ".14": "adcirc", ".grd": "adcirc", ".gr3": "adcirc", ".ll": "adcirc", ".2dm": "2dm",
-    ".usd": "usd", ".usda": "usd", ".usdc": "usd", ".usdz": "usdz",
-    ".tif": "geotiff", ".tiff": "geotiff", ".gtiff": "geotiff",
-    ".nc": "netcdf", ".nc4": "netcdf", ".cdf": "netcdf", ".netcdf": "netcdf",
-    ".asc": "asc", ".npy": "npy", ".npz": "npz",
-    ".xyz": "xyz", ".csv": "xyz", ".txt": "xyz", ".pts": "xyz", ".dat": "xyz",
-}  # fmt: skip
-
-_NUM = rb"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?"
-_INT_PAIR = re.compile(rb"^\s*\d+\s+\d+\b")
-_NODE_LINE = re.compile(rb"^\s*\d+\s+" + _NUM + rb"\s+" + _NUM + rb"\s+" + _NUM)
+from .formats import BY_EXTENSION, BY_KEY, FORMATS
 
 
 def _zip_kind(path: Path) -> str | None:
@@ -92,7 +52,7 @@ def sniff(path: Path) -> str | None:
     Returns
     -------
     str or None
-        A key of :data:`READERS`.
+        A key of :data:`~isohypse.readers.formats.BY_KEY`.
     """
     size = os.stat(path).st_size
     with open(path, "rb") as fh:
@@ -102,43 +62,16 @@ def sniff(path: Path) -> str | None:
             stl_n = struct.unpack("<I", fh.read(4))[0]
         else:
             stl_n = -1
-    if head.startswith(b"ply\n") or head.startswith(b"ply\r\n"):
-        return "ply"
-    if head.startswith(b"glTF"):
-        return "glb"
-    if head[:4] in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
-        return "geotiff"
-    if head.startswith(b"\x89HDF\r\n\x1a\n") or head[:4] in (b"CDF\x01", b"CDF\x02", b"CDF\x05"):
-        return "netcdf"
-    if head.startswith(b"PXR-USDC") or head.startswith(b"#usda"):
-        return "usd"
+    for fmt in FORMATS:
+        if fmt.magic and head.startswith(fmt.magic):
+            return fmt.key
     if head.startswith(b"PK\x03\x04"):
         return _zip_kind(path)
-    if head.startswith(b"\x93NUMPY"):
-        return "npy"
     if stl_n >= 0 and size == 84 + 50 * stl_n and stl_n > 0:
-        return "stl"
-    text = head.lstrip()
-    low = text[:64].lower()
-    if low.startswith(b"solid") and b"facet" in head.lower():
-        return "stl"
-    if low.startswith((b"off", b"coff", b"noff")) and low[:4].split()[0] in (
-        b"off",
-        b"coff",
-        b"noff",
-    ):
-        return "off"
-    if low.startswith(b"ncols") or low.startswith(b"nrows"):
-        return "asc"
-    if low.startswith(b"mesh2d"):
-        return "2dm"
-    if text.startswith(b"{") and b'"asset"' in head:
-        return "gltf"
-    lines = head.replace(b"\r", b"").split(b"\n")
-    if len(lines) >= 4 and _INT_PAIR.match(lines[1]) and _NODE_LINE.match(lines[2]):
-        return "adcirc"
-    if re.search(rb"(?m)^v\s+" + _NUM, head) and re.search(rb"(?m)^(f|o|g|vn|vt|mtllib)\s", head):
-        return "obj"
+        return "stl"  # binary STL: 80-byte header, count, 50 bytes per facet
+    for fmt in FORMATS:
+        if fmt.header is not None and fmt.header(head):
+            return fmt.key
     return None
 
 
@@ -151,7 +84,7 @@ def detect(path: str | os.PathLike[str]) -> str:
     ------
     InputError
         Missing, unreadable or empty file, or one its format's header check
-        (:data:`CHECKS`) refuses, such as a colour image offered as a DEM.
+        (``Format.check``) refuses, such as a colour image offered as a DEM.
     UnsupportedFormat
         Neither content nor name match a reader.
     """
@@ -164,17 +97,17 @@ def detect(path: str | os.PathLike[str]) -> str:
         raise InputError("file is empty")
     by_content = sniff(p)
     name = p.name.lower()
-    by_name = EXTENSIONS.get(p.suffix.lower())
+    by_name = BY_EXTENSION.get(p.suffix.lower())
     if name.startswith("fort.14") or name == "fort.14":
         by_name = "adcirc"
     if by_content == "usd" and by_name == "usdz":
         by_content = "usdz"
     if by_content is not None:
-        if by_content in CHECKS:
-            module, func = CHECKS[by_content]
-            getattr(importlib.import_module(f"{__name__}.{module}"), func)(p)
+        check = BY_KEY[by_content].check
+        if check is not None:
+            _function(by_content, check)(p)
         return by_content
-    if by_name in ("ply", "glb", "geotiff", "netcdf", "usdz", "npy", "npz"):
+    if by_name is not None and BY_KEY[by_name].signed:
         # These have a signature; its absence means the file is not what it says.
         raise InputError(f"named like {by_name.upper()} but does not start like one")
     if by_name == "usd" and p.suffix.lower() == ".usdc":
@@ -188,9 +121,8 @@ def detect(path: str | os.PathLike[str]) -> str:
     raise UnsupportedFormat("format not recognised by name or content")
 
 
-def _reader(fmt: str) -> Any:
-    module, func = READERS[fmt]
-    return getattr(importlib.import_module(f"{__name__}.{module}"), func)
+def _function(fmt: str, name: str) -> Any:
+    return getattr(importlib.import_module(f"{__name__}.{BY_KEY[fmt].module}"), name)
 
 
 def read(
@@ -222,7 +154,7 @@ def read(
     p = Path(path)
     try:
         fmt = detect(p)
-        surface = _reader(fmt)(p, elevation_up=elevation_up, name=name)
+        surface = _function(fmt, BY_KEY[fmt].reader)(p, elevation_up=elevation_up, name=name)
     except InputError as exc:
         msg = " ".join(str(exc).split())
         raise type(exc)(f"{p.name}: {msg}") from None
