@@ -282,3 +282,26 @@ def test_rgb_upload_is_refused_with_4xx(tmp_path: Path) -> None:
 def test_parse_length(text: str, name: str | None) -> None:
     unit = parse_length(text)
     assert (unit.name if unit else None) == name
+
+
+def boundary_length(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Total plan length of the edges that belong to one triangle only."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    uniq, count = np.unique(edges, axis=0, return_counts=True)
+    e = uniq[count == 1]
+    return float(np.hypot(*(vertices[e[:, 0], :2] - vertices[e[:, 1], :2]).T).sum())
+
+
+def test_diagonal_nodata_edge_is_cut_straight(tmp_path: Path) -> None:
+    # Data on and below the diagonal of a 21 x 21 grid of 1 m cells, nodata above it.
+    n = 21
+    rows, cols = np.mgrid[0:n, 0:n]
+    z = np.where(rows >= cols, 5.0, -9999.0)
+    p = tmp_path / "tri.tif"
+    write_geotiff(p, z, nodata="-9999", scale=(1.0, 1.0))
+    s = read(p)
+    # Cells below the diagonal give two triangles, the cells it crosses one each.
+    assert s.n_faces == 2 * ((n - 1) * (n - 2) // 2) + (n - 1)
+    legs = 2 * (n - 1)
+    # The two legs plus the hypotenuse, not a staircase of 2 * (n - 1) unit steps.
+    assert boundary_length(s.vertices, s.faces) == pytest.approx(legs + np.sqrt(2) * (n - 1))
