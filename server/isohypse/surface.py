@@ -33,10 +33,13 @@ class Surface:
         (source was lon/lat, projected by :mod:`isohypse.crs`; ``"proj"`` holds
         the PROJ string so read-off can invert it).
     units : str
-        Units of x, y and z after reading (always ``"m"`` unless the source's
-        units are unknown, then what it claims, e.g. ``"ft"``).
+        Units of x, y and z after reading: ``"m"`` (readers convert every
+        length unit a file states; ``meta["units"]`` says what was found).
     meta : dict
-        Free-form facts a reader found (title line, format, boundary counts).
+        Facts a reader found (title line, format, boundary counts, nodata).
+        ``meta["units"]`` has ``"xy"`` and ``"z"`` notes: ``unit`` found (or
+        None), ``source`` (where the file says it), ``to_metres`` (factor
+        applied) and ``text``, the line ``isohypse info`` prints.
     """
 
     vertices: np.ndarray
