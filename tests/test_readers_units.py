@@ -305,3 +305,15 @@ def test_diagonal_nodata_edge_is_cut_straight(tmp_path: Path) -> None:
     legs = 2 * (n - 1)
     # The two legs plus the hypotenuse, not a staircase of 2 * (n - 1) unit steps.
     assert boundary_length(s.vertices, s.faces) == pytest.approx(legs + np.sqrt(2) * (n - 1))
+
+
+def test_tiepoint_without_geokeys_still_places_pixels(tmp_path: Path) -> None:
+    import tifffile
+
+    p = tmp_path / "nokeys.tif"
+    tifffile.imwrite(p, np.ones((3, 4), np.float32), extratags=[
+        (33550, 12, 3, (5.0, 5.0, 0.0), False),
+        (33922, 12, 6, (0.0, 0.0, 0.0, 1000.0, 2000.0, 0.0), False)])  # fmt: skip
+    s = read(p)
+    assert s.crs == {"kind": "local"} and "georeferencing" not in s.meta
+    assert s.bounds()[0, 0] == 1002.5 and s.bounds()[1, 1] == 1997.5

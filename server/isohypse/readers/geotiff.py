@@ -129,6 +129,21 @@ def _gdal_band(page: Any) -> dict[str, str]:
     return out
 
 
+def _geo_tags(page: Any) -> dict[str, Any]:
+    """tifffile's decoded GeoKeys and model tags.
+
+    tifffile decodes them only when a GeoKeyDirectory is present; a raster
+    with a tiepoint and pixel scale but no keys is still placed by them.
+    """
+    geo = dict(page.geotiff_tags or {})
+    for code, key in ((33550, "ModelPixelScale"), (33922, "ModelTiepoint"),
+                      (34264, "ModelTransformation")):  # fmt: skip
+        value = page.tags.valueof(code)
+        if key not in geo and value is not None:
+            geo[key] = list(np.ravel(np.asarray(value, dtype=np.float64)))
+    return geo
+
+
 def _tiepoint(geo: dict[str, Any]) -> list[float] | None:
     tie = geo.get("ModelTiepoint")
     if tie is None:
@@ -341,7 +356,7 @@ def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | Non
                 raise InputError(
                     f"TIFF claims {cols} x {rows} uncompressed pixels but the file has {size} bytes"
                 )
-            geo = dict(page.geotiff_tags or {})
+            geo = _geo_tags(page)
             nodata = _nodata(page)
             band = _gdal_band(page)
             data = page.asarray()
