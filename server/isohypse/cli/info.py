@@ -33,15 +33,15 @@ def format_description(d: dict[str, Any]) -> str:
         f"elevation  {_fmt(z0)} .. {_fmt(z1)} {d['units']}  (mean {_fmt(d['elevation']['mean'])})",
         f"crs        {crs_text}",
     ]
+    lonlat = d["meta"].get("lonlat_bounds")
+    if lonlat:
+        (lo0, la0), (lo1, la1) = lonlat
+        lines.append(f"lon/lat    {lo0:.5f} .. {lo1:.5f} E, {la0:.5f} .. {la1:.5f} N")
     # What the reader found for the units of each axis and what it did (converted, projected).
     notes = d["meta"].get("units") or {}
     for axis, label in (("xy", "x, y units"), ("z", "z units")):
         if isinstance(notes.get(axis), dict):
             lines.append(f"{label:<10} {notes[axis].get('text', '')}")
-    lonlat = d["meta"].get("lonlat_bounds")
-    if lonlat:
-        (lo0, la0), (lo1, la1) = lonlat
-        lines.append(f"lon/lat    {lo0:.5f} .. {lo1:.5f} E, {la0:.5f} .. {la1:.5f} N")
     if d["fields"]:
         for k, r in d["fields"].items():
             lines.append(f"field      {k}: {_fmt(r['min'])} .. {_fmt(r['max'])}")
