@@ -113,7 +113,7 @@ def test_binary_stl_welds_corners(tmp_path: Path) -> None:
 
 
 def test_weld_by_hash_matches_exact_row_sort() -> None:
-    from isohypse.readers.mesh import _merge_vertices, _weld_exact
+    from isohypse.readers.stl import _merge_vertices, _weld_exact
 
     rng = np.random.default_rng(2)
     pts = rng.normal(size=(500, 3)).astype(np.float32) + 780000

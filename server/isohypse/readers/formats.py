@@ -90,8 +90,8 @@ def _obj(head: bytes) -> bool:
 
 
 FORMATS: tuple[Format, ...] = (
-    Format("ply", "mesh", "read_ply", (".ply",), (b"ply\n", b"ply\r\n"), signed=True),
-    Format("glb", "mesh", "read_glb", (".glb",), (b"glTF",), signed=True),
+    Format("ply", "ply", "read_ply", (".ply",), (b"ply\n", b"ply\r\n"), signed=True),
+    Format("glb", "trimesh_io", "read_glb", (".glb",), (b"glTF",), signed=True),
     Format("geotiff", "geotiff", "read_geotiff", (".tif", ".tiff", ".gtiff"),
            (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"), signed=True, check="check_geotiff"),
     Format("netcdf", "netcdf", "read_netcdf", (".nc", ".nc4", ".cdf", ".netcdf"),
@@ -100,13 +100,13 @@ FORMATS: tuple[Format, ...] = (
     Format("usdz", "usd", "read_usd", (".usdz",), signed=True),  # a zip: see readers._zip_kind
     Format("npy", "npy", "read_npy", (".npy",), (b"\x93NUMPY",), signed=True),
     Format("npz", "npy", "read_npz", (".npz",), signed=True),  # a zip of .npy members
-    Format("stl", "mesh", "read_stl", (".stl",), header=_stl_ascii),  # binary: by its size
-    Format("off", "mesh", "read_off", (".off",), header=_off),
+    Format("stl", "stl", "read_stl", (".stl",), header=_stl_ascii),  # binary: by its size
+    Format("off", "off", "read_off", (".off",), header=_off),
     Format("asc", "asc", "read_asc", (".asc",), header=_asc),
     Format("2dm", "sms2dm", "read_2dm", (".2dm",), header=_sms2dm),
-    Format("gltf", "mesh", "read_gltf", (".gltf",), header=_gltf),
+    Format("gltf", "trimesh_io", "read_gltf", (".gltf",), header=_gltf),
     Format("adcirc", "adcirc", "read_adcirc", (".14", ".grd", ".gr3", ".ll"), header=_adcirc),
-    Format("obj", "mesh", "read_obj", (".obj",), header=_obj),
+    Format("obj", "trimesh_io", "read_obj", (".obj",), header=_obj),
     Format("xyz", "xyz", "read_xyz", (".xyz", ".csv", ".txt", ".pts", ".dat")),
 )  # fmt: skip
 

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..surface import Surface
 from ._base import default_name, finish
-from .mesh import _fan
+from .polygons import fan
 
 MAX_LAYERS = 64
 
@@ -128,7 +128,7 @@ def _mesh_arrays(
         if k < 3:
             continue
         base = offsets[c == k]
-        tris.append(_fan(i[base[:, None] + np.arange(k)]))
+        tris.append(fan(i[base[:, None] + np.arange(k)]))
     if not tris:
         return None
     faces = np.concatenate(tris)
