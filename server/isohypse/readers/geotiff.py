@@ -17,6 +17,8 @@ import logging
 import re
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -82,12 +84,8 @@ def check_geotiff(path: Path) -> None:
     """
     import tifffile
 
-    log = logging.getLogger("tifffile")
-    level = log.level
     try:
-        log.setLevel(logging.CRITICAL)
-        with warnings.catch_warnings(), tifffile.TiffFile(path) as tif:
-            warnings.simplefilter("ignore")
+        with _quiet(), tifffile.TiffFile(path) as tif:
             page = tif.pages.first if tif.pages else None
             if isinstance(page, tifffile.TiffPage):
                 _refuse_pictures(page)
@@ -95,6 +93,22 @@ def check_geotiff(path: Path) -> None:
         raise
     except Exception:  # unreadable: read_geotiff says why
         return
+
+
+@contextmanager
+def _quiet() -> Iterator[None]:
+    """Silence tifffile's log and warnings: this reader reports in its own one-line errors.
+
+    tifffile logs tags it cannot parse (GDAL_NODATA "-3.4e+038" in float32
+    rasters); this reader parses that tag itself.
+    """
+    log = logging.getLogger("tifffile")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
     finally:
         log.setLevel(level)
 
@@ -334,14 +348,8 @@ def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | Non
     import tifffile
 
     size = file_size(path)
-    log = logging.getLogger("tifffile")
-    level = log.level
     try:
-        # tifffile logs tags it cannot parse (GDAL_NODATA "-3.4e+038" in float32
-        # rasters); this reader parses that tag itself.
-        log.setLevel(logging.CRITICAL)
-        with warnings.catch_warnings(), tifffile.TiffFile(path) as tif:
-            warnings.simplefilter("ignore")
+        with _quiet(), tifffile.TiffFile(path) as tif:
             if not tif.pages:
                 raise InputError("TIFF has no image")
             page = tif.pages.first
@@ -367,8 +375,6 @@ def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | Non
     except Exception as exc:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"cannot read TIFF: {text[:160]}") from None
-    finally:
-        log.setLevel(level)
     return page, data, geo, nodata, band
 
 
