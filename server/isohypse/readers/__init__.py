@@ -75,10 +75,17 @@ def sniff(path: Path) -> str | None:
     return None
 
 
-def detect(path: str | os.PathLike[str]) -> str:
+def detect(path: str | os.PathLike[str], *, check: bool = True) -> str:
     """Format of a file, by content and then by name.
 
     Messages do not name the file; :func:`read` prefixes its name.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    check : bool
+        Run the format's header check (``Format.check``); :func:`read`
+        skips it because each reader refuses the same files itself.
 
     Raises
     ------
@@ -103,9 +110,9 @@ def detect(path: str | os.PathLike[str]) -> str:
     if by_content == "usd" and by_name == "usdz":
         by_content = "usdz"
     if by_content is not None:
-        check = BY_KEY[by_content].check
-        if check is not None:
-            _function(by_content, check)(p)
+        header_check = BY_KEY[by_content].check
+        if check and header_check is not None:
+            _function(by_content, header_check)(p)
         return by_content
     if by_name is not None and BY_KEY[by_name].signed:
         # These have a signature; its absence means the file is not what it says.
@@ -153,7 +160,7 @@ def read(
     """
     p = Path(path)
     try:
-        fmt = detect(p)
+        fmt = detect(p, check=False)
         surface = _function(fmt, BY_KEY[fmt].reader)(p, elevation_up=elevation_up, name=name)
     except InputError as exc:
         msg = " ".join(str(exc).split())
