@@ -235,6 +235,9 @@ def test_rgb_jpeg_geotiff_is_refused(tmp_path: Path, capsys: pytest.CaptureFixtu
           "planarconfig": "separate"}, "4-band 8-bit image"),
         ({"dtype": np.uint8, "photometric": "minisblack", "single": True, "compression": "jpeg"},
          "image (JPEG-compressed, lossy)"),
+        ({"dtype": bool, "photometric": "minisblack", "single": True}, "1-bit black-and-white image"),
+        ({"dtype": np.uint8, "photometric": "palette", "single": True,
+          "colormap": np.zeros((3, 256), np.uint16)}, "palette (colour-mapped) image"),
     ],
 )
 def test_other_pictures_are_refused(tmp_path: Path, kwargs: dict, reason: str) -> None:
@@ -317,3 +320,17 @@ def test_tiepoint_without_geokeys_still_places_pixels(tmp_path: Path) -> None:
     s = read(p)
     assert s.crs == {"kind": "local"} and "georeferencing" not in s.meta
     assert s.bounds()[0, 0] == 1002.5 and s.bounds()[1, 1] == 1997.5
+
+
+def test_feet_crs_without_unit_key_is_scaled(tmp_path: Path) -> None:
+    # EPSG:2271 is defined in US survey feet: without ProjLinearUnitsGeoKey the
+    # CRS's own axis unit applies (x, y and, lacking a vertical key, z).
+    p = tmp_path / "ft.tif"
+    write_geotiff(p, np.full((3, 4), 1300.0), epsg=2271, origin=(2473424.0, 645180.8),
+                  scale=(12.87, 12.72))  # fmt: skip
+    s = read(p)
+    assert s.meta["units"]["xy"]["text"] == (
+        "US survey ft (from the axes of EPSG:2271), converted to metres")
+    assert s.bounds()[0, 0] == pytest.approx((2473424.0 + 12.87 / 2) * US_FOOT)
+    assert s.vertices[:, 2].min() == pytest.approx(1300 * US_FOOT)
+    assert s.crs["source_epsg"] == 2271 and "+units=m" in s.crs["proj"]

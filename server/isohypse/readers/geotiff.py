@@ -47,8 +47,8 @@ def _refuse_pictures(page: Any) -> None:
     Raises
     ------
     InputError
-        For RGB/YCbCr/palette/CMYK photometry, JPEG compression, or 3-4 bands
-        of 8-bit samples, with a one-line reason.
+        For RGB/YCbCr/palette/CMYK photometry, JPEG compression, 3-4 bands
+        of 8-bit samples or 1-bit images, with a one-line reason.
     """
     photometric = int(page.photometric)
     compression = int(page.compression)
@@ -56,6 +56,8 @@ def _refuse_pictures(page: Any) -> None:
     kind = _COLOUR.get(photometric)
     if kind is None and samples in (3, 4) and np.dtype(page.dtype).itemsize == 1:
         kind = f"{samples}-band 8-bit"
+    if kind is None and int(page.bitspersample) == 1:
+        kind = "1-bit black-and-white"
     jpeg = compression in _JPEG
     if kind is None and not jpeg:
         return
