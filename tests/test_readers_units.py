@@ -334,3 +334,19 @@ def test_feet_crs_without_unit_key_is_scaled(tmp_path: Path) -> None:
     assert s.bounds()[0, 0] == pytest.approx((2473424.0 + 12.87 / 2) * US_FOOT)
     assert s.vertices[:, 2].min() == pytest.approx(1300 * US_FOOT)
     assert s.crs["source_epsg"] == 2271 and "+units=m" in s.crs["proj"]
+
+
+def test_gdal_internal_mask_is_nodata(tmp_path: Path) -> None:
+    # Sea coded 0 and masked by GDAL's internal mask band (NewSubfileType 4), no GDAL_NODATA.
+    import tifffile
+
+    z = island()
+    p = tmp_path / "masked.tif"
+    write_geotiff(p, z, dtype=np.int16)
+    with tifffile.TiffWriter(p, append=True) as tw:
+        tw.write(z != 0, subfiletype=4, photometric="mask", compression="zlib")
+    s = read(p)
+    faces, used = cell_counts(z != 0)
+    assert (s.n_vertices, s.n_faces) == (used, faces)
+    assert s.vertices[:, 2].min() > 0
+    assert s.meta["nodata_mask"] == f"GDAL internal mask, {int((z == 0).sum())} pixels masked"

@@ -19,6 +19,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -346,7 +347,34 @@ def _vertical_unit(
     return units_note(None, None)
 
 
-def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | None, dict[str, str]]:
+@dataclass
+class _Raster:
+    """What the first page of a GeoTIFF holds, read while the file is open."""
+
+    data: np.ndarray  # (rows, cols) or with a band axis
+    rows: int
+    cols: int
+    shape: tuple[int, ...]
+    compression: str
+    geo: dict[str, Any]  # tifffile's GeoKeys and model tags
+    nodata: float | None  # GDAL_NODATA
+    band: dict[str, str]  # GDAL band-1 metadata
+    mask: np.ndarray | None  # (rows, cols) bool, GDAL's internal mask: True where valid
+
+
+def _internal_mask(pages: Any, rows: int, cols: int) -> np.ndarray | None:
+    """GDAL's internal mask band: the IFD with NewSubfileType = mask (4), PHOTOMETRIC = MASK."""
+    for page in list(pages)[1:16]:
+        if (
+            getattr(page, "subfiletype", 0) == 4
+            and int(getattr(page, "photometric", -1)) == 4
+            and (int(page.imagelength), int(page.imagewidth)) == (rows, cols)
+        ):
+            return np.asarray(page.asarray()).reshape(rows, cols) != 0
+    return None
+
+
+def _read_page(path: Path) -> _Raster:
     import tifffile
 
     size = file_size(path)
@@ -366,10 +394,17 @@ def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | Non
                 raise InputError(
                     f"TIFF claims {cols} x {rows} uncompressed pixels but the file has {size} bytes"
                 )
-            geo = _geo_tags(page)
-            nodata = _nodata(page)
-            band = _gdal_band(page)
-            data = page.asarray()
+            return _Raster(
+                data=page.asarray(),
+                rows=rows,
+                cols=cols,
+                shape=tuple(page.shape),
+                compression=str(getattr(page.compression, "name", page.compression)),
+                geo=_geo_tags(page),
+                nodata=_nodata(page),
+                band=_gdal_band(page),
+                mask=_internal_mask(tif.pages, rows, cols),
+            )
     except InputError:
         raise
     except MemoryError:
@@ -377,7 +412,6 @@ def _read_page(path: Path) -> tuple[Any, np.ndarray, dict[str, Any], float | Non
     except Exception as exc:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"cannot read TIFF: {text[:160]}") from None
-    return page, data, geo, nodata, band
 
 
 def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
@@ -395,15 +429,16 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
     InputError
         Colour images (RGB, palette, JPEG-compressed), unreadable files.
     """
-    page, data, geo, nodata, band = _read_page(path)
-    rows, cols = int(page.imagelength), int(page.imagewidth)
+    raster = _read_page(path)
+    data, geo, nodata, band = raster.data, raster.geo, raster.nodata, raster.band
+    rows, cols = raster.rows, raster.cols
     meta: dict[str, Any] = {}
     if data.ndim == 3:
         # (samples, rows, cols) or (rows, cols, samples): keep the first band.
         meta["bands"] = int(data.shape[0] if data.shape[0] != rows else data.shape[-1])
         data = data[0] if data.shape[0] != rows else data[:, :, 0]
     if data.ndim != 2:
-        raise InputError(f"TIFF image has shape {tuple(page.shape)}, expected one 2-D band")
+        raise InputError(f"TIFF image has shape {raster.shape}, expected one 2-D band")
     z = data.astype(np.float64)
     valid = np.isfinite(z)
     if nodata is not None and np.isfinite(nodata):
@@ -413,6 +448,9 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
         valid &= z != nodata
     if nodata is not None:
         meta["nodata"] = nodata
+    if raster.mask is not None:
+        valid &= raster.mask
+        meta["nodata_mask"] = f"GDAL internal mask, {int((~raster.mask).sum())} pixels masked"
     # Values near -3.4e38 (float32 minimum) are nodata however they are tagged.
     valid &= np.abs(z) < 1e30
     meta["nodata_pixels"] = int(valid.size - valid.sum())
@@ -441,7 +479,7 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
         meta["geographic_crs"] = crs.get("epsg")
         crs = {"kind": "geographic"}
     vertices, faces = grid_mesh(z, x, y, valid)
-    meta.update({"rows": rows, "cols": cols, "compression": page.compression.name})
+    meta.update({"rows": rows, "cols": cols, "compression": raster.compression})
     return finish(
         vertices,
         faces,
