@@ -350,3 +350,16 @@ def test_gdal_internal_mask_is_nodata(tmp_path: Path) -> None:
     assert (s.n_vertices, s.n_faces) == (used, faces)
     assert s.vertices[:, 2].min() > 0
     assert s.meta["nodata_mask"] == f"GDAL internal mask, {int((z == 0).sum())} pixels masked"
+
+
+def test_small_grid_in_stated_metres_is_not_taken_for_degrees(tmp_path: Path) -> None:
+    x = np.linspace(0.0, 2.5, 6)  # 0.5 m cells: looks like degrees by the numbers alone
+    y = np.linspace(0.0, 1.5, 4)
+    z = np.add.outer(y, x)
+    p = tmp_path / "lab.nc"
+    write_cf(p, z, x, y, xname="x", yname="y", xy_units="m")
+    s = read(p)
+    assert s.crs == {"kind": "local"} and s.bounds()[1, 0] == 2.5
+    q = tmp_path / "nounit.nc"
+    write_cf(q, z, x, y, xname="x", yname="y", xy_units=None)
+    assert read(q).crs["kind"] == "geographic-projected"  # unstated: the numbers decide, as before

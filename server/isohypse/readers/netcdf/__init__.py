@@ -129,5 +129,11 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
         fmt="netcdf",
         crs=crs,
         meta=meta,
-        maybe_geographic=degrees or (projected is None and layout.xname.lower() in ("x", "lon")),
+        # An x named "x" or "lon" with no unit may hold degrees; one in metres never does.
+        maybe_geographic=degrees
+        or (
+            projected is None
+            and layout.xname.lower() in ("x", "lon")
+            and not layout.xy_note.get("unit")
+        ),
     )
