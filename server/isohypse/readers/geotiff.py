@@ -364,7 +364,12 @@ class _Raster:
 
 def _internal_mask(pages: Any, rows: int, cols: int) -> np.ndarray | None:
     """GDAL's internal mask band: the IFD with NewSubfileType = mask (4), PHOTOMETRIC = MASK."""
-    for page in list(pages)[1:16]:
+    # GDAL writes it right after the image (or after its overviews); look no further than 16 IFDs.
+    for index in range(1, 16):
+        try:
+            page = pages[index]
+        except IndexError:
+            return None
         if (
             getattr(page, "subfiletype", 0) == 4
             and int(getattr(page, "photometric", -1)) == 4
