@@ -139,7 +139,8 @@ def _gdal_band(page: Any) -> dict[str, str]:
     except ET.ParseError:
         return out
     for item in root.iter("Item"):
-        if item.get("sample", "0") != "0" or item.text is None:
+        # Band items carry sample="N"; dataset items (DataType, ...) have none.
+        if item.get("sample") != "0" or item.text is None:
             continue
         key = item.get("role") or item.get("name") or ""
         out[key.lower()] = item.text.strip()
