@@ -1,7 +1,8 @@
 """Every input format to one :class:`~isohypse.surface.Surface`.
 
 :func:`read` recognises the format by content first (magic bytes, header
-lines) and by file name second, dispatches to the module of its family and
+lines) and by file name second, as the table of
+:mod:`isohypse.readers.formats` says, dispatches to the format's module and
 returns a validated Surface; :func:`describe` summarises what it read for
 ``isohypse info``. Every failure is an :class:`~isohypse.errors.InputError`
 (or :class:`~isohypse.errors.UnsupportedFormat`) with a one-line message.
