@@ -178,4 +178,5 @@ def test_grid_samples_say_their_units_and_nodata(real_data: Path) -> None:
         assert s.meta["units"]["xy"]["text"] == "m (from GeoTIFF ProjLinearUnitsGeoKey 9001)", rel
         assert s.meta["units"]["z"]["text"] == "not stated; read as metres", rel
         assert s.meta["nodata"] == pytest.approx(nodata, rel=1e-6) and s.meta["nodata_pixels"] == 0
-        assert "unused_vertices_dropped" not in s.meta
+        assert "unused_vertices_dropped" not in s.meta and "hint" not in s.meta
+    assert "hint" not in fr.meta

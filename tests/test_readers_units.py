@@ -150,6 +150,7 @@ def test_nodata_zero_ocean_leaves_no_speckle(tmp_path: Path, capsys: pytest.Capt
     assert s.meta["unused_vertices_dropped"] == 4
     assert not np.any(s.vertices[:, 2] == 7) and not np.any(s.vertices[:, 2] == 3)
     assert s.meta["nodata"] == 0.0 and s.meta["nodata_pixels"] == int((z == 0).sum())
+    assert "hint" not in s.meta  # the floor is declared nodata
     # The coast is cut through the cells of three land corners, not in whole-cell steps.
     assert faces > 2 * int((valid[:-1, :-1] & valid[1:, :-1] & valid[:-1, 1:] & valid[1:, 1:]).sum())
     lines = info_lines(p, capsys)
@@ -162,6 +163,8 @@ def test_same_island_without_nodata_tag_is_all_land(tmp_path: Path) -> None:
     write_geotiff(p, island(), dtype=np.int16)
     s = read(p)
     assert s.n_vertices == 40 * 40 and s.vertices[:, 2].min() == 0
+    share = 100 * (island() == 0).mean()
+    assert s.meta["hint"].startswith(f"{share:.1f} % of the valid nodes are exactly 0, the lowest")
 
 
 @pytest.mark.parametrize(

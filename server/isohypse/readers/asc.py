@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InputError
 from ..surface import Surface
 from ._base import check_count, default_name, file_size, finish, floats
-from .grid import axis, check_grid_size, grid_mesh
+from .grid import axis, check_grid_size, floor_hint, grid_mesh
 
 KEYS = {"ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize",
         "dx", "dy", "nodata_value", "xllcentre", "yllcentre"}  # fmt: skip
@@ -75,6 +75,9 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     meta["nodata_cells"] = int(valid.size - valid.sum())
     x = axis(x0, dx, cols)
     y = axis(y0 + (rows - 1) * dy, -dy, rows)  # first row is the northernmost
+    hint = floor_hint(z, valid)
+    if hint:
+        meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
     return finish(vertices, faces, name=name or default_name(path), fmt="asc", meta=meta,
                   maybe_geographic=dx < 1.0 and dy < 1.0)  # fmt: skip

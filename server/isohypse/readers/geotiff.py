@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..surface import Surface
 from ._base import default_name, file_size, finish
-from .grid import check_grid_size, grid_mesh
+from .grid import check_grid_size, floor_hint, grid_mesh
 from .units import EPSG_UNITS, METRE, US_FOOT, Length, epsg_length, parse_length, units_note
 
 # Photometric interpretations that mean a picture, not one band of numbers.
@@ -484,6 +484,9 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
     if crs["kind"] == "geographic":
         meta["geographic_crs"] = crs.get("epsg")
         crs = {"kind": "geographic"}
+    hint = floor_hint(z, valid)
+    if hint:
+        meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
     meta.update({"rows": rows, "cols": cols, "compression": raster.compression})
     return finish(

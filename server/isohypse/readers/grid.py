@@ -91,6 +91,38 @@ def grid_mesh(
     return vertices, faces
 
 
+def floor_hint(z: np.ndarray, valid: np.ndarray, *, share: float = 0.1) -> str | None:
+    """A note when many valid nodes sit exactly on the lowest value, as undeclared nodata does.
+
+    A sea or gap masked to a constant (0 from multiplying by a land mask,
+    -9999, -32768) without a nodata declaration reads as a flat floor; the
+    reader keeps it (it may be a real flat) and says so.
+
+    Parameters
+    ----------
+    z : (rows, cols) float64
+    valid : (rows, cols) bool
+    share : float
+        Smallest fraction of the valid nodes that makes the note.
+
+    Returns
+    -------
+    str or None
+    """
+    values = z[valid]
+    if values.size < 100:
+        return None
+    low = float(values.min()) + 0.0  # -0.0 (negated depths) prints as 0
+    count = int(np.count_nonzero(values == low))
+    if count < share * values.size:
+        return None
+    return (
+        f"{100 * count / values.size:.1f} % of the valid nodes are exactly {low:g}, the lowest "
+        "value, and no nodata value covers them: if they mark a masked sea or a gap, declare "
+        "them nodata (GDAL_NODATA, _FillValue, NODATA_value)"
+    )
+
+
 def axis(start: float, step: float, count: int) -> np.ndarray:
     """(count,) float64 coordinates ``start + i * step``."""
     return start + step * np.arange(count, dtype=np.float64)

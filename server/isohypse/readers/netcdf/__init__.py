@@ -23,7 +23,7 @@ import numpy as np
 from ...errors import InputError
 from ...surface import Surface
 from .._base import default_name, finish
-from ..grid import grid_mesh
+from ..grid import floor_hint, grid_mesh
 from .cf import grid_mapping, read_cf
 from .common import DEPTH_STANDARD, Layout, attr, declared_nodata, pick_height, text_attr
 from .gmt import is_gmt_layout, read_gmt
@@ -117,6 +117,9 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
     zf = float(layout.z_note["to_metres"])
     if zf != 1.0:
         z = z * zf
+    hint = floor_hint(z, valid)
+    if hint:
+        meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
     degrees = layout.degrees
     crs: dict[str, Any] = {"kind": "geographic"} if degrees else {"kind": "local"}
