@@ -120,6 +120,7 @@ def test_cf_fill_and_missing_values_make_no_vertices(tmp_path: Path) -> None:
     assert (s.n_vertices, s.n_faces) == (used, faces) == (39, 2 * 30 - 2 * 9 + 9)  # 9 cells lost a corner
     assert s.vertices[:, 2].min() == pytest.approx(float(z[valid].min()))
     assert s.vertices[:, 2].max() == pytest.approx(float(z[valid].max()))
+    assert "faces_flipped" not in s.meta  # one-triangle cells wound like the others (y up)
     assert s.meta["nodata"] == {"_FillValue": -99999.0, "missing_value": -9999.0}
     assert s.meta["nodata_nodes"] == 3
     assert s.meta["units"]["z"]["text"] == "m (from NetCDF 'units' of z)"
@@ -151,6 +152,7 @@ def test_nodata_zero_ocean_leaves_no_speckle(tmp_path: Path, capsys: pytest.Capt
     assert not np.any(s.vertices[:, 2] == 7) and not np.any(s.vertices[:, 2] == 3)
     assert s.meta["nodata"] == 0.0 and s.meta["nodata_pixels"] == int((z == 0).sum())
     assert "hint" not in s.meta  # the floor is declared nodata
+    assert "faces_flipped" not in s.meta  # one-triangle cells wound like the others (y down)
     # The coast is cut through the cells of three land corners, not in whole-cell steps.
     assert faces > 2 * int((valid[:-1, :-1] & valid[1:, :-1] & valid[:-1, 1:] & valid[1:, 1:]).sum())
     lines = info_lines(p, capsys)

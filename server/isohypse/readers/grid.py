@@ -66,28 +66,35 @@ def grid_mesh(
     vertices[:, 2] = z[ok]
     # Corners of every cell in order around it: a (r, c), b (r, c+1), c (r+1, c+1), d (r+1, c).
     corners = [index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]]
-    has = [k >= 0 for k in corners]
-    count = has[0].astype(np.int8) + has[1] + has[2] + has[3]
-    full = count == 4
+    has = [ok[:-1, :-1], ok[:-1, 1:], ok[1:, 1:], ok[1:, :-1]]
+    full = has[0] & has[1] & has[2] & has[3]
+    # Exactly three corners: the one missing is i; the other three, kept in cyclic
+    # order, make one triangle wound like the cell's pair.
+    missing = [has[(i + 1) % 4] & has[(i + 2) % 4] & has[(i + 3) % 4] & ~has[i] for i in range(4)]
+    n_three = [int(np.count_nonzero(m)) for m in missing]
     a, b, c, d = (k[full] for k in corners)
-    # Three corners: the triangle of the three, in the same cyclic order (same winding).
-    three = count == 3
-    tri = [np.stack([corners[j][three & ~has[i]] for j in range(4) if j != i], axis=1)
-           for i in range(4)]  # fmt: skip
-    faces = np.empty((2 * a.size, 3), dtype=np.int64)
-    faces[0::2, 0], faces[0::2, 1], faces[0::2, 2] = a, b, c
-    faces[1::2, 0], faces[1::2, 1], faces[1::2, 2] = a, c, d
-    faces = np.concatenate([faces, *tri]).astype(np.int64, copy=False)
-    if faces.shape[0] == 0:
-        raise InputError("grid has no cell with three or more corners holding data")
     # Wind counter-clockwise seen from above: which way round a-b-c-d runs
     # depends on which way the axes run.
     dx = (xx[0, 1] - xx[0, 0], yy[0, 1] - yy[0, 0])
     dy = (xx[1, 0] - xx[0, 0], yy[1, 0] - yy[0, 0])
     with np.errstate(over="ignore", invalid="ignore"):
-        flip = dx[0] * dy[1] - dx[1] * dy[0] < 0
+        flip = bool(dx[0] * dy[1] - dx[1] * dy[0] < 0)
     if flip:
-        faces = faces[:, ::-1].copy()
+        b, d = d, b
+    n_full = 2 * a.size
+    faces = np.empty((n_full + sum(n_three), 3), dtype=np.int64)
+    faces[0:n_full:2, 0], faces[0:n_full:2, 1], faces[0:n_full:2, 2] = a, b, c
+    faces[1:n_full:2, 0], faces[1:n_full:2, 1], faces[1:n_full:2, 2] = a, c, d
+    row = n_full
+    for i in range(4):
+        if not n_three[i]:
+            continue
+        order = [(i + k) % 4 for k in (1, 2, 3)]
+        for col, j in enumerate(order[::-1] if flip else order):
+            faces[row : row + n_three[i], col] = corners[j][missing[i]]
+        row += n_three[i]
+    if faces.shape[0] == 0:
+        raise InputError("grid has no cell with three or more corners holding data")
     return vertices, faces
 
 
