@@ -1,8 +1,9 @@
 """Reader benchmark: ``isohypse.readers.read`` on the real grid samples and a large masked grid.
 
 Prints one table: for each file, the vertices and triangles read, the
-median wall milliseconds over the repeats (the file is read once first, so
-imports and the page cache are warm), and the z range in metres. The large
+median wall and CPU milliseconds over the repeats (the file is read once
+first, so imports and the page cache are warm; CPU time is the steadier
+figure on a shared machine), and the z range in metres. The large
 grid (written once to bench/out/) is a 2000 x 2000 int16 GeoTIFF whose sea
 is coded 0 through GDAL_NODATA, so the nodata mask and the triangulation of
 the coast (two triangles per cell of four valid corners, one per cell of
@@ -64,18 +65,21 @@ def main() -> None:
     files = [REAL / rel for rel in SAMPLES if (REAL / rel).is_file()]
     files.append(masked_island(OUT / "readers" / "island-2000-nodata0.tif"))
     print(f"readers from {Path(sys.modules['isohypse.readers'].__file__ or '').parent}")
-    print(f"{'file':48s} {'vertices':>10s} {'triangles':>10s} {'median ms':>10s}  z range (m)")
+    print(f"{'file':44s} {'vertices':>10s} {'triangles':>10s} {'wall ms':>8s} {'CPU ms':>8s}"
+          "  z range (m)")  # fmt: skip
     for path in files:
         s = read(path)
-        times = []
+        wall, cpu = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             s = read(path)
-            times.append(time.perf_counter() - t0)
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         z = s.vertices[:, 2]
         label = path.relative_to(REAL) if path.is_relative_to(REAL) else path.name
-        print(f"{str(label):48s} {s.n_vertices:10,d} {s.n_faces:10,d} "
-              f"{statistics.median(times) * 1000:10.1f}  {z.min():.2f} .. {z.max():.2f}")  # fmt: skip
+        print(f"{str(label):44s} {s.n_vertices:10,d} {s.n_faces:10,d} "
+              f"{statistics.median(wall) * 1000:8.1f} {statistics.median(cpu) * 1000:8.1f}"
+              f"  {z.min():.2f} .. {z.max():.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":
