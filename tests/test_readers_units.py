@@ -368,3 +368,35 @@ def test_small_grid_in_stated_metres_is_not_taken_for_degrees(tmp_path: Path) ->
     q = tmp_path / "nounit.nc"
     write_cf(q, z, x, y, xname="x", yname="y", xy_units=None)
     assert read(q).crs["kind"] == "geographic-projected"  # unstated: the numbers decide, as before
+
+
+@pytest.mark.parametrize("stated", [None, "US survey foot"])
+def test_cf_grid_in_feet_crs_is_metres_and_still_geolocates(tmp_path: Path, stated: str | None) -> None:
+    import netCDF4
+    from pyproj import CRS
+
+    from isohypse import crs as crs_mod
+
+    p = tmp_path / "spcs.nc"
+    with netCDF4.Dataset(p, "w") as ds:
+        ds.createDimension("x", 4)
+        ds.createDimension("y", 3)
+        vx = ds.createVariable("x", "f8", ("x",))
+        vy = ds.createVariable("y", "f8", ("y",))
+        if stated:
+            vx.units = vy.units = stated
+        vx[:] = 2473424.0 + 12.87 * np.arange(4)  # EPSG:2271, Pennsylvania North, US survey feet
+        vy[:] = 645180.8 - 12.72 * np.arange(3)
+        gm = ds.createVariable("crs", "i4")
+        gm.crs_wkt = CRS.from_epsg(2271).to_wkt()
+        v = ds.createVariable("Band1", "f4", ("y", "x"))
+        v.grid_mapping = "crs"
+        v.units = "ft"
+        v[:] = np.full((3, 4), 1300.0)
+    s = read(p)
+    assert s.meta["units"]["xy"]["unit"] == "US survey ft"
+    assert s.bounds()[0, 0] == pytest.approx(2473424.0 * US_FOOT)
+    assert s.vertices[:, 2].max() == pytest.approx(1300 * 0.3048)
+    assert "+units=m" in s.crs["proj"]
+    lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
+    assert lat.mean() == pytest.approx(41.92, abs=0.02) and lon.mean() == pytest.approx(-75.89, abs=0.02)

@@ -14,7 +14,6 @@ refused: their 0-255 values are not elevations.
 from __future__ import annotations
 
 import logging
-import re
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
@@ -29,7 +28,8 @@ from ..errors import InputError
 from ..surface import Surface
 from ._base import default_name, file_size, finish
 from .grid import check_grid_size, floor_hint, grid_mesh
-from .units import EPSG_UNITS, METRE, US_FOOT, Length, epsg_length, parse_length, units_note
+from .projected import axis_unit, metric_crs
+from .units import METRE, US_FOOT, Length, epsg_length, parse_length, units_note
 
 # Photometric interpretations that mean a picture, not one band of numbers.
 _COLOUR = {2: "RGB", 3: "palette (colour-mapped)", 5: "CMYK", 6: "RGB (as YCbCr)", 8: "CIELab",
@@ -228,31 +228,6 @@ def _feet_hint(epsg: int, x: float, y: float) -> bool:
         return False
 
 
-def _metric_crs(crs: dict[str, Any]) -> dict[str, Any]:
-    """The CRS of coordinates scaled from feet to metres.
-
-    A CRS whose own unit is the metre (a mis-tagged one) is kept; one defined
-    in feet is rewritten as a PROJ string in metres so read-off inverts the
-    scaled coordinates correctly.
-    """
-    try:
-        from pyproj import CRS
-
-        c = CRS.from_epsg(int(crs["epsg"]))
-        unit = c.axis_info[0].unit_conversion_factor if c.axis_info else 1.0
-        if abs(unit - 1.0) < 1e-12:
-            return crs
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            proj4 = c.to_proj4()
-    except Exception:  # unknown code: keep what the file says
-        return crs
-    proj4 = re.sub(r"\+(units|to_meter|vunits)=\S+", "", proj4)
-    out = {k: v for k, v in crs.items() if k != "epsg"}
-    out.update({"proj": " ".join(proj4.split()) + " +units=m", "source_epsg": int(crs["epsg"])})
-    return out
-
-
 def _code(geo: dict[str, Any], key: str) -> int | None:
     value = geo.get(key)
     if value is None:
@@ -299,7 +274,7 @@ def _crs(
         if unit is None:
             return crs, None, units_note(None, source, stated=f"EPSG unit {code}")
     elif "epsg" in crs:
-        unit, source = _epsg_axis_unit(int(crs["epsg"])), f"the axes of EPSG:{crs['epsg']}"
+        unit, source = axis_unit(crs), f"the axes of EPSG:{crs['epsg']}"
     else:
         unit, source = METRE, "the default of projected GeoTIFFs"
     if (
@@ -314,20 +289,6 @@ def _crs(
             "US survey feet; x, y, z read as US survey feet"
         )
     return crs, unit, units_note(unit, source)
-
-
-def _epsg_axis_unit(epsg: int) -> Length | None:
-    try:
-        from pyproj import CRS
-
-        info = CRS.from_epsg(epsg).axis_info
-    except Exception:  # unknown code: unit unknown
-        return None
-    if not info:
-        return None
-    factor = float(info[0].unit_conversion_factor)
-    known = [u for u in EPSG_UNITS.values() if abs(u.metres - factor) < 1e-12 * u.metres]
-    return known[0] if known else Length(info[0].unit_name, factor)
 
 
 def _vertical_unit(
@@ -478,7 +439,7 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
     if factor != 1.0:
         x, y = x * factor, y * factor
         if "epsg" in crs:
-            crs = _metric_crs(crs)
+            crs = metric_crs(crs)
     if z_note["to_metres"] != 1.0:
         z = z * float(z_note["to_metres"])
     if crs["kind"] == "geographic":

@@ -24,6 +24,8 @@ from ...errors import InputError
 from ...surface import Surface
 from .._base import default_name, finish
 from ..grid import floor_hint, grid_mesh
+from ..projected import axis_unit, metric_crs
+from ..units import units_note
 from .cf import grid_mapping, read_cf
 from .common import DEPTH_STANDARD, Layout, attr, declared_nodata, pick_height, text_attr
 from .gmt import is_gmt_layout, read_gmt
@@ -108,12 +110,20 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
         if not elevation_up:
             z = -z
     x, y = layout.x, layout.y
+    xy_note = layout.xy_note
+    if projected is not None and not layout.degrees and not (xy_note or {}).get("unit"):
+        # No 'units' on x, y: they are in the unit of the CRS the grid_mapping names.
+        unit = axis_unit(projected)
+        if unit is not None:
+            xy_note = units_note(unit, "the CRS of the grid_mapping")
     meta["units"] = {"z": layout.z_note}
-    if layout.xy_note:
-        meta["units"]["xy"] = layout.xy_note
-        factor = float(layout.xy_note["to_metres"])
+    if xy_note:
+        meta["units"]["xy"] = xy_note
+        factor = float(xy_note["to_metres"])
         if factor != 1.0:
             x, y = x * factor, y * factor
+            if projected is not None:
+                projected = metric_crs(projected)
     zf = float(layout.z_note["to_metres"])
     if zf != 1.0:
         z = z * zf
@@ -137,6 +147,6 @@ def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = No
         or (
             projected is None
             and layout.xname.lower() in ("x", "lon")
-            and not layout.xy_note.get("unit")
+            and not (xy_note or {}).get("unit")
         ),
     )
