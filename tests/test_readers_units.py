@@ -97,7 +97,7 @@ def test_unstated_or_non_length_units_are_said(tmp_path: Path, capsys: pytest.Ca
     s = read(p)
     assert s.vertices[:, 2].max() == pytest.approx(z.max() * 100, rel=1e-6)  # kept as stored
     lines = info_lines(p, capsys)
-    assert ("z units    'mGal' (from NetCDF 'units' of z) is not a length unit; values read as "
+    assert ("z units    'mGal' (from NetCDF 'units' of z) is not a known length unit; values read as "
             "metres") in lines  # fmt: skip
     q = tmp_path / "plain.nc"
     write_cf(q, z, lon, lat, units="user_z_unit")  # GMT's placeholder: nobody said

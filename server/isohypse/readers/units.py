@@ -144,7 +144,7 @@ def units_note(
     """
     if unit is None:
         if stated:
-            text = f"{stated!r} (from {source}) is not a length unit; values read as {assumed}"
+            text = f"{stated!r} (from {source}) is not a known length unit; values read as {assumed}"
         else:
             text = f"not stated; read as {assumed}"
         return {"unit": None, "source": source, "stated": stated, "to_metres": 1.0, "text": text}
