@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from grid_files import write_geotiff
 from isohypse import crs as crs_mod
 from isohypse.errors import InputError
 from isohypse.readers import read
@@ -14,28 +15,6 @@ from isohypse.readers import read
 Z = np.array(
     [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0], [10.0, 11.0, 12.0]]
 )  # 4 rows, 3 cols
-
-
-def write_geotiff(path: Path, z: np.ndarray, *, epsg: int = 32615, origin=(500000.0, 4000000.0),
-                  scale=(2.0, 3.0), nodata: str | None = None, geographic: bool = False,
-                  point: bool = False, compression: str | None = None,
-                  linear_units: int | None = None) -> None:  # fmt: skip
-    import tifffile
-
-    model = 2 if geographic else 1
-    keys = [1, 1, 0, 3, 1024, 0, 1, model, 1025, 0, 1, 2 if point else 1]
-    keys += [2048, 0, 1, epsg] if geographic else [3072, 0, 1, epsg]
-    if linear_units is not None:
-        keys += [3076, 0, 1, linear_units]
-    keys[3] = (len(keys) - 4) // 4
-    extratags = [
-        (33550, 12, 3, (scale[0], scale[1], 0.0), False),
-        (33922, 12, 6, (0.0, 0.0, 0.0, origin[0], origin[1], 0.0), False),
-        (34735, 3, len(keys), tuple(keys), False),
-    ]
-    if nodata is not None:
-        extratags.append((42113, 2, 0, nodata, False))
-    tifffile.imwrite(path, z.astype(np.float32), extratags=extratags, compression=compression)
 
 
 def test_geotiff_pixel_centres_and_epsg(tmp_path: Path) -> None:
@@ -66,7 +45,8 @@ def test_geotiff_nodata_cells_left_out(tmp_path: Path) -> None:
     write_geotiff(p, z, nodata="-9999")
     s = read(p)
     assert s.n_vertices == 24
-    assert s.n_faces == 2 * (16 - 4)  # the four cells around the hole are gone
+    # The four cells around the hole keep the triangle of their three valid corners.
+    assert s.n_faces == 2 * (16 - 4) + 4
     assert s.vertices[:, 2].min() == 10.0  # no spike down to -9999
     assert s.meta["nodata_pixels"] == 1
 
@@ -144,7 +124,7 @@ def test_netcdf_lonlat_packed_fill(tmp_path: Path, fmt: str) -> None:
     s = read(p)
     assert s.meta["data_model"] == fmt
     assert s.n_vertices == 19  # one filled node left out
-    assert s.n_faces == 2 * 12 - 2
+    assert s.n_faces == 2 * 12 - 1  # its cell keeps the triangle of the other three
     assert s.crs["kind"] == "geographic-projected"
     lon, lat = crs_mod.to_lonlat(s.vertices[:, 0], s.vertices[:, 1], s.crs)
     # scale_factor/add_offset applied (0.5 m steps) at the right place; no fill value.
@@ -206,14 +186,14 @@ def test_asc_corner_and_nodata(tmp_path: Path) -> None:
         "1 2 3\n4 5 6\n7 8 -9999\n"
     )
     s = read(p)
-    assert (s.n_vertices, s.n_faces) == (8, 6)
+    assert (s.n_vertices, s.n_faces) == (8, 7)
     lo, hi = s.bounds()
     assert lo[0] == 1005 and hi[1] == 2025  # centres, first row north
     assert s.vertices[np.argmax(s.vertices[:, 1] - s.vertices[:, 0])][2] == 1.0
-    # Every cell touches a centre hole: nothing is left to draw.
+    # A chequerboard of nodata: every cell has two valid corners, no triangle.
     p.write_text(
         "ncols 3\nnrows 3\nxllcorner 1000\nyllcorner 2000\ncellsize 10\nNODATA_value -9999\n"
-        "1 2 3\n4 -9999 6\n7 8 9\n"
+        "1 -9999 3\n-9999 5 -9999\n7 -9999 9\n"
     )
     with pytest.raises(InputError, match="no cell"):
         read(p)
@@ -228,7 +208,7 @@ def test_asc_hole_removes_its_cells(tmp_path: Path) -> None:
         f"ncols 5\nnrows 5\nxllcenter 0\nyllcenter 0\ncellsize 1\nnodata_value -9999\n{rows}\n"
     )
     s = read(p)
-    assert s.n_faces == 2 * 12 and s.vertices[:, 2].min() == 5
+    assert s.n_faces == 2 * 12 + 4 and s.vertices[:, 2].min() == 5
 
 
 def test_npy_grid_and_points(tmp_path: Path) -> None:

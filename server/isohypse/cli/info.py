@@ -37,13 +37,18 @@ def format_description(d: dict[str, Any]) -> str:
     if lonlat:
         (lo0, la0), (lo1, la1) = lonlat
         lines.append(f"lon/lat    {lo0:.5f} .. {lo1:.5f} E, {la0:.5f} .. {la1:.5f} N")
+    # What the reader found for the units of each axis and what it did (converted, projected).
+    notes = d["meta"].get("units") or {}
+    for axis, label in (("xy", "x, y units"), ("z", "z units")):
+        if isinstance(notes.get(axis), dict):
+            lines.append(f"{label:<10} {notes[axis].get('text', '')}")
     if d["fields"]:
         for k, r in d["fields"].items():
             lines.append(f"field      {k}: {_fmt(r['min'])} .. {_fmt(r['max'])}")
     else:
         lines.append("fields     (none)")
     for k, v in d["meta"].items():
-        if k in ("format", "lonlat_bounds"):
+        if k in ("format", "lonlat_bounds", "units"):
             continue
         text = v if isinstance(v, str) else json.dumps(v, default=str)
         lines.append(f"  {k}: {str(text)[:200]}")
