@@ -199,7 +199,7 @@ def test_extras_give_elevation_in_float64(built: dict[str, Any]) -> None:
         ex = t["extras"]
         z = ex["hScale"] * t["attr_y"] + ex["hOffset"]
         assert np.abs(z - t["xyz"][:, 2]).max() < 1e-9
-        assert set(ex) == {"level", "x", "y", "geometricError", "hScale", "hOffset", "fields"}
+        assert set(ex) == {"level", "x", "y", "geometricError", "hScale", "hOffset", "fields", "slopeAngle"}
         assert all(s > 0 for s in t["json"]["nodes"][0]["scale"])
 
 

@@ -34,6 +34,7 @@ from .tiling.encode import encode_tile
 from .tiling.error import vertical_error
 from .tiling.partition import Partition, partition, unmorton
 from .tiling.quantise import Grid, make_grid
+from .tiling.shading import VertexShading, level_shading
 from .tiling.simplify import simplify_node
 from .tiling.tileset import (
     TileRecord,
@@ -84,6 +85,8 @@ class BuildSummary:
     position_bytes: int = 0
     index_bytes: int = 0
     field_bytes: int = 0
+    normal_bytes: int = 0
+    slope_bytes: int = 0
     workers: int = 1
     stage_seconds: dict[str, float] = field(default_factory=dict)
     worker_seconds: dict[str, float] = field(default_factory=dict)
@@ -141,8 +144,13 @@ def _error_task(level: int, code: int, faces: np.ndarray, vstart: int, vend: int
     return "error", level, code, err, time.process_time() - t0
 
 
-def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: str) -> tuple[str, int, int, tuple[TileRecord, dict[str, Any]], float]:
+def _encode_task(
+    level: int, code: int, faces: np.ndarray, error: float, path: str, shading: VertexShading | None
+) -> tuple[str, int, int, tuple[TileRecord, dict[str, Any]], float]:
+    """Encode and write one tile; ``shading`` None on a leaf: the leaf level's, shared."""
     t0 = time.process_time()
+    if shading is None and level == _SHARED["leaf_level"]:
+        shading = _SHARED["leaf_shading"]
     ix, iy = unmorton(np.array([code]))
     x, y = int(ix[0]), int(iy[0])
     enc = encode_tile(
@@ -153,6 +161,7 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
         _SHARED["field_affines"],
         {"level": level, "x": x, "y": y, "geometricError": float(error)},
         _SHARED["scratch"],
+        shading,
     )
     Path(path).write_bytes(enc.glb)
     rel = f"tiles/{level}/{x}_{y}.glb"
@@ -163,6 +172,8 @@ def _encode_task(level: int, code: int, faces: np.ndarray, error: float, path: s
         "position_bytes": enc.position_bytes,
         "index_bytes": enc.index_bytes,
         "field_bytes": enc.field_bytes,
+        "normal_bytes": enc.normal_bytes,
+        "slope_bytes": enc.slope_bytes,
     }
     return "encode", level, code, (rec, stats), time.process_time() - t0
 
@@ -333,6 +344,17 @@ def build(
     stages["partition"] = time.perf_counter() - t
     rep.finish("partition")
 
+    t = time.perf_counter()
+    shade = None
+    leaf_shading = None
+    if opts.vertex_shading:
+        def shade(level_faces: np.ndarray) -> VertexShading:
+            return level_shading(decoded, level_faces, grid.step, opts.normal_bits)
+
+        # before the workers fork, so that they inherit it
+        leaf_shading = shade(part.faces)
+    stages["shading"] = time.perf_counter() - t
+
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
@@ -346,11 +368,13 @@ def build(
             "grid": grid,
             "fields": fq,
             "field_affines": faff,
+            "leaf_level": part.depth,
+            "leaf_shading": leaf_shading,
         },
     )
     try:
         t = time.perf_counter()
-        tiles, errors, records, stats = _pyramid(part, runner, vertical_dev, tmp, rep, worker_s)
+        tiles, errors, records, stats = _pyramid(part, runner, vertical_dev, tmp, rep, worker_s, shade)
         stages["pyramid"] = time.perf_counter() - t
     except BaseException:
         runner.close()
@@ -383,6 +407,8 @@ def build(
             position_bytes=sum(s["position_bytes"] for s in stats),
             index_bytes=sum(s["index_bytes"] for s in stats),
             field_bytes=sum(s["field_bytes"] for s in stats),
+            normal_bytes=sum(s["normal_bytes"] for s in stats),
+            slope_bytes=sum(s["slope_bytes"] for s in stats),
             workers=workers,
             stage_seconds=stages,
             worker_seconds=worker_s,
@@ -438,6 +464,7 @@ def _pyramid(
     tmp: Path,
     rep: _Reporter,
     worker_s: dict[str, float],
+    shade: Callable[[np.ndarray], VertexShading] | None = None,
 ) -> tuple[dict[tuple[int, int], np.ndarray], dict[tuple[int, int], float], list[TileRecord], list[dict[str, Any]]]:
     """Simplify, measure and encode every node, as a dependency graph.
 
@@ -447,6 +474,11 @@ def _pyramid(
     than its children: renderers assume errors shrink downwards, and the
     max is conservative). Leaves are final at once, so their encoding
     fills the gaps while the pyramid is built.
+
+    With ``shade`` (the level's normals and slopes from all its triangles) a
+    node above the leaves is encoded only once every node of its level is
+    simplified: the vertices on its border need the neighbours' triangles.
+    The leaves' shading is shared with the workers already.
     """
     depth = part.depth
     tiles: dict[tuple[int, int], np.ndarray] = {}
@@ -455,8 +487,15 @@ def _pyramid(
     pending_chunks: dict[tuple[int, int], int] = {}
     kids: dict[tuple[int, int], list[tuple[int, int]]] = {}
     vranges: dict[tuple[int, int], tuple[int, int]] = {}
+    level_codes: dict[int, list[int]] = {}
+    unsimplified: dict[int, int] = {}
+    unencoded: dict[int, int] = {}
+    level_shade: dict[int, VertexShading] = {}
+    waiting: dict[int, list[tuple[int, int]]] = {}
     for level in range(depth + 1):
         codes, start, end = part.nodes(level)
+        level_codes[level] = codes.tolist()
+        unsimplified[level] = unencoded[level] = len(codes) if level < depth else 0
         if level < depth:
             vs, ve = part.vertex_ranges(level, codes)
             for c, a, b in zip(codes.tolist(), vs.tolist(), ve.tolist(), strict=True):
@@ -476,9 +515,26 @@ def _pyramid(
 
     def encode(key: tuple[int, int]) -> None:
         level, code = key
+        shading = None
+        if shade is not None and level < depth:
+            if unsimplified[level] > 0:
+                waiting.setdefault(level, []).append(key)
+                return
+            shading = level_shade[level].subset(np.unique(tiles[key]))
+            unencoded[level] -= 1
+            if unencoded[level] == 0:
+                del level_shade[level]  # n rows: not kept once the level is out
         ix, iy = unmorton(np.array([code]))
         path = tmp / "tiles" / str(level) / f"{int(ix[0])}_{int(iy[0])}.glb"
-        runner.submit((2, level), _encode_task, level, code, tiles[key], final[key], str(path))
+        runner.submit((2, level), _encode_task, level, code, tiles[key], final[key], str(path), shading)
+
+    def level_simplified(level: int) -> None:
+        # The level's mesh is complete: its shading, then the encodes that waited.
+        if shade is None:
+            return
+        level_shade[level] = shade(np.concatenate([tiles[(level, c)] for c in level_codes[level]]))
+        for key in waiting.pop(level, []):
+            encode(key)
 
     def try_final(key: tuple[int, int]) -> None:
         # Own error complete (every chunk in) and every child final.
@@ -512,6 +568,9 @@ def _pyramid(
         if kind == "simplify":
             worker_s["simplify"] += seconds
             tiles[key] = result
+            unsimplified[level] -= 1
+            if unsimplified[level] == 0:
+                level_simplified(level)
             a, b = vranges[key]
             bounds = list(range(a, b, _ERROR_CHUNK)) + [b]
             pending_chunks[key] = max(1, len(bounds) - 1)

@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from ..errors import InputError
 from .meshopt import decode_gltf_buffer
+from .normals import MAX_SLOPE
 
 GLB_MAGIC = 0x46546C67  # "glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -72,6 +73,10 @@ class GlbTile:
     indices : (m, 3) uint32
     fields : list of Accessor
         ``_F0``, ``_F1``, ... each (n, 1).
+    normal : Accessor or None
+        ``NORMAL`` (n, 3) as stored (in the space of the stored positions).
+    slope : Accessor or None
+        ``_SLOPE`` (n, 1) as stored.
     translation, scale : (3,) float64
         The node's TRS (glTF frame, y up); rotation must be identity.
     extras : dict
@@ -84,6 +89,8 @@ class GlbTile:
     translation: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
     scale: npt.NDArray[np.float64] = field(default_factory=lambda: np.ones(3))
     extras: dict[str, Any] = field(default_factory=dict)
+    normal: Accessor | None = None
+    slope: Accessor | None = None
 
     def positions_gltf(self) -> npt.NDArray[np.float64]:
         """Dequantised positions in the glTF frame of the tile (node TRS applied), (n, 3)."""
@@ -96,6 +103,29 @@ class GlbTile:
         """
         g = self.positions_gltf()
         return np.stack([g[:, 0], -g[:, 2], g[:, 1]], axis=1)
+
+    def stored_normals(self) -> npt.NDArray[np.float32] | None:
+        """The stored ``NORMAL`` as unit normals in the tileset frame (z up), (n, 3), or None.
+
+        glTF applies the node's scale ``S`` to normals through the inverse
+        transpose: the true normal is ``normalize(NORMAL / S)`` in glTF axes.
+        """
+        if self.normal is None:
+            return None
+        g = self.normal.as_float() / self.scale
+        length = np.linalg.norm(g, axis=1)
+        ok = length > 0
+        g[ok] /= length[ok, None]
+        g[~ok] = (0.0, 1.0, 0.0)
+        return np.stack([g[:, 0], -g[:, 2], g[:, 1]], axis=1).astype(np.float32)
+
+    def stored_slopes(self) -> npt.NDArray[np.float32] | None:
+        """The stored ``_SLOPE`` as rise over run, (n,), or None (absent, or no ``slopeAngle`` affine)."""
+        aff = self.extras.get("slopeAngle")
+        if self.slope is None or not (isinstance(aff, list) and len(aff) == 2):
+            return None
+        angle = np.clip(float(aff[0]) * self.slope.as_float()[:, 0] + float(aff[1]), 0.0, np.pi / 2)
+        return np.minimum(np.tan(angle), MAX_SLOPE).astype(np.float32)
 
 
 def _parse_container(data: bytes) -> tuple[dict[str, Any], memoryview]:
@@ -255,6 +285,15 @@ def read_glb(data: bytes) -> GlbTile:
             raise InputError(f"glb: _F{k} must be SCALAR with one value per vertex")
         fields.append(acc)
         k += 1
+    normal = slope = None
+    if "NORMAL" in attrs:
+        normal = r.accessor(int(attrs["NORMAL"]))
+        if normal.values.shape != (n, 3):
+            raise InputError("glb: NORMAL must be VEC3 with one value per vertex")
+    if "_SLOPE" in attrs:
+        slope = r.accessor(int(attrs["_SLOPE"]))
+        if slope.values.shape != (n, 1):
+            raise InputError("glb: _SLOPE must be SCALAR with one value per vertex")
     extras = node.get("extras", {}).get("isohypse", {})
     return GlbTile(
         position=position,
@@ -263,4 +302,6 @@ def read_glb(data: bytes) -> GlbTile:
         translation=np.asarray(node.get("translation", [0, 0, 0]), dtype=np.float64),
         scale=np.asarray(node.get("scale", [1, 1, 1]), dtype=np.float64),
         extras=dict(extras) if isinstance(extras, dict) else {},
+        normal=normal,
+        slope=slope,
     )

@@ -131,6 +131,7 @@ class _GpuTile:
         self.ctx = ctx
         self.vbo_pos = ctx.buffer(p32.tobytes())
         self.vbo_nrm = ctx.buffer(np.ascontiguousarray(mesh.normal, dtype=np.float32).tobytes())
+        self.vbo_slope = ctx.buffer(np.ascontiguousarray(mesh.slope, dtype=np.float32).tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(mesh.indices, dtype=np.uint32).tobytes())
         self.program = program
         self.fields: list[moderngl.Buffer] = []
@@ -138,13 +139,16 @@ class _GpuTile:
             self.fields.append(ctx.buffer(np.ascontiguousarray(values, dtype=np.float32).tobytes()))
         self.vaos: dict[int, moderngl.VertexArray] = {}
         self.count = int(mesh.indices.size)
-        self.nbytes = self.vbo_pos.size + self.vbo_nrm.size + self.ibo.size + sum(b.size for b in self.fields)
+        self.nbytes = (self.vbo_pos.size + self.vbo_nrm.size + self.vbo_slope.size + self.ibo.size
+                       + sum(b.size for b in self.fields))
 
     def vao(self, field_index: int) -> moderngl.VertexArray:
         key = field_index if 0 <= field_index < len(self.fields) else -1
         vao = self.vaos.get(key)
         if vao is None:
             content: list[Any] = [(self.vbo_pos, "3f", "a_position"), (self.vbo_nrm, "3f", "a_normal")]
+            if "a_slope" in self.program:  # bound once the shader reads it
+                content.append((self.vbo_slope, "1f", "a_slope"))
             if key >= 0 and "a_field" in self.program:
                 content.append((self.fields[key], "1f", "a_field"))
             vao = self.ctx.vertex_array(self.program, content, self.ibo, index_element_size=4)
@@ -154,7 +158,7 @@ class _GpuTile:
     def release(self) -> None:
         for vao in self.vaos.values():
             vao.release()
-        for b in [self.vbo_pos, self.vbo_nrm, self.ibo, *self.fields]:
+        for b in [self.vbo_pos, self.vbo_nrm, self.vbo_slope, self.ibo, *self.fields]:
             b.release()
 
 

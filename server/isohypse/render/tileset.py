@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, NotFound
 from .glb import GlbTile, read_glb
-from .normals import smooth_normals
+from .normals import smooth_normals, vertex_slopes
 
 # glTF y-up -> 3D Tiles z-up: (x, y, z)_gltf -> (x, -z, y)_tiles
 Y_UP_TO_Z_UP = np.array(
@@ -163,7 +163,11 @@ class TileMesh:
     normalized : bool
         Whether the stored attribute was a normalized integer.
     normal : (n, 3) float32
-        Smooth data-space normals, unit length.
+        Smooth data-space normals, unit length: the stored ones (the whole
+        level's), else rebuilt from the tile.
+    slope : (n,) float32
+        Largest slope (rise over run) of each vertex's incident triangles,
+        stored or rebuilt likewise (``a_slope``).
     fields : list of ((n,) float32, bool)
         ``_F0``, ``_F1``, ... as the shader receives them, and whether stored normalized.
     indices : (m, 3) uint32
@@ -178,6 +182,7 @@ class TileMesh:
     position: npt.NDArray[Any]
     normalized: bool
     normal: npt.NDArray[np.float32]
+    slope: npt.NDArray[np.float32]
     fields: list[tuple[npt.NDArray[Any], bool]]
     indices: npt.NDArray[np.uint32]
     model: npt.NDArray[np.float64]
@@ -188,7 +193,7 @@ class TileMesh:
     @property
     def nbytes(self) -> int:
         return int(
-            self.position.nbytes + self.normal.nbytes + self.indices.nbytes
+            self.position.nbytes + self.normal.nbytes + self.slope.nbytes + self.indices.nbytes
             + sum(f.nbytes for f, _ in self.fields)
         )
 
@@ -205,14 +210,21 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
     g = read_glb(data)
     model = node.transform @ Y_UP_TO_Z_UP @ node_matrix(g)
     pos = g.position.as_float().astype(np.float32)
-    # Data-space positions (metres, the tile frame): float64 before any exaggeration.
-    world = g.positions_local()
-    normal = smooth_normals(world, g.indices)
+    normal = g.stored_normals()
+    slope = g.stored_slopes()
+    if normal is None or slope is None:
+        # Data-space positions (metres, the tile frame): float64 before any exaggeration.
+        world = g.positions_local()
+        if normal is None:
+            normal = smooth_normals(world, g.indices)
+        if slope is None:
+            slope = vertex_slopes(world, g.indices)
     err = float(g.extras.get("geometricError", node.geometric_error))
     return TileMesh(
         position=pos,
         normalized=g.position.normalized,
         normal=normal,
+        slope=slope,
         fields=[(f.as_float()[:, 0].astype(np.float32), f.normalized) for f in g.fields],
         indices=g.indices,
         model=model,

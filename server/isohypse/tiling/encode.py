@@ -16,8 +16,19 @@ from typing import Any
 import numpy as np
 
 from . import meshopt
-from .glb import FLOAT, UNSIGNED_INT, UNSIGNED_SHORT, Accessor, TileGltf, View, glb_bytes
+from .glb import (
+    BYTE,
+    FLOAT,
+    SHORT,
+    UNSIGNED_INT,
+    UNSIGNED_SHORT,
+    Accessor,
+    TileGltf,
+    View,
+    glb_bytes,
+)
 from .quantise import Grid, TileQuantisation, decode_tile, quantise_tile
+from .shading import SLOPE_ANGLE, VertexShading
 from .simplify import compact
 
 
@@ -31,7 +42,7 @@ class EncodedTile:
     vertices, triangles : int
     kind : str
         Position storage, ``"u16"`` or ``"exp"``.
-    position_bytes, index_bytes, field_bytes : int
+    position_bytes, index_bytes, field_bytes, normal_bytes, slope_bytes : int
         Compressed sizes of the views.
     local_min, local_max : (3,) float64
         Decoded bounds in the tileset-local frame (x, y, z).
@@ -46,6 +57,8 @@ class EncodedTile:
     field_bytes: int
     local_min: np.ndarray
     local_max: np.ndarray
+    normal_bytes: int = 0
+    slope_bytes: int = 0
 
 
 def order_tile(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -99,6 +112,7 @@ def encode_tile(
     field_affines: list[tuple[float, float]],
     extras: dict[str, Any],
     scratch: np.ndarray | None = None,
+    shading: VertexShading | None = None,
 ) -> EncodedTile:
     """Encode one tile.
 
@@ -118,6 +132,9 @@ def encode_tile(
         ``hOffset`` and ``fields`` are added here.
     scratch : (n,) int64, optional
         Zeros, for the vertex numbering.
+    shading : VertexShading, optional
+        The level's encoded normals and slopes, rows for (at least) the
+        tile's vertices: stored as ``NORMAL`` and ``_SLOPE`` (none if absent).
     """
     verts, local = order_tile(faces, scratch)
     tq = quantise_tile(q[verts], grid)
@@ -140,6 +157,18 @@ def encode_tile(
         field_bytes += len(v.data)
         views.append(v)
         attributes[f"_F{i}"] = Accessor(len(views) - 1, UNSIGNED_SHORT, "SCALAR", len(verts), normalized=True)
+    normal_bytes = slope_bytes = 0
+    if shading is not None:
+        oct_rows, slope = shading.take(verts)
+        nv = View(meshopt.encode_vertices(oct_rows), len(verts), oct_rows.shape[1], "ATTRIBUTES", "OCTAHEDRAL")
+        views.append(nv)
+        attributes["NORMAL"] = Accessor(
+            len(views) - 1, SHORT if oct_rows.shape[1] == 8 else BYTE, "VEC3", len(verts), normalized=True
+        )
+        sv = scalar_view(slope)
+        views.append(sv)
+        attributes["_SLOPE"] = Accessor(len(views) - 1, UNSIGNED_SHORT, "SCALAR", len(verts), normalized=True)
+        normal_bytes, slope_bytes = len(nv.data), len(sv.data)
     wide = len(verts) > 65535
     iview = View(meshopt.encode_triangles(local, len(verts)), local.size, 4 if wide else 2, "TRIANGLES")
     views.append(iview)
@@ -150,6 +179,7 @@ def encode_tile(
             "hScale": float(tq.h_scale),
             "hOffset": float(tq.h_offset),
             "fields": [[float(a), float(b)] for a, b in field_affines],
+            **({"slopeAngle": [float(v) for v in SLOPE_ANGLE]} if shading is not None else {}),
         }
     }
     tile = TileGltf(
@@ -159,7 +189,8 @@ def encode_tile(
         [float(t) for t in tq.translation],
         [float(s) for s in tq.scale],
         node_extras,
-        ["KHR_mesh_quantization"] if tq.kind == "u16" else [],
+        # integer NORMAL needs the extension as much as integer POSITION does
+        ["KHR_mesh_quantization"] if tq.kind == "u16" or shading is not None else [],
     )
     decoded = decode_tile(tq)
     return EncodedTile(
@@ -172,4 +203,6 @@ def encode_tile(
         field_bytes,
         decoded.min(axis=0),
         decoded.max(axis=0),
+        normal_bytes,
+        slope_bytes,
     )

@@ -16,6 +16,8 @@ from typing import Any
 
 ARRAY_BUFFER = 34962
 ELEMENT_ARRAY_BUFFER = 34963
+BYTE = 5120
+SHORT = 5122
 UNSIGNED_SHORT = 5123
 UNSIGNED_INT = 5125
 FLOAT = 5126
@@ -40,7 +42,7 @@ class View:
     mode : str
         ``"ATTRIBUTES"`` or ``"TRIANGLES"``.
     filter : str
-        ``"NONE"`` or ``"EXPONENTIAL"``.
+        ``"NONE"``, ``"OCTAHEDRAL"`` or ``"EXPONENTIAL"``.
     """
 
     data: bytes

@@ -24,17 +24,33 @@ class TilingOptions:
     horizontal_tolerance : float
         Largest allowed horizontal distance (m) of a decoded leaf vertex from
         the source (x and y errors combined).
+    vertex_shading : bool
+        Store every level's smooth normals and steepest incident slopes in
+        its tiles (``NORMAL``, ``_SLOPE``: seam-consistent hill shading and
+        line density); False writes the tiles of before, smaller, whose
+        readers rebuild both from each tile alone.
+    normal_bits : int
+        Bits per octahedral component of ``NORMAL`` (2..16; above 8 the
+        elements take 8 bytes). The stored normal lives in the space of the
+        quantised positions, squeezed by the ratio of horizontal to vertical
+        grid step (about 36 by default), which multiplies its angular error
+        on steep ground: 16 bits keep the true normal within about 0.05
+        degrees (BENCHMARKS.md).
     """
 
     tile_triangles: int = 65536
     vertical_tolerance: float = 0.001
     horizontal_tolerance: float = 0.05
+    vertex_shading: bool = True
+    normal_bits: int = 16
 
     def __post_init__(self) -> None:
         if self.tile_triangles < 16:
             raise ValueError("tile_triangles must be at least 16")
         if not (self.vertical_tolerance > 0 and self.horizontal_tolerance > 0):
             raise ValueError("tolerances must be positive")
+        if not 2 <= self.normal_bits <= 16:
+            raise ValueError("normal_bits must be 2..16")
 
     @property
     def vertical_step(self) -> float:

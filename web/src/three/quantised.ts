@@ -1,5 +1,7 @@
-// Reading the tiles' quantised POSITION attribute in float64, and what is built
-// from it: smooth data-space normals and exact elevation on a triangle.
+// Reading the tiles' quantised attributes in float64, and what is built from
+// them: smooth data-space normals and steepest slopes (stored by the pipeline
+// over the whole level, or rebuilt from the tile alone for older tilesets),
+// and exact elevation on a triangle.
 import type { BufferAttribute, InterleavedBufferAttribute, Mesh } from "three";
 
 /** Node extras of a tile mesh (`userData.isohypse`, docs/contracts.md §3). */
@@ -12,7 +14,12 @@ export interface TileRecord {
   hScale: number;
   hOffset: number;
   fields: [number, number][];
+  /** angle = slopeAngle[0] * _SLOPE + slopeAngle[1] (radians), when the tile stores `_SLOPE`. */
+  slopeAngle: [number, number] | null;
 }
+
+/** Slope given to a vertical face: finite in float32 and squarable without overflow. */
+export const MAX_SLOPE = 1e6;
 
 type AnyAttribute = BufferAttribute | InterleavedBufferAttribute;
 
@@ -27,6 +34,7 @@ export function tileRecord(mesh: Mesh): TileRecord | null {
     hScale: r.hScale,
     hOffset: r.hOffset,
     fields: Array.isArray(r.fields) ? r.fields : [],
+    slopeAngle: Array.isArray(r.slopeAngle) && r.slopeAngle.length === 2 ? r.slopeAngle : null,
   };
 }
 
@@ -108,7 +116,9 @@ export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null
     const cx = pos[3 * c] - ax, cy = -pos[3 * c + 2] - ay, cz = pos[3 * c + 1] - az;
     // cross product, length = twice the area: area weighting for free
     // (winding is counter-clockwise seen from outside: Surface guarantees it,
-    // and glTF (X, Z, -Y) is a proper rotation, so it survives the tiling)
+    // and glTF (X, Z, -Y) is a proper rotation, so it survives the tiling).
+    // Summed with its sign: the vertex normal is its one-ring's vector area,
+    // so a fold left by quantisation subtracts its plan area (docs/contracts.md §3).
     const nx = by * cz - bz * cy;
     const ny = bz * cx - bx * cz;
     const nz = bx * cy - by * cx;
@@ -127,6 +137,90 @@ export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null
     } else {
       out[3 * i + 2] = 1;
     }
+  }
+  return out;
+}
+
+/**
+ * Largest slope (rise over run) of the triangles around each vertex, in the
+ * data frame before exaggeration (the twin of `vertex_slopes` in
+ * server/isohypse/render/normals.py).
+ *
+ * @param pos  (count * 3) mesh-local glTF positions from localPositions
+ * @param index triangle vertex indices (3 * triangles), or null for a soup
+ * @returns (count) float32; 0 for a vertex of no non-degenerate triangle,
+ *   MAX_SLOPE for a vertical one
+ */
+export function vertexSlopes(pos: Float64Array, index: ArrayLike<number> | null): Float32Array {
+  const n = pos.length / 3;
+  const out = new Float64Array(n);
+  const m = index ? index.length : n;
+  for (let f = 0; f + 2 < m; f += 3) {
+    const a = index ? index[f] : f;
+    const b = index ? index[f + 1] : f + 1;
+    const c = index ? index[f + 2] : f + 2;
+    // glTF (x, y, z) = tileset (X, Z, -Y): y is up, x and z horizontal
+    const bx = pos[3 * b] - pos[3 * a], by = pos[3 * b + 1] - pos[3 * a + 1], bz = pos[3 * b + 2] - pos[3 * a + 2];
+    const cx = pos[3 * c] - pos[3 * a], cy = pos[3 * c + 1] - pos[3 * a + 1], cz = pos[3 * c + 2] - pos[3 * a + 2];
+    const nx = by * cz - bz * cy;
+    const ny = bz * cx - bx * cz;
+    const nz = bx * cy - by * cx;
+    const run = Math.abs(ny);
+    const rise = Math.hypot(nx, nz);
+    const s = run > 0 ? Math.min(rise / run, MAX_SLOPE) : rise > 0 ? MAX_SLOPE : 0;
+    for (const v of [a, b, c]) if (s > out[v]) out[v] = s;
+  }
+  return Float32Array.from(out);
+}
+
+/**
+ * The tile's stored smooth normals (glTF `NORMAL`, three.js `normal`), in the
+ * data frame (x east, y north, z up) as `smoothNormals` returns them, or null
+ * when the tile stores none. The pipeline computed them over the whole level
+ * mesh, so a vertex on a tile border has the same normal in every tile.
+ *
+ * `NORMAL` is in the space of the stored positions (the node's
+ * dequantisation scale S applies to it through the inverse transpose, as
+ * glTF says): the true normal is normalize(NORMAL / S), in glTF axes.
+ *
+ * @returns (count * 3) float32 unit normals
+ */
+export function storedNormals(mesh: Mesh): Float32Array | null {
+  const attr = mesh.geometry.getAttribute("normal") as AnyAttribute | undefined;
+  if (!attr || attr.itemSize !== 3) return null;
+  const v = attributeValues(attr);
+  const s = mesh.scale;
+  const n = attr.count;
+  const out = new Float32Array(n * 3);
+  for (let i = 0; i < n; i++) {
+    const gx = v[3 * i] / s.x, gy = v[3 * i + 1] / s.y, gz = v[3 * i + 2] / s.z;
+    const l = Math.hypot(gx, gy, gz);
+    if (l > 0) {
+      // glTF (x, y, z) = tileset (X, Z, -Y)
+      out[3 * i] = gx / l; out[3 * i + 1] = -gz / l; out[3 * i + 2] = gy / l;
+    } else {
+      out[3 * i + 2] = 1;
+    }
+  }
+  return out;
+}
+
+/**
+ * The tile's stored steepest incident slopes (`_SLOPE`, three.js `_slope`) as
+ * rise over run (what `vertexSlopes` returns), or null when the tile stores
+ * none.
+ *
+ * @returns (count) float32
+ */
+export function storedSlopes(mesh: Mesh, rec: TileRecord): Float32Array | null {
+  const attr = mesh.geometry.getAttribute("_slope") as AnyAttribute | undefined;
+  if (!attr || attr.itemSize !== 1 || !rec.slopeAngle) return null;
+  const v = attributeValues(attr);
+  const [a, b] = rec.slopeAngle;
+  const out = new Float32Array(attr.count);
+  for (let i = 0; i < attr.count; i++) {
+    const angle = Math.min(Math.max(a * v[i] + b, 0), Math.PI / 2);
+    out[i] = Math.min(Math.tan(angle), MAX_SLOPE);
   }
   return out;
 }

@@ -9,7 +9,7 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, smoothNormals, tileRecord } from "./quantised";
+import { localPositions, smoothNormals, storedNormals, storedSlopes, tileRecord, vertexSlopes } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
@@ -156,8 +156,18 @@ export class Viewer {
       const pos = geom.getAttribute("position");
       // The program's attribute names (contract 5); "position" stays for raycasting.
       geom.setAttribute("a_position", pos);
-      const normals = smoothNormals(localPositions(mesh), geom.index ? geom.index.array : null);
+      // Stored shading data (the whole level's, equal on both sides of a tile
+      // border) when the tileset has it; rebuilt from this tile alone otherwise.
+      let normals = storedNormals(mesh);
+      let slopes = storedSlopes(mesh, rec);
+      if (!normals || !slopes) {
+        const local = localPositions(mesh);
+        const index = geom.index ? geom.index.array : null;
+        normals ??= smoothNormals(local, index);
+        slopes ??= vertexSlopes(local, index);
+      }
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
+      geom.setAttribute("a_slope", new BufferAttribute(slopes, 1));
       const fieldIndex = this.shading.fieldIndex;
       const field = fieldIndex >= 0 ? geom.getAttribute(`_f${fieldIndex}`) : undefined;
       if (field) geom.setAttribute("a_field", field);
