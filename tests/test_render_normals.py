@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from isohypse.render.glb import Accessor, GlbTile
-from isohypse.render.normals import MAX_SLOPE, smooth_normals, vertex_slopes
+from isohypse.render.normals import MAX_SLOPE, max_incident_slope, smooth_normals
 from isohypse.tiling.shading import SLOPE_ANGLE, attribute_normals, encode_slopes
 
 VECTORS = json.loads((Path(__file__).parent / "vectors" / "normals.json").read_text("utf-8"))
@@ -33,7 +33,7 @@ def test_smooth_normals_and_slopes_match_the_typescript(case: dict[str, Any]) ->
     pos = tileset_frame(case["positions"])
     faces = np.asarray(case["index"], dtype=np.int64).reshape(-1, 3)
     n = smooth_normals(pos, faces)
-    s = vertex_slopes(pos, faces)
+    s = max_incident_slope(pos, faces)
     expected_n = np.asarray(case["normals"]).reshape(-1, 3)
     expected_s = np.asarray(case["slopes"])
     # float64 sums in another order: the last float32 bit may differ

@@ -22,7 +22,7 @@ import pytest
 
 from isohypse.build import build
 from isohypse.render.glb import read_glb
-from isohypse.render.normals import smooth_normals, vertex_slopes
+from isohypse.render.normals import max_incident_slope, smooth_normals
 from isohypse.render.renderer import Scene, TerrainRenderer
 from isohypse.render.tileset import Tileset, TileStore
 from isohypse.shading import params as shading_params
@@ -145,7 +145,7 @@ def test_seam_vertices_decode_alike_in_every_tile(builds: dict[str, Path], plane
     grid = make_grid(plane.vertices, TilingOptions().horizontal_step, TilingOptions().vertical_step)
     dec = grid.local(grid.quantise(plane.vertices))
     true_n = smooth_normals(dec, plane.faces).astype(np.float64)
-    true_s = vertex_slopes(dec, plane.faces).astype(np.float64)
+    true_s = max_incident_slope(dec, plane.faces).astype(np.float64)
     index = {(round(float(x), 4), round(float(y), 4)): i for i, (x, y) in enumerate(dec[:, :2])}
     worst_deg = worst_rel = 0.0
     for k, copies in shared.items():
@@ -212,7 +212,7 @@ def test_steep_ground_normals_keep_their_angle(tmp_path: Path) -> None:
     g = read_glb(next((tmp_path / "cliff" / "tiles" / "0").glob("*.glb")).read_bytes())
     pos = g.positions_local()
     true_n = smooth_normals(pos, g.indices).astype(np.float64)  # one tile: the whole mesh
-    true_s = vertex_slopes(pos, g.indices).astype(np.float64)
+    true_s = max_incident_slope(pos, g.indices).astype(np.float64)
     stored_n, stored_s = g.stored_normals(), g.stored_slopes()
     assert stored_n is not None and stored_s is not None
     assert true_s.max() > 9.0

@@ -7,7 +7,7 @@
 import { readFileSync, writeFileSync } from "node:fs";
 import { describe, expect, it } from "vitest";
 import { BufferAttribute, BufferGeometry, Mesh } from "three";
-import { MAX_SLOPE, smoothNormals, storedNormals, storedSlopes, tileRecord, vertexSlopes } from "../src/three/quantised";
+import { MAX_SLOPE, smoothNormals, storedNormals, storedSlopes, tileRecord, maxIncidentSlope } from "../src/three/quantised";
 
 const FILE = new URL("../../tests/vectors/normals.json", import.meta.url);
 
@@ -103,7 +103,7 @@ function storedMesh(c: StoredCase): Mesh {
 function compute(): Record<string, unknown> {
   const meshes = cases().map((c) => {
     const pos = Float64Array.from(c.positions);
-    return { ...c, normals: Array.from(smoothNormals(pos, c.index)), slopes: Array.from(vertexSlopes(pos, c.index)) };
+    return { ...c, normals: Array.from(smoothNormals(pos, c.index)), slopes: Array.from(maxIncidentSlope(pos, c.index)) };
   });
   const stored = storedCases().map((c) => {
     const mesh = storedMesh(c);
@@ -124,7 +124,7 @@ function close(a: number[], b: number[], tol: number, what: string): void {
   a.forEach((v, i) => expect(Math.abs(v - b[i]), `${what}[${i}]: ${v} vs ${b[i]}`).toBeLessThanOrEqual(tol * Math.max(1, Math.abs(b[i]))));
 }
 
-describe("per-vertex shading data: smoothNormals, vertexSlopes, stored NORMAL/_SLOPE", () => {
+describe("per-vertex shading data: smoothNormals, maxIncidentSlope, stored NORMAL/_SLOPE", () => {
   const now = compute();
   if (process.env.WRITE_VECTORS === "1") writeFileSync(FILE, JSON.stringify(now, null, 1) + "\n");
   const file = JSON.parse(readFileSync(FILE, "utf-8")) as typeof now & { meshes: { name: string; normals: number[]; slopes: number[] }[]; stored: { name: string; normals: number[]; slopes: number[] }[] };

@@ -1,20 +1,23 @@
-"""Per-vertex shading data in data space: smooth normals and the steepest incident slope.
+"""Smooth vertex normals and incident slopes in data space, as the browser viewer rebuilds them.
 
-Twins of ``smoothNormals`` and ``vertexSlopes`` in ``web/src/three/quantised.ts``,
-pinned by the vectors ``tests/vectors/normals.json`` that vitest writes with
-the TypeScript code. The renderer uses them for tiles that store no
-``NORMAL`` / ``_SLOPE`` (tilesets built before contract 3 stored them); the
-pipeline runs the same functions over a whole level mesh, so that what a
-tile stores is exactly what this fallback would compute had the tile held
-every triangle around its vertices.
+Transcriptions of ``smoothNormals`` and ``maxIncidentSlope`` in
+``web/src/three/quantised.ts``, pinned by ``tests/vectors/normals.json``
+(written by vitest with the TypeScript code). The renderer uses them for
+tiles that store no ``NORMAL`` / ``_SLOPE`` (contract 3); the pipeline runs
+them over a whole level's mesh (``isohypse.tiling.shading``), so that what a
+tile stores is what this fallback computes with every triangle around the
+vertex present.
 
-Orientation: triangles are counter-clockwise seen from outside (from above
-for a height field: ``Surface`` guarantees it). Each face's cross product
-(twice its area, so area-weighted) is summed with its sign, so a vertex
-normal is the vector area of its one-ring, whatever the triangulation
-inside it: a triangle folded over by quantisation or simplification
-subtracts its plan area instead of adding it, and a closed surface gets
-outward normals.
+Normals: from the dequantised positions in metres (node scale and
+translation applied, tileset frame, before vertical exaggeration) each
+face's cross product (twice its area, so area-weighted) is summed, with its
+sign, over the face's three vertices; the sums are normalised, and a vertex
+with a zero sum gets (0, 0, 1). Sums in float64, result float32, as in the
+browser. Triangles are counter-clockwise seen from outside (from above for a
+height field: ``Surface`` guarantees it), so the sum is the vertex's
+one-ring vector area: a triangle folded over by quantisation or
+simplification subtracts its plan area, and a closed surface gets outward
+normals (docs/contracts.md, section 3).
 """
 
 from __future__ import annotations
@@ -22,38 +25,16 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-#: Slope given to a vertical face (89.99994 degrees): finite in float32 and
-#: squarable without overflow, far beyond any slope a line weight depends on.
-MAX_SLOPE = 1.0e6
-
-
-def face_cross(positions: npt.NDArray[np.float64], faces: npt.NDArray[np.integer]) -> npt.NDArray[np.float64]:
-    """Cross products of the faces' edges (length twice the area), in float64.
-
-    Parameters
-    ----------
-    positions : (n, 3) float64
-    faces : (m, 3) integer
-
-    Returns
-    -------
-    (m, 3) float64
-    """
-    p = np.asarray(positions, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    a = p[f[:, 0]]
-    return np.cross(p[f[:, 1]] - a, p[f[:, 2]] - a)
-
 
 def smooth_normals(
-    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.integer]
+    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.uint32]
 ) -> npt.NDArray[np.float32]:
     """Area-weighted smooth normals.
 
     Parameters
     ----------
     positions : (n, 3) float64
-        Vertex positions in metres (tileset frame, z up), before exaggeration.
+        Vertex positions in metres (tileset frame, z up).
     faces : (m, 3) integer
         Counter-clockwise triangles.
 
@@ -69,13 +50,15 @@ def smooth_normals(
     last bits, far below float32 resolution.
     """
     p = np.asarray(positions, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64)
     acc = np.zeros_like(p)
     if f.size:
-        fn = face_cross(p, f)
+        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+        fn = np.cross(b - a, c - a)
         idx = f.reshape(-1)  # each face's normal goes to its three corners
+        w = np.repeat(fn, 3, axis=0)
         for d in range(3):
-            acc[:, d] = np.bincount(idx, weights=np.repeat(fn[:, d], 3), minlength=len(p))
+            acc[:, d] = np.bincount(idx, weights=w[:, d], minlength=len(p))
     length = np.linalg.norm(acc, axis=1)
     ok = length > 0
     out = np.zeros_like(p)
@@ -84,33 +67,55 @@ def smooth_normals(
     return out.astype(np.float32)
 
 
-def vertex_slopes(
-    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.integer]
+#: Slope given to vertical faces (rise over run): steep enough that every tier
+#: fades there, finite so that interpolation stays finite.
+MAX_SLOPE = 1e4
+#: A face counts for a vertex's slope only if its map area is at least this
+#: share of the vertex's largest incident face's: simplified levels hold
+#: slivers standing on edge, which cover no pixel seen from above but would
+#: fade every line around their corners.
+SLIVER_SHARE = 0.05
+
+
+def max_incident_slope(
+    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.uint32]
 ) -> npt.NDArray[np.float32]:
-    """Largest slope (rise over run) of the faces around each vertex.
+    """Per vertex, the largest slope of its triangles (``maxIncidentSlope`` in quantised.ts).
+
+    The density-fading measure of the contour lines: interpolated over a
+    triangle it is never below the triangle's own slope (which places the
+    lines), and it is continuous across the triangle's edges. Slivers (map
+    area under ``SLIVER_SHARE`` of the vertex's largest face) are left out.
+    Computed from one tile's triangles, a vertex on the tile's border misses
+    its neighbours' faces: a tileset's ``_SLOPE`` attribute, where stored, is
+    the seam-consistent value (this function over the whole level's mesh).
 
     Parameters
     ----------
     positions : (n, 3) float64
-        Vertex positions in metres (tileset frame, z up), before exaggeration.
+        Vertex positions in metres (tileset frame, z up, unexaggerated).
     faces : (m, 3) integer
 
     Returns
     -------
     (n,) float32
-        ``max |grad z|`` over the vertex's non-degenerate faces, 0 for a vertex
-        of none; a vertical face counts as :data:`MAX_SLOPE`.
+        Rise over run, 0 for vertices of no face, at most ``MAX_SLOPE``.
     """
     p = np.asarray(positions, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     out = np.zeros(len(p), dtype=np.float64)
     if f.size:
-        fn = face_cross(p, f)
-        run = np.abs(fn[:, 2])
+        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+        fn = np.cross(b - a, c - a)
+        run = np.abs(fn[:, 2])  # twice the map area
         rise = np.hypot(fn[:, 0], fn[:, 1])
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(run > 0, rise / run, np.where(rise > 0, MAX_SLOPE, 0.0))
-        s = np.minimum(s, MAX_SLOPE)
+            s = np.where(rise < MAX_SLOPE * run, rise / run, MAX_SLOPE)
+        s = np.where(rise > 0, s, 0.0)
+        largest = np.zeros(len(p), dtype=np.float64)
         for k in range(3):
-            np.maximum.at(out, f[:, k], s)
-    return out.astype(np.float32)
+            np.maximum.at(largest, f[:, k], run)
+        for k in range(3):
+            keep = run >= SLIVER_SHARE * largest[f[:, k]]
+            np.maximum.at(out, f[keep, k], s[keep])
+    return np.minimum(out, MAX_SLOPE).astype(np.float32)

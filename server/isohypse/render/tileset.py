@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, NotFound
 from .glb import GlbTile, read_glb
-from .normals import smooth_normals, vertex_slopes
+from .normals import max_incident_slope, smooth_normals
 
 # glTF y-up -> 3D Tiles z-up: (x, y, z)_gltf -> (x, -z, y)_tiles
 Y_UP_TO_Z_UP = np.array(
@@ -218,7 +218,7 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
         if normal is None:
             normal = smooth_normals(world, g.indices)
         if slope is None:
-            slope = vertex_slopes(world, g.indices)
+            slope = max_incident_slope(world, g.indices)
     err = float(g.extras.get("geometricError", node.geometric_error))
     return TileMesh(
         position=pos,

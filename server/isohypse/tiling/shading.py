@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..render.normals import smooth_normals, vertex_slopes
+from ..render.normals import max_incident_slope, smooth_normals
 from . import meshopt
 
 #: ``angle = SLOPE_ANGLE[0] * _SLOPE + SLOPE_ANGLE[1]`` (radians, ``_SLOPE`` normalized to 0..1).
@@ -116,6 +116,6 @@ def level_shading(decoded: np.ndarray, faces: np.ndarray, step: np.ndarray, bits
         get the normal (0, 0, 1) and slope 0.
     """
     normals = smooth_normals(decoded, faces)
-    slopes = vertex_slopes(decoded, faces)
+    slopes = max_incident_slope(decoded, faces)
     rows = meshopt.encode_filter_oct(attribute_normals(normals, step), bits)
     return VertexShading(None, rows, encode_slopes(slopes))

@@ -18,9 +18,6 @@ export interface TileRecord {
   slopeAngle: [number, number] | null;
 }
 
-/** Slope given to a vertical face: finite in float32 and squarable without overflow. */
-export const MAX_SLOPE = 1e6;
-
 type AnyAttribute = BufferAttribute | InterleavedBufferAttribute;
 
 export function tileRecord(mesh: Mesh): TileRecord | null {
@@ -141,36 +138,57 @@ export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null
   return out;
 }
 
+/** Slope given to vertical faces (rise over run): every tier fades there, and it stays finite. */
+export const MAX_SLOPE = 1e4;
 /**
- * Largest slope (rise over run) of the triangles around each vertex, in the
- * data frame before exaggeration (the twin of `vertex_slopes` in
- * server/isohypse/render/normals.py).
+ * A face counts for a vertex's slope only if its map area is at least this
+ * share of the vertex's largest incident face's: simplified levels hold
+ * slivers standing on edge, which cover no pixel seen from above.
+ */
+export const SLIVER_SHARE = 0.05;
+
+/**
+ * Per vertex, the largest slope (rise over run) of its triangles: the
+ * contour lines' density-fading measure (`a_slope`), never below the slope
+ * of a triangle that places lines, continuous across triangle edges. The
+ * fallback for tiles without a stored `_SLOPE`: a vertex on the tile's
+ * border misses its neighbours' faces. Python twin: `max_incident_slope` in
+ * `server/isohypse/render/normals.py`.
  *
  * @param pos  (count * 3) mesh-local glTF positions from localPositions
  * @param index triangle vertex indices (3 * triangles), or null for a soup
- * @returns (count) float32; 0 for a vertex of no non-degenerate triangle,
- *   MAX_SLOPE for a vertical one
+ * @returns (count) float32 slopes, 0 for vertices of no face
  */
-export function vertexSlopes(pos: Float64Array, index: ArrayLike<number> | null): Float32Array {
+export function maxIncidentSlope(pos: Float64Array, index: ArrayLike<number> | null): Float32Array {
   const n = pos.length / 3;
-  const out = new Float64Array(n);
-  const m = index ? index.length : n;
-  for (let f = 0; f + 2 < m; f += 3) {
-    const a = index ? index[f] : f;
-    const b = index ? index[f + 1] : f + 1;
-    const c = index ? index[f + 2] : f + 2;
-    // glTF (x, y, z) = tileset (X, Z, -Y): y is up, x and z horizontal
-    const bx = pos[3 * b] - pos[3 * a], by = pos[3 * b + 1] - pos[3 * a + 1], bz = pos[3 * b + 2] - pos[3 * a + 2];
-    const cx = pos[3 * c] - pos[3 * a], cy = pos[3 * c + 1] - pos[3 * a + 1], cz = pos[3 * c + 2] - pos[3 * a + 2];
+  const m = index ? index.length - (index.length % 3) : n - (n % 3);
+  const faces = m / 3;
+  const run = new Float64Array(faces);
+  const slope = new Float64Array(faces);
+  const largest = new Float64Array(n);
+  const corner = (f: number, k: number): number => (index ? index[3 * f + k] : 3 * f + k);
+  for (let f = 0; f < faces; f++) {
+    const a = corner(f, 0), b = corner(f, 1), c = corner(f, 2);
+    // tileset coordinates (x, y, z up) = glTF (x, -z, y)
+    const ax = pos[3 * a], ay = -pos[3 * a + 2], az = pos[3 * a + 1];
+    const bx = pos[3 * b] - ax, by = -pos[3 * b + 2] - ay, bz = pos[3 * b + 1] - az;
+    const cx = pos[3 * c] - ax, cy = -pos[3 * c + 2] - ay, cz = pos[3 * c + 1] - az;
     const nx = by * cz - bz * cy;
     const ny = bz * cx - bx * cz;
-    const nz = bx * cy - by * cx;
-    const run = Math.abs(ny);
-    const rise = Math.hypot(nx, nz);
-    const s = run > 0 ? Math.min(rise / run, MAX_SLOPE) : rise > 0 ? MAX_SLOPE : 0;
-    for (const v of [a, b, c]) if (s > out[v]) out[v] = s;
+    const r = Math.abs(bx * cy - by * cx); // twice the map area
+    const rise = Math.hypot(nx, ny);
+    run[f] = r;
+    slope[f] = rise > 0 ? (rise < MAX_SLOPE * r ? rise / r : MAX_SLOPE) : 0;
+    for (const v of [a, b, c]) if (r > largest[v]) largest[v] = r;
   }
-  return Float32Array.from(out);
+  const out = new Float32Array(n);
+  for (let f = 0; f < faces; f++) {
+    for (let k = 0; k < 3; k++) {
+      const v = corner(f, k);
+      if (run[f] >= SLIVER_SHARE * largest[v] && slope[f] > out[v]) out[v] = slope[f];
+    }
+  }
+  return out;
 }
 
 /**
@@ -207,7 +225,8 @@ export function storedNormals(mesh: Mesh): Float32Array | null {
 
 /**
  * The tile's stored steepest incident slopes (`_SLOPE`, three.js `_slope`) as
- * rise over run (what `vertexSlopes` returns), or null when the tile stores
+ * rise over run (what `maxIncidentSlope` returns over the whole level), or
+ * null when the tile stores
  * none.
  *
  * @returns (count) float32

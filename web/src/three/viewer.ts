@@ -9,7 +9,7 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, smoothNormals, storedNormals, storedSlopes, tileRecord, vertexSlopes } from "./quantised";
+import { localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
@@ -164,7 +164,7 @@ export class Viewer {
         const local = localPositions(mesh);
         const index = geom.index ? geom.index.array : null;
         normals ??= smoothNormals(local, index);
-        slopes ??= vertexSlopes(local, index);
+        slopes ??= maxIncidentSlope(local, index);
       }
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
       geom.setAttribute("a_slope", new BufferAttribute(slopes, 1));
