@@ -13,9 +13,11 @@ Prints one table per run. For each mesh (``bench/terrain.py
   max leaf error (vertical, horizontal);
 - the same mesh through ``npx gltfpack -cc`` (one level): seconds, bytes per
   triangle and its elevation step, measured by decoding its output;
-- for the 2M mesh: what oct-encoded normals (8 and 12 bit, meshopt
-  OCTAHEDRAL filter) would add per leaf triangle, had the tiles stored them;
-  and meshopt's simplifier against fast-simplification on one node.
+- for the 2M mesh: bytes per leaf triangle with the stored shading data
+  (``NORMAL``, 16-bit octahedral, and ``_SLOPE``, the default) and without
+  (``vertex_shading=False``, the tiles of before), and the main process's
+  seconds computing it; and meshopt's simplifier against
+  fast-simplification on one node.
 
     .venv/bin/python bench/bench_build.py [--sizes 125000,2000000,5000000] [--repeats 3] [--repeats-large 1]
 """
@@ -134,35 +136,22 @@ def gltfpack(ply: Path, tmp: Path) -> dict[str, Any]:
     return {"seconds": seconds, "bytes": size, "bytes_per_triangle": size / len(m.faces), "elevation_step_m": step}
 
 
-def normals_cost(ply: Path) -> dict[str, float]:
-    """Bytes per leaf triangle that oct-encoded normals (8 and 12 bit) would add to the leaves."""
-    from isohypse import readers
-    from isohypse.tiling import TilingOptions, meshopt
-    from isohypse.tiling.encode import order_tile
-    from isohypse.tiling.partition import partition
-    from isohypse.tiling.quantise import make_grid
+def shading_cost(ply: Path, tmp: Path) -> list[list[str]]:
+    """The 2M mesh built with and without the stored NORMAL / _SLOPE (2 workers, in this process)."""
+    from isohypse.build import build
+    from isohypse.tiling import TilingOptions
 
-    s = readers.read(ply)
-    o = TilingOptions()
-    grid = make_grid(s.vertices, o.horizontal_step, o.vertical_step)
-    dec = grid.local(grid.quantise(s.vertices))
-    part = partition(dec, s.faces, o.tile_triangles)
-    _, start, end = part.nodes(part.depth)
-    total = {8: 0, 12: 0}
-    for a, b in zip(start, end, strict=True):
-        verts, local = order_tile(part.faces[a:b])
-        p = dec[verts]
-        tri = p[local.astype(np.int64)]
-        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        n = np.zeros_like(p)
-        for k in range(3):
-            np.add.at(n, local[:, k].astype(np.int64), fn)
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        # glTF y-up: (x, z, -y)
-        g = np.column_stack([n[:, 0], n[:, 2], -n[:, 1]])
-        for bits in total:
-            total[bits] += len(meshopt.encode_vertices(meshopt.encode_filter_oct(g, bits)))
-    return {f"oct{bits}_bytes_per_leaf_triangle": v / len(s.faces) for bits, v in total.items()}
+    rows = []
+    for shading in (False, True):
+        s = build(ply, tmp / f"shading-{shading}", workers=2, options=TilingOptions(vertex_shading=shading))
+        tris = s.triangles
+        rows.append([
+            "NORMAL + _SLOPE" if shading else "none (before)",
+            f"{s.bytes_per_leaf_triangle:.3f}", f"{s.bytes_per_leaf_triangle_all_levels:.3f}",
+            f"{s.normal_bytes / tris:.3f}", f"{s.slope_bytes / tris:.3f}",
+            f"{s.stage_seconds.get('shading', 0.0):.2f}", f"{s.seconds:.2f}",
+        ])
+    return rows
 
 
 def simplifier_comparison(ply: Path) -> list[list[str]]:
@@ -210,7 +199,8 @@ def fmt_case(n: int, w: int, runs: list[tuple[dict[str, Any], int]]) -> list[str
     peak = max(r[1] for r in runs) / 2**20
     return [
         f"{n:>9,}", str(w), f"{sec:6.2f}",
-        f"{st['read']:.2f}", f"{st['prepare']:.2f}", f"{st['partition']:.2f}", f"{st['pyramid']:.2f}",
+        f"{st['read']:.2f}", f"{st['prepare']:.2f}", f"{st['partition']:.2f}", f"{st.get('shading', 0.0):.2f}",
+        f"{st['pyramid']:.2f}",
         f"{ws['simplify']:.2f}", f"{ws['error']:.2f}", f"{ws['encode']:.2f}",
         f"{peak:,.0f}", str(s["tiles"]), str(s["levels"]),
         f"{s['bytes_per_leaf_triangle']:.3f}", f"{s['bytes_per_leaf_triangle_all_levels']:.3f}",
@@ -219,7 +209,7 @@ def fmt_case(n: int, w: int, runs: list[tuple[dict[str, Any], int]]) -> list[str
     ]
 
 
-HEADER = ["triangles", "workers", "build s", "read", "prepare", "partition", "pyramid",
+HEADER = ["triangles", "workers", "build s", "read", "prepare", "partition", "leaf shading", "pyramid",
           "simplify cpu", "error cpu", "encode cpu", "peak MiB", "tiles", "levels",
           "B/leaf tri", "B/leaf tri all levels", "leaf err mm", "leaf err cm (h)", "runs"]
 
@@ -245,7 +235,7 @@ def main() -> None:
     sizes = [int(s) for s in a.sizes.split(",")]
     workers = [int(w) for w in a.workers.split(",")]
     rows, packs = [], []
-    extra: dict[str, float] = {}
+    extra: list[list[str]] = []
     simp: list[list[str]] = []
     with tempfile.TemporaryDirectory(prefix="isohypse-bench-build-") as tmpd:
         tmp = Path(tmpd)
@@ -262,7 +252,7 @@ def main() -> None:
                 g = gltfpack(ply, tmp)
                 packs.append([f"{n:>9,}", f"{g['seconds']:.2f}", f"{g['bytes_per_triangle']:.3f}", f"{g['elevation_step_m']:.3f}"])
             if n == 2_000_000:
-                extra = normals_cost(ply)
+                extra = shading_cost(ply, tmp)
                 simp = simplifier_comparison(ply)
     print(f"cpu: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end")
     print(table(HEADER, rows))
@@ -274,7 +264,9 @@ def main() -> None:
         print(table(["simplifier (2M, one node)", "in", "out", "cpu s", "vertical error m", "vertices"], simp))
     if extra:
         print()
-        print("normals, had the leaves stored them (2M): " + ", ".join(f"{k} {v:.3f}" for k, v in extra.items()))
+        print(table(["stored shading (2M, 2 workers)", "B/leaf tri", "B/leaf tri all levels",
+                     "NORMAL B per leaf tri (all levels)", "_SLOPE B per leaf tri (all levels)",
+                     "shading s (main process)", "build s"], extra))
 
 
 if __name__ == "__main__":

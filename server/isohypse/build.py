@@ -352,7 +352,7 @@ def build(
             return level_shading(decoded, level_faces, grid.step, opts.normal_bits)
 
         # before the workers fork, so that they inherit it
-        leaf_shading = shade(part.faces)
+        leaf_shading = level_shading(decoded, part.faces, grid.step, opts.normal_bits, every_vertex=True)
     stages["shading"] = time.perf_counter() - t
 
     out.parent.mkdir(parents=True, exist_ok=True)

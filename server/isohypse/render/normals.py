@@ -26,6 +26,31 @@ import numpy as np
 import numpy.typing as npt
 
 
+def face_cross(
+    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Cross products ``(b - a) x (c - a)`` of the faces (twice their area), in float64.
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    nx, ny, nz : (m,) float64
+        Components (a whole level's mesh goes through here: gathers from
+        contiguous coordinate columns and the products written out are
+        several times faster than row gathers and ``np.cross``).
+    """
+    x, y, z = (np.ascontiguousarray(positions[:, k]) for k in range(3))
+    i0, i1, i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
+    ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
+    bx, by, bz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
+    cx, cy, cz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
+    return by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+
+
 def smooth_normals(
     positions: npt.NDArray[np.float64], faces: npt.NDArray[np.uint32]
 ) -> npt.NDArray[np.float32]:
@@ -50,15 +75,12 @@ def smooth_normals(
     last bits, far below float32 resolution.
     """
     p = np.asarray(positions, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     acc = np.zeros_like(p)
     if f.size:
-        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
-        fn = np.cross(b - a, c - a)
-        idx = f.reshape(-1)  # each face's normal goes to its three corners
-        w = np.repeat(fn, 3, axis=0)
-        for d in range(3):
-            acc[:, d] = np.bincount(idx, weights=w[:, d], minlength=len(p))
+        fn = face_cross(p, f)
+        for d in range(3):  # each face's normal goes to its three corners
+            acc[:, d] = sum(np.bincount(f[:, k], weights=fn[d], minlength=len(p)) for k in range(3))
     length = np.linalg.norm(acc, axis=1)
     ok = length > 0
     out = np.zeros_like(p)

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..render.normals import max_incident_slope, smooth_normals
 from . import meshopt
+from .simplify import compact
 
 #: ``angle = SLOPE_ANGLE[0] * _SLOPE + SLOPE_ANGLE[1]`` (radians, ``_SLOPE`` normalized to 0..1).
 SLOPE_ANGLE = (math.pi / 2.0, 0.0)
@@ -81,8 +82,11 @@ def attribute_normals(normals: np.ndarray, step: np.ndarray) -> np.ndarray:
         Unit vectors ``normalize(S * (x, z, -y))`` with ``S`` = (step_x, step_z, step_y).
     """
     n = np.asarray(normals, dtype=np.float64)
-    g = np.column_stack([n[:, 0] * step[0], n[:, 2] * step[2], -n[:, 1] * step[1]])
-    length = np.linalg.norm(g, axis=1)
+    g = np.empty_like(n)
+    g[:, 0] = n[:, 0] * step[0]
+    g[:, 1] = n[:, 2] * step[2]
+    g[:, 2] = n[:, 1] * -step[1]
+    length = np.sqrt(np.einsum("ij,ij->i", g, g))
     ok = length > 0
     g[ok] /= length[ok, None]
     g[~ok] = (0.0, 1.0, 0.0)
@@ -95,7 +99,9 @@ def encode_slopes(slopes: np.ndarray) -> np.ndarray:
     return np.rint((angle - SLOPE_ANGLE[1]) / SLOPE_ANGLE[0] * 65535.0).clip(0, 65535).astype(np.uint16)
 
 
-def level_shading(decoded: np.ndarray, faces: np.ndarray, step: np.ndarray, bits: int) -> VertexShading:
+def level_shading(
+    decoded: np.ndarray, faces: np.ndarray, step: np.ndarray, bits: int, every_vertex: bool = False
+) -> VertexShading:
     """Encoded normals and slopes of every vertex over one level's mesh.
 
     Parameters
@@ -108,14 +114,21 @@ def level_shading(decoded: np.ndarray, faces: np.ndarray, step: np.ndarray, bits
         The grid step (x, y, z).
     bits : int
         Bits per octahedral component (2..16).
+    every_vertex : bool
+        Rows for all ``n`` vertices (``ids`` None), for the leaves, which use
+        them all; otherwise rows for the level's vertices only (a coarse
+        level uses few).
 
     Returns
     -------
     VertexShading
-        Rows for all ``n`` vertices (``ids`` None); vertices outside the level
-        get the normal (0, 0, 1) and slope 0.
     """
-    normals = smooth_normals(decoded, faces)
-    slopes = max_incident_slope(decoded, faces)
+    ids = None
+    pos = decoded
+    if not every_vertex:
+        ids, faces = compact(faces)
+        pos = decoded[ids]
+    normals = smooth_normals(pos, faces)
+    slopes = max_incident_slope(pos, faces)
     rows = meshopt.encode_filter_oct(attribute_normals(normals, step), bits)
-    return VertexShading(None, rows, encode_slopes(slopes))
+    return VertexShading(ids, rows, encode_slopes(slopes))
