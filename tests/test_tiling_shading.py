@@ -30,6 +30,7 @@ from isohypse.shading.viewstate import decode_view_state
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
 from isohypse.tiling.quantise import make_grid
+from picture_metrics import seam_jump
 from test_build_tileset import node_js
 
 ORIGIN = (780000.0, 3260000.0)
@@ -92,21 +93,6 @@ def renders(builds: dict[str, Path]) -> dict[str, npt.NDArray[np.int64]]:
 def leaves(folder: Path) -> list[Path]:
     depth = max(int(p.name) for p in (folder / "tiles").iterdir())
     return sorted((folder / "tiles" / str(depth)).glob("*.glb"))
-
-
-def seam_jump(img: npt.NDArray[Any], along: str) -> float:
-    """Median over the seam of |I(seam + 2 px) - I(seam - 2 px)| minus the same one pixel further out.
-
-    The seams cross at the image centre. Whatever the surface's own change of
-    shade across the line, a step at the seam shows as a jump between the two
-    pixels astride it larger than between pixels of the same side.
-    """
-    c = PX // 2
-    a = img if along == "x" else img.T  # columns astride a vertical seam
-    rows = a[20 : PX - 20]
-    astride = np.abs(rows[:, c + 2] - rows[:, c - 2])
-    beside = 0.5 * (np.abs(rows[:, c + 6] - rows[:, c + 2]) + np.abs(rows[:, c - 2] - rows[:, c - 6]))
-    return float(np.median(astride - beside))
 
 
 def test_leaves_store_normal_and_slope_and_old_builds_do_not(builds: dict[str, Path]) -> None:
@@ -190,11 +176,15 @@ def test_tiled_picture_shades_as_one_tile(renders: dict[str, npt.NDArray[Any]]) 
     assert new.max() <= 2.0, new.max()
     # the old tiles differ along the seams, by several grey levels
     assert old.max() >= 8.0, old.max()
-    # measured across each seam
-    for along in ("x", "y"):
-        one = seam_jump(renders["one"], along)
-        assert abs(seam_jump(renders["tiled"], along) - one) <= 0.5
-    assert seam_jump(renders["tiled_old"], "x") - seam_jump(renders["one"], "x") >= 4.0
+    # measured across each seam (picture_metrics.seam_jump), against the same lines of the one-tile picture
+    c = PX / 2
+    seams = {"x": ((c, 20.0), (c, PX - 20.0)), "y": ((20.0, c), (PX - 20.0, c))}
+    for p0, p1 in seams.values():
+        one, new_j, old_j = (seam_jump(renders[k], p0, p1) for k in ("one", "tiled", "tiled_old"))
+        assert abs(new_j.mean - one.mean) <= 0.25 and new_j.max <= one.max + 1.0, (new_j, one)
+        assert old_j.mean >= one.mean + 0.5, (old_j, one)
+    # the break itself: the old tiles step by 22 grey levels on average there
+    assert seam_jump(renders["tiled_old"], *seams["x"]).mean >= 10.0
 
 
 def test_steep_ground_normals_keep_their_angle(tmp_path: Path) -> None:

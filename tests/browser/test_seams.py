@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from picture_metrics import seam_jump
 from test_tiling_shading import ORIGIN, SIZE, slope_break_plane
 
 pytestmark = pytest.mark.browser
@@ -95,3 +96,9 @@ def test_tiled_picture_shades_as_one_tile(viewer, planes):
     g = [img.astype(np.float64).mean(axis=2) for img in (one, new, old)]
     assert np.abs(g[1] - g[0]).max() <= 3.0, np.abs(g[1] - g[0]).max()
     assert np.abs(g[2] - g[0]).max() >= 8.0, np.abs(g[2] - g[0]).max()
+    # across the slope break's border (the canvas's centre column)
+    h, w = g[0].shape
+    p0, p1 = (w / 2, 20.0), (w / 2, h - 20.0)
+    j_one, j_new, j_old = (seam_jump(x, p0, p1) for x in g)
+    assert abs(j_new.mean - j_one.mean) <= 0.5, (j_new, j_one)
+    assert j_old.mean >= j_one.mean + 5.0, (j_old, j_one)
