@@ -7,6 +7,8 @@ One module per topic:
 - :mod:`.simplify`: border-locked simplification of a node from its children.
 - :mod:`.error`: measured vertical deviation of a node from full resolution.
 - :mod:`.quantise`: the one integer grid shared by all tiles and levels.
+- :mod:`.shading`: each level's smooth normals and steepest incident slopes
+  over its whole mesh (``NORMAL``, ``_SLOPE``), alike on both sides of a border.
 - :mod:`.encode`: vertex cache / fetch order, meshopt codecs and filters.
 - :mod:`.glb`: GLB container (buffers[0] = BIN chunk, fallback buffer).
 - :mod:`.tileset`: ``tileset.json`` with ``asset.extras.isohypse``.
