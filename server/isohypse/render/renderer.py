@@ -139,15 +139,14 @@ class _GpuTile:
             self.fields.append(ctx.buffer(np.ascontiguousarray(values, dtype=np.float32).tobytes()))
         self.vaos: dict[int, moderngl.VertexArray] = {}
         self.count = int(mesh.indices.size)
-        self.nbytes = (self.vbo_pos.size + self.vbo_nrm.size + self.vbo_slope.size + self.ibo.size
-                       + sum(b.size for b in self.fields))
+        self.nbytes = self.vbo_pos.size + self.vbo_nrm.size + self.vbo_slope.size + self.ibo.size + sum(b.size for b in self.fields)
 
     def vao(self, field_index: int) -> moderngl.VertexArray:
         key = field_index if 0 <= field_index < len(self.fields) else -1
         vao = self.vaos.get(key)
         if vao is None:
             content: list[Any] = [(self.vbo_pos, "3f", "a_position"), (self.vbo_nrm, "3f", "a_normal")]
-            if "a_slope" in self.program:  # bound once the shader reads it
+            if "a_slope" in self.program:
                 content.append((self.vbo_slope, "1f", "a_slope"))
             if key >= 0 and "a_field" in self.program:
                 content.append((self.fields[key], "1f", "a_field"))

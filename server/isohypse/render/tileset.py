@@ -163,11 +163,9 @@ class TileMesh:
     normalized : bool
         Whether the stored attribute was a normalized integer.
     normal : (n, 3) float32
-        Smooth data-space normals, unit length: the stored ones (the whole
-        level's), else rebuilt from the tile.
+        Smooth data-space normals, unit length.
     slope : (n,) float32
-        Largest slope (rise over run) of each vertex's incident triangles,
-        stored or rebuilt likewise (``a_slope``).
+        Largest slope of each vertex's triangles, rise over run (``a_slope``).
     fields : list of ((n,) float32, bool)
         ``_F0``, ``_F1``, ... as the shader receives them, and whether stored normalized.
     indices : (m, 3) uint32
@@ -210,6 +208,8 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
     g = read_glb(data)
     model = node.transform @ Y_UP_TO_Z_UP @ node_matrix(g)
     pos = g.position.as_float().astype(np.float32)
+    # The tile's own NORMAL and _SLOPE (the whole level's, alike on both sides
+    # of a tile border) where stored, else rebuilt from the tile alone.
     normal = g.stored_normals()
     slope = g.stored_slopes()
     if normal is None or slope is None:
