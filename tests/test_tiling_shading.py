@@ -209,3 +209,18 @@ def test_steep_ground_normals_keep_their_angle(tmp_path: Path) -> None:
     cos = np.clip(np.einsum("ij,ij->i", stored_n.astype(np.float64), true_n), -1.0, 1.0)
     assert math.degrees(float(np.arccos(cos).max())) < 0.1
     assert float((np.abs(stored_s - true_s) / np.maximum(true_s, 1e-3)).max()) < 2e-3
+
+
+def test_eight_bit_normals_take_four_bytes_and_still_decode(plane: Surface, tmp_path: Path) -> None:
+    """``normal_bits=8``: signed byte NORMAL in 4-byte elements, valid, within a few degrees."""
+    build(plane, tmp_path / "b8", options=TilingOptions(tile_triangles=1 << 20, normal_bits=8))
+    glb = next((tmp_path / "b8" / "tiles" / "0").glob("*.glb"))
+    g = read_glb(glb.read_bytes())
+    assert g.normal is not None and g.normal.values.dtype == np.int8
+    n = g.stored_normals()
+    assert n is not None
+    true_n = smooth_normals(g.positions_local(), g.indices).astype(np.float64)
+    worst = math.degrees(float(np.arccos(np.clip(np.einsum("ij,ij->i", n.astype(np.float64), true_n), -1, 1)).max()))
+    assert 0.05 < worst < 5.0, worst  # coarser than 16 bits, and still the same normals
+    report = node_js("validate_glb.mjs", str(glb))
+    assert all(r["errors"] == 0 and r["warnings"] == 0 for r in report.values()), report
