@@ -41,8 +41,9 @@ TILE_TRIANGLES = {"pennsylvania-terrain-stl": 512}
 
 
 def source_of(sample: str) -> Path:
-    files = [p for p in sorted((REAL / sample).iterdir()) if p.name != "SOURCE.md" and p.suffix != ".tif" or p.name in ("dem.tif", "TopoBathy.tif")]
-    return files[0]
+    """The sample's largest file other than SOURCE.md (as bench_pictures.py picks it)."""
+    files = [p for p in (REAL / sample).iterdir() if p.name != "SOURCE.md"]
+    return max(files, key=lambda p: p.stat().st_size)
 
 
 def crossing(folder: Path) -> tuple[float, float]:
