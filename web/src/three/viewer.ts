@@ -168,6 +168,9 @@ export class Viewer {
       }
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
       geom.setAttribute("a_slope", new BufferAttribute(slopes, 1));
+      // three.js uploads every attribute of a geometry: the encoded ones are spent.
+      geom.deleteAttribute("normal");
+      geom.deleteAttribute("_slope");
       const fieldIndex = this.shading.fieldIndex;
       const field = fieldIndex >= 0 ? geom.getAttribute(`_f${fieldIndex}`) : undefined;
       if (field) geom.setAttribute("a_field", field);
