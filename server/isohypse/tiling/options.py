@@ -33,7 +33,7 @@ class TilingOptions:
         Bits per octahedral component of ``NORMAL`` (2..16; above 8 the
         elements take 8 bytes). The stored normal lives in the space of the
         quantised positions, squeezed by the ratio of horizontal to vertical
-        grid step (about 36 by default), which multiplies its angular error
+        grid step (35 by default), which multiplies its angular error
         on steep ground: 16 bits keep the true normal within about 0.05
         degrees (BENCHMARKS.md).
     """
