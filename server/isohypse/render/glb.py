@@ -9,6 +9,7 @@ needed to dequantise them in float64 on the CPU.
 from __future__ import annotations
 
 import json
+import math
 import struct
 from dataclasses import dataclass, field
 from typing import Any
@@ -120,9 +121,11 @@ class GlbTile:
         return np.stack([g[:, 0], -g[:, 2], g[:, 1]], axis=1).astype(np.float32)
 
     def stored_slopes(self) -> npt.NDArray[np.float32] | None:
-        """The stored ``_SLOPE`` as rise over run, (n,), or None (absent, or no ``slopeAngle`` affine)."""
+        """The stored ``_SLOPE`` as rise over run, (n,), or None (absent, or no usable ``slopeAngle`` affine)."""
         aff = self.extras.get("slopeAngle")
-        if self.slope is None or not (isinstance(aff, list) and len(aff) == 2):
+        if self.slope is None or not isinstance(aff, list) or len(aff) != 2:
+            return None
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in aff):
             return None
         angle = np.clip(float(aff[0]) * self.slope.as_float()[:, 0] + float(aff[1]), 0.0, np.pi / 2)
         return np.minimum(np.tan(angle), MAX_SLOPE).astype(np.float32)

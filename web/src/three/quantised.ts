@@ -31,7 +31,7 @@ export function tileRecord(mesh: Mesh): TileRecord | null {
     hScale: r.hScale,
     hOffset: r.hOffset,
     fields: Array.isArray(r.fields) ? r.fields : [],
-    slopeAngle: Array.isArray(r.slopeAngle) && r.slopeAngle.length === 2 ? r.slopeAngle : null,
+    slopeAngle: Array.isArray(r.slopeAngle) && r.slopeAngle.length === 2 && r.slopeAngle.every(Number.isFinite) ? r.slopeAngle : null,
   };
 }
 
