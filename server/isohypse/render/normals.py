@@ -1,18 +1,54 @@
-"""Smooth vertex normals in data space, rebuilt the way the browser viewer rebuilds them.
+"""Smooth vertex normals and incident slopes in data space, as the browser viewer rebuilds them.
 
-Tiles store no normals (contract 3). A transcription of ``smoothNormals`` in
-``web/src/three/quantised.ts``: from the dequantised positions in metres
-(node scale and translation applied, tileset frame, before vertical
-exaggeration) each face's cross product (twice its area, so area-weighted),
-turned to face up where it points down (a height field faces up), is summed
-over the face's three vertices; the sums are normalised, and a vertex with a
-zero sum gets (0, 0, 1). Sums in float64, result float32, as in the browser.
+Transcriptions of ``smoothNormals`` and ``maxIncidentSlope`` in
+``web/src/three/quantised.ts``, pinned by ``tests/vectors/normals.json``
+(written by vitest with the TypeScript code). The renderer uses them for
+tiles that store no ``NORMAL`` / ``_SLOPE`` (contract 3); the pipeline runs
+them over a whole level's mesh (``isohypse.tiling.shading``), so that what a
+tile stores is what this fallback computes with every triangle around the
+vertex present.
+
+Normals: from the dequantised positions in metres (node scale and
+translation applied, tileset frame, before vertical exaggeration) each
+face's cross product (twice its area, so area-weighted) is summed, with its
+sign, over the face's three vertices; the sums are normalised, and a vertex
+with a zero sum gets (0, 0, 1). Sums in float64, result float32, as in the
+browser. Triangles are counter-clockwise seen from outside (from above for a
+height field: ``Surface`` guarantees it), so the sum is the vertex's
+one-ring vector area: a triangle folded over by quantisation or
+simplification subtracts its plan area, and a closed surface gets outward
+normals (docs/contracts.md, section 3).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+
+def face_cross(
+    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Cross products ``(b - a) x (c - a)`` of the faces (twice their area), in float64.
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    nx, ny, nz : (m,) float64
+        Components (a whole level's mesh goes through here: gathers from
+        contiguous coordinate columns and the products written out are
+        several times faster than row gathers and ``np.cross``).
+    """
+    x, y, z = (np.ascontiguousarray(positions[:, k]) for k in range(3))
+    i0, i1, i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
+    ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
+    bx, by, bz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
+    cx, cy, cz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
+    return by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
 
 
 def smooth_normals(
@@ -39,19 +75,69 @@ def smooth_normals(
     last bits, far below float32 resolution.
     """
     p = np.asarray(positions, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     acc = np.zeros_like(p)
     if f.size:
-        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
-        fn = np.cross(b - a, c - a)
-        fn[fn[:, 2] < 0] *= -1.0  # a height field faces up
-        idx = f.reshape(-1)  # each face's normal goes to its three corners
-        w = np.repeat(fn, 3, axis=0)
-        for d in range(3):
-            acc[:, d] = np.bincount(idx, weights=w[:, d], minlength=len(p))
+        fn = face_cross(p, f)
+        for d in range(3):  # each face's normal goes to its three corners
+            acc[:, d] = sum(np.bincount(f[:, k], weights=fn[d], minlength=len(p)) for k in range(3))
     length = np.linalg.norm(acc, axis=1)
     ok = length > 0
     out = np.zeros_like(p)
     out[ok] = acc[ok] / length[ok, None]
     out[~ok] = (0.0, 0.0, 1.0)
     return out.astype(np.float32)
+
+
+#: Slope given to vertical faces (rise over run): steep enough that every tier
+#: fades there, finite so that interpolation stays finite.
+MAX_SLOPE = 1e4
+#: A face counts for a vertex's slope only if its map area is at least this
+#: share of the vertex's largest incident face's: simplified levels hold
+#: slivers standing on edge, which cover no pixel seen from above but would
+#: fade every line around their corners.
+SLIVER_SHARE = 0.05
+
+
+def max_incident_slope(
+    positions: npt.NDArray[np.float64], faces: npt.NDArray[np.uint32]
+) -> npt.NDArray[np.float32]:
+    """Per vertex, the largest slope of its triangles (``maxIncidentSlope`` in quantised.ts).
+
+    The density-fading measure of the contour lines: interpolated over a
+    triangle it is never below the triangle's own slope (which places the
+    lines), and it is continuous across the triangle's edges. Slivers (map
+    area under ``SLIVER_SHARE`` of the vertex's largest face) are left out.
+    Computed from one tile's triangles, a vertex on the tile's border misses
+    its neighbours' faces: a tileset's ``_SLOPE`` attribute, where stored, is
+    the seam-consistent value (this function over the whole level's mesh).
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+        Vertex positions in metres (tileset frame, z up, unexaggerated).
+    faces : (m, 3) integer
+
+    Returns
+    -------
+    (n,) float32
+        Rise over run, 0 for vertices of no face, at most ``MAX_SLOPE``.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    out = np.zeros(len(p), dtype=np.float64)
+    if f.size:
+        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+        fn = np.cross(b - a, c - a)
+        run = np.abs(fn[:, 2])  # twice the map area
+        rise = np.hypot(fn[:, 0], fn[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(rise < MAX_SLOPE * run, rise / run, MAX_SLOPE)
+        s = np.where(rise > 0, s, 0.0)
+        largest = np.zeros(len(p), dtype=np.float64)
+        for k in range(3):
+            np.maximum.at(largest, f[:, k], run)
+        for k in range(3):
+            keep = run >= SLIVER_SHARE * largest[f[:, k]]
+            np.maximum.at(out, f[keep, k], s[keep])
+    return np.minimum(out, MAX_SLOPE).astype(np.float32)

@@ -1,5 +1,7 @@
-// Reading the tiles' quantised POSITION attribute in float64, and what is built
-// from it: smooth data-space normals and exact elevation on a triangle.
+// Reading the tiles' quantised attributes in float64, and what is built from
+// them: smooth data-space normals and steepest slopes (stored by the pipeline
+// over the whole level, or rebuilt from the tile alone for older tilesets),
+// and exact elevation on a triangle.
 import type { BufferAttribute, InterleavedBufferAttribute, Mesh } from "three";
 
 /** Node extras of a tile mesh (`userData.isohypse`, docs/contracts.md §3). */
@@ -12,6 +14,8 @@ export interface TileRecord {
   hScale: number;
   hOffset: number;
   fields: [number, number][];
+  /** angle = slopeAngle[0] * _SLOPE + slopeAngle[1] (radians), when the tile stores `_SLOPE`. */
+  slopeAngle: [number, number] | null;
 }
 
 type AnyAttribute = BufferAttribute | InterleavedBufferAttribute;
@@ -27,6 +31,7 @@ export function tileRecord(mesh: Mesh): TileRecord | null {
     hScale: r.hScale,
     hOffset: r.hOffset,
     fields: Array.isArray(r.fields) ? r.fields : [],
+    slopeAngle: Array.isArray(r.slopeAngle) && r.slopeAngle.length === 2 && r.slopeAngle.every(Number.isFinite) ? r.slopeAngle : null,
   };
 }
 
@@ -108,7 +113,9 @@ export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null
     const cx = pos[3 * c] - ax, cy = -pos[3 * c + 2] - ay, cz = pos[3 * c + 1] - az;
     // cross product, length = twice the area: area weighting for free
     // (winding is counter-clockwise seen from outside: Surface guarantees it,
-    // and glTF (X, Z, -Y) is a proper rotation, so it survives the tiling)
+    // and glTF (X, Z, -Y) is a proper rotation, so it survives the tiling).
+    // Summed with its sign: the vertex normal is its one-ring's vector area,
+    // so a fold left by quantisation subtracts its plan area (docs/contracts.md §3).
     const nx = by * cz - bz * cy;
     const ny = bz * cx - bx * cz;
     const nz = bx * cy - by * cx;
@@ -127,6 +134,112 @@ export function smoothNormals(pos: Float64Array, index: ArrayLike<number> | null
     } else {
       out[3 * i + 2] = 1;
     }
+  }
+  return out;
+}
+
+/** Slope given to vertical faces (rise over run): every tier fades there, and it stays finite. */
+export const MAX_SLOPE = 1e4;
+/**
+ * A face counts for a vertex's slope only if its map area is at least this
+ * share of the vertex's largest incident face's: simplified levels hold
+ * slivers standing on edge, which cover no pixel seen from above.
+ */
+export const SLIVER_SHARE = 0.05;
+
+/**
+ * Per vertex, the largest slope (rise over run) of its triangles: the
+ * contour lines' density-fading measure (`a_slope`), never below the slope
+ * of a triangle that places lines, continuous across triangle edges. The
+ * fallback for tiles without a stored `_SLOPE`: a vertex on the tile's
+ * border misses its neighbours' faces. Python twin: `max_incident_slope` in
+ * `server/isohypse/render/normals.py`.
+ *
+ * @param pos  (count * 3) mesh-local glTF positions from localPositions
+ * @param index triangle vertex indices (3 * triangles), or null for a soup
+ * @returns (count) float32 slopes, 0 for vertices of no face
+ */
+export function maxIncidentSlope(pos: Float64Array, index: ArrayLike<number> | null): Float32Array {
+  const n = pos.length / 3;
+  const m = index ? index.length - (index.length % 3) : n - (n % 3);
+  const faces = m / 3;
+  const run = new Float64Array(faces);
+  const slope = new Float64Array(faces);
+  const largest = new Float64Array(n);
+  const corner = (f: number, k: number): number => (index ? index[3 * f + k] : 3 * f + k);
+  for (let f = 0; f < faces; f++) {
+    const a = corner(f, 0), b = corner(f, 1), c = corner(f, 2);
+    // tileset coordinates (x, y, z up) = glTF (x, -z, y)
+    const ax = pos[3 * a], ay = -pos[3 * a + 2], az = pos[3 * a + 1];
+    const bx = pos[3 * b] - ax, by = -pos[3 * b + 2] - ay, bz = pos[3 * b + 1] - az;
+    const cx = pos[3 * c] - ax, cy = -pos[3 * c + 2] - ay, cz = pos[3 * c + 1] - az;
+    const nx = by * cz - bz * cy;
+    const ny = bz * cx - bx * cz;
+    const r = Math.abs(bx * cy - by * cx); // twice the map area
+    const rise = Math.hypot(nx, ny);
+    run[f] = r;
+    slope[f] = rise > 0 ? (rise < MAX_SLOPE * r ? rise / r : MAX_SLOPE) : 0;
+    for (const v of [a, b, c]) if (r > largest[v]) largest[v] = r;
+  }
+  const out = new Float32Array(n);
+  for (let f = 0; f < faces; f++) {
+    for (let k = 0; k < 3; k++) {
+      const v = corner(f, k);
+      if (run[f] >= SLIVER_SHARE * largest[v] && slope[f] > out[v]) out[v] = slope[f];
+    }
+  }
+  return out;
+}
+
+/**
+ * The tile's stored smooth normals (glTF `NORMAL`, three.js `normal`), in the
+ * data frame (x east, y north, z up) as `smoothNormals` returns them, or null
+ * when the tile stores none. The pipeline computed them over the whole level
+ * mesh, so a vertex on a tile border has the same normal in every tile.
+ *
+ * `NORMAL` is in the space of the stored positions (the node's
+ * dequantisation scale S applies to it through the inverse transpose, as
+ * glTF says): the true normal is normalize(NORMAL / S), in glTF axes.
+ *
+ * @returns (count * 3) float32 unit normals
+ */
+export function storedNormals(mesh: Mesh): Float32Array | null {
+  const attr = mesh.geometry.getAttribute("normal") as AnyAttribute | undefined;
+  if (!attr || attr.itemSize !== 3) return null;
+  const v = attributeValues(attr);
+  const s = mesh.scale;
+  const n = attr.count;
+  const out = new Float32Array(n * 3);
+  for (let i = 0; i < n; i++) {
+    const gx = v[3 * i] / s.x, gy = v[3 * i + 1] / s.y, gz = v[3 * i + 2] / s.z;
+    const l = Math.hypot(gx, gy, gz);
+    if (l > 0) {
+      // glTF (x, y, z) = tileset (X, Z, -Y)
+      out[3 * i] = gx / l; out[3 * i + 1] = -gz / l; out[3 * i + 2] = gy / l;
+    } else {
+      out[3 * i + 2] = 1;
+    }
+  }
+  return out;
+}
+
+/**
+ * The tile's stored steepest incident slopes (`_SLOPE`, three.js `_slope`) as
+ * rise over run (what `maxIncidentSlope` returns over the whole level), or
+ * null when the tile stores
+ * none.
+ *
+ * @returns (count) float32
+ */
+export function storedSlopes(mesh: Mesh, rec: TileRecord): Float32Array | null {
+  const attr = mesh.geometry.getAttribute("_slope") as AnyAttribute | undefined;
+  if (!attr || attr.itemSize !== 1 || !rec.slopeAngle) return null;
+  const v = attributeValues(attr);
+  const [a, b] = rec.slopeAngle;
+  const out = new Float32Array(attr.count);
+  for (let i = 0; i < attr.count; i++) {
+    const angle = Math.min(Math.max(a * v[i] + b, 0), Math.PI / 2);
+    out[i] = Math.min(Math.tan(angle), MAX_SLOPE);
   }
   return out;
 }
