@@ -49,3 +49,11 @@ class Conflict(IsohypseError):
 
 class InvalidParameter(IsohypseError):
     """A parameter (view state, size, option) is malformed or out of range."""
+
+
+class DatabaseUnavailable(IsohypseError):
+    """The database cannot be used: unreachable, damaged, another program's, or not this data's.
+
+    Raised at start (and by the command-line tools that open the stores) with
+    one line naming the database, password hidden, and what to do.
+    """

@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse
 
 from ..errors import (
     Conflict,
+    DatabaseUnavailable,
     Forbidden,
     InputError,
     InvalidParameter,
@@ -29,6 +30,7 @@ STATUS: dict[type[IsohypseError], int] = {
     NotFound: 404,
     Forbidden: 403,
     Conflict: 409,
+    DatabaseUnavailable: 503,
     IsohypseError: 400,
 }
 

@@ -46,10 +46,8 @@ def serve(
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
 
-    import uvicorn
-
-    from ..api import create_app
     from ..settings import load_settings
+    from ..store.startup import check_stores
 
     settings = load_settings(
         host=host,
@@ -63,6 +61,14 @@ def serve(
         public=True if public else None,
         trusted_user_header=trusted_user_header,
     )
+    # Before the web stack loads: a database it cannot use is one line and exit 2.
+    for line in check_stores(settings):
+        click.echo(f"isohypse: {line}", err=True)
+
+    import uvicorn
+
+    from ..api import create_app
+
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     mode = "public: everything open" if settings.public else "private: datasets need a key"
     click.echo(f"isohypse: serving http://{settings.host}:{settings.port}/ "
