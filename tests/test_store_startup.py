@@ -50,6 +50,23 @@ def seed(data: Path, url: str | None = None, ids: tuple[str, ...] = (ID1,)) -> N
         conn.close()
 
 
+def damage_page(db: Path) -> None:
+    """Point the first cell of the datasets table's leaf page off the end of the page.
+
+    The file still opens and the start-up reads of Alembic succeed; only a
+    check (or the first listing) finds it.
+    """
+    with sqlite3.connect(db) as conn:
+        root = conn.execute(
+            "SELECT rootpage FROM sqlite_master WHERE name = 'datasets'").fetchone()[0]
+        page_size = conn.execute("PRAGMA page_size").fetchone()[0]
+    conn.close()
+    raw = bytearray(db.read_bytes())
+    at = (root - 1) * page_size + 8
+    raw[at:at + 2] = struct.pack(">H", page_size - 6)
+    db.write_bytes(bytes(raw))
+
+
 def snapshot(root: Path) -> dict[str, str]:
     """Every file under ``root`` and a hash of its bytes (SQLite's -wal/-shm aside)."""
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
@@ -100,15 +117,7 @@ def test_damaged_page_is_found_by_quick_check(tmp_path: Path) -> None:
     data = tmp_path / "data"
     seed(data)
     db = data / "isohypse.db"
-    with sqlite3.connect(db) as conn:
-        root = conn.execute(
-            "SELECT rootpage FROM sqlite_master WHERE name = 'datasets'").fetchone()[0]
-        page_size = conn.execute("PRAGMA page_size").fetchone()[0]
-    raw = bytearray(db.read_bytes())
-    # the first cell pointer of the datasets' leaf page now points off the page
-    at = (root - 1) * page_size + 8
-    raw[at:at + 2] = struct.pack(">H", page_size - 6)
-    db.write_bytes(bytes(raw))
+    damage_page(db)
     with sqlite3.connect(db) as conn:  # opening works: only a check finds it
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] != "ok"
     assert_refused(data, says=(str(db), "is damaged (quick check:", "Extends off end of page",
@@ -285,3 +294,15 @@ def test_postgres_fresh_database_beside_stored_data_refuses(
     with pytest.raises(DatabaseUnavailable, match=r"postgres@127\.0\.0\.1:\d+/isohypse lists no "
                                                   "datasets, but the data directory"):
         check_stores(test_settings(tmp_path, database_url=postgres_url))
+
+
+def test_command_line_tools_check_the_file_too(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    seed(data)
+    damage_page(data / "isohypse.db")
+    proc = subprocess.run([sys.executable, "-m", "isohypse", "share", ID1, "--label", "x",
+                           "--data-dir", str(data)], cwd=REPO, capture_output=True, text=True,
+                          timeout=120)
+    lines = (proc.stdout + proc.stderr).splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, lines
+    assert "is damaged (quick check:" in lines[0]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from ..settings import Settings
 from .annotations import AnnotationRepository
 from .datasets import Dataset, DatasetRepository
-from .db import make_engine, migrate
+from .db import make_engine, migrate, quick_check
 from .files import FileStore, LocalFileStore
 from .shares import Share, ShareRepository
 
@@ -35,12 +35,21 @@ class Stores:
 def open_stores(settings: Settings, *, run_migrations: bool = False, pool: bool = True) -> Stores:
     """The repository and file store configured by ``settings``.
 
-    ``run_migrations`` upgrades the schema first (the server does this once
-    at start; worker processes do not).
+    ``run_migrations`` checks a SQLite file's pages (``PRAGMA quick_check``)
+    and upgrades the schema first (the server does this once at start, the
+    command-line tools each time; worker processes do neither). A database
+    that cannot be used raises one :class:`~isohypse.errors.DatabaseUnavailable`
+    line; ``isohypse serve`` has checked more before it got here
+    (:func:`isohypse.store.startup.check_stores`).
     """
     files = LocalFileStore(settings.data_dir)
     engine = make_engine(settings.resolved_database_url, pool=pool)
     if run_migrations:
-        migrate(engine)
+        try:
+            quick_check(engine)
+            migrate(engine)
+        except BaseException:
+            engine.dispose()
+            raise
     return Stores(datasets=DatasetRepository(engine), files=files, shares=ShareRepository(engine),
                   annotations=AnnotationRepository(engine))

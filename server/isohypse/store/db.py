@@ -202,6 +202,32 @@ def _backend(url: str | URL) -> str | None:
     return None
 
 
+def quick_check(engine: Engine) -> bool:
+    """``PRAGMA quick_check`` of a SQLite file; False for other databases (nothing checked).
+
+    The quick check walks every page's structure (not the index contents, as
+    ``integrity_check`` does): linear in the file's size, milliseconds for
+    this service's metadata, and it finds the damaged page that would
+    otherwise surface later as a 500 on whatever request reads it.
+
+    Raises
+    ------
+    DatabaseUnavailable
+        The file is damaged: one line with SQLite's first findings.
+    """
+    if engine.url.get_backend_name() != "sqlite" or engine.url.database in (None, "", ":memory:"):
+        return False
+    with database_errors(engine.url), engine.connect() as conn:
+        problems = [str(r[0]) for r in conn.exec_driver_sql("PRAGMA quick_check(3)")]
+    if problems != ["ok"]:
+        found = "; ".join(" ".join(p.replace("*** in database main ***", "").split())
+                          for p in problems)
+        raise DatabaseUnavailable(
+            f"the {describe(engine.url)} is damaged (quick check: {found[:300]}): restore it "
+            "from a backup (the files in the data directory are not touched)")
+    return True
+
+
 def alembic_config(engine: Engine | None = None) -> Any:
     from alembic.config import Config
 

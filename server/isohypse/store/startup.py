@@ -35,7 +35,15 @@ from sqlalchemy import text
 
 from ..errors import DatabaseUnavailable
 from ..settings import Settings
-from .db import check_schema, database_errors, describe, make_engine, migrate, parse_url
+from .db import (
+    check_schema,
+    database_errors,
+    describe,
+    make_engine,
+    migrate,
+    parse_url,
+    quick_check,
+)
 from .files import ID_RE, safe_filename
 
 
@@ -112,15 +120,7 @@ def check_stores(settings: Settings) -> list[str]:
     if sqlite_file is None or sqlite_file.exists():
         engine = make_engine(url, read_only=True)
         try:
-            if sqlite_file is not None:
-                with database_errors(parsed), engine.connect() as conn:
-                    problems = [str(r[0]) for r in conn.exec_driver_sql("PRAGMA quick_check(3)")]
-                if problems != ["ok"]:
-                    found = "; ".join(" ".join(p.replace("*** in database main ***", "").split())
-                                      for p in problems)
-                    raise DatabaseUnavailable(
-                        f"the {what} is damaged (quick check: {found[:300]}): restore it from "
-                        "a backup (the files in the data directory are not touched)")
+            if quick_check(engine):
                 checked.append("quick check ok")
             revision = check_schema(engine)
             if revision is not None:
