@@ -7,6 +7,7 @@ precision highp int;
 in vec3 a_position;   // glTF POSITION as stored (normalized: 0..1, y up)
 in vec3 a_normal;     // smooth unit normal, data frame (z up), unexaggerated
 in float a_field;     // selected scalar field as stored
+in float a_slope;     // largest slope (rise over run) of the vertex's triangles; 0 if unknown
 
 uniform mat4 u_modelViewMatrix;   // a_position -> view, exaggeration included
 uniform mat4 u_projectionMatrix;
@@ -37,6 +38,6 @@ void main() {
   // float32 world matrix (3,260,000 m in float32 has a 0.25 m step).
   v_h = u_hScale * a_position.y + u_hOffset;
   v_value = u_valueSource == 0 ? v_h : u_fieldScale * a_field + u_fieldOffset;
-  v_contourScale = u_contours == 1 ? isoContourScale(a_normal, viewPosition.xyz) : vec4(1.0);
+  v_contourScale = u_contours == 1 ? isoContourScale(a_normal, a_slope, viewPosition.xyz) : vec4(1.0);
   gl_Position = u_projectionMatrix * viewPosition;
 }

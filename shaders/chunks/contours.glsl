@@ -1,14 +1,16 @@
 // Five contour tiers (shading.md 3-5): smoothed lines, gradient compensation,
-// visibility fading (paper or screen mode), density and level-of-detail fading.
-// Needs u_projectionMatrix, u_dataToView, u_exaggeration, u_valueSource declared
-// by the including stage; the vertex stage supplies isoContourScale.
+// visibility fading (paper, screen or map mode), density, level-of-detail and
+// precision fading. Needs u_projectionMatrix, u_dataToView, u_exaggeration,
+// u_valueSource declared by the including stage; the vertex stage supplies
+// isoContourScale.
 #include <contour_scale>
 uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
 uniform float u_tierOffset[5];
 uniform float u_tierHalfWidth[5];
-uniform float u_tierHalfWidthK[5];
-uniform float u_tierSpacing[5];   // distance to the nearest line of an interleaved tier  // u_tierHalfWidth^u_fadeK, so no pow per tier
+uniform float u_tierHalfWidthK[5];  // u_tierHalfWidth^u_fadeK, so no pow per tier
+uniform float u_tierSpacing[5];     // distance to the nearest line of an interleaved tier
+uniform float u_tierLinePx[5];      // map mode: half-width of the tier's lines, pixels
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
@@ -16,29 +18,27 @@ uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
 uniform float u_tileError;
 
 // Coverage 0..1 of up to four tiers at a fragment: interval D, offset o,
-// half-thickness d, d^k, line spacing and enabled flag per tier; invPerPx,
-// invMeasure, bandPx, vk of the fragment as in isoContours.
-vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 d, vec4 dK, vec4 spacing, vec4 on,
-                    float invPerPx, float invMeasure, float bandPx, float vk) {
-  // V^k, V = |aQ - aP| / V0 with Q on the band's edge: the band's
-  // half-width on screen in pixels (not NDC, so that a thumbnail and a
-  // full-screen view show lines of the same weight) over V0.
-  vec4 Vk = max(dK * vk, 1e-12);
-  vec4 halfPx = d * bandPx / Vk;  // d_eff = d_g / V^k, in pixels
+// half-width in pixels and weight per tier (from the fading mode), line
+// spacing; invPerPx (smooth, conservative), invMeasure as in isoContours.
+vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 halfPx, vec4 weight, vec4 spacing,
+                    vec2 invPerPx, float invMeasure) {
   // A line thinner than a pixel is drawn one pixel wide with its coverage
   // as weight, so it neither vanishes between pixel centres nor aliases.
-  vec4 weight = on * min(vec4(1.0), Vk) * min(vec4(1.0), 2.0 * halfPx);
+  weight *= min(vec4(1.0), 2.0 * halfPx);
   halfPx = max(halfPx, 0.5);
   // A line is only as right as the tile under it.
   weight *= 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, vec4(u_tileError));
   // Density: a tier fades out as its lines (with those interleaved with it)
-  // crowd closer than maxPx..minPx on screen, or than four..two of their
-  // own widths (thick lines zoomed in would otherwise fill the surface).
+  // crowd closer than maxPx..minPx on screen, judged from the smooth normal
+  // (the smoothest measure: a tier fades over whole slopes), and where the
+  // steepest triangle at hand brings them closer than four..two of their
+  // own widths (judged from the conservative slope: lines never merge into
+  // fills, on a coarse mesh's steep triangles or zoomed in alike).
   // (smoothstep is undefined for equal edges, which the view state allows.)
   float densityTop = max(u_density.z, u_density.y + 1e-6);
-  vec4 apartPx = spacing * invPerPx;
   weight *= u_density.x > 0.5
-    ? smoothstep(vec4(u_density.y), vec4(densityTop), apartPx) * smoothstep(vec4(2.0), vec4(4.0), apartPx / (2.0 * halfPx))
+    ? smoothstep(vec4(u_density.y), vec4(densityTop), spacing * invPerPx.x)
+      * smoothstep(vec4(2.0), vec4(4.0), spacing * invPerPx.y / (2.0 * halfPx))
     : vec4(1.0);
   // Smoothing s, never under one pixel: anti-aliasing at any zoom.
   vec4 s = max(u_smoothing * halfPx, 1.0);
@@ -57,17 +57,27 @@ vec4 isoContours(vec4 color, float value, vec4 scale) {
   // normal, bands spread over whole flat triangles beside a steep vertex: the
   // coasts of coarse grids turned solid red.)
   float fw = max(fwidth(value), 1e-30);
-  float grad = max(length(vec2(dFdx(value), dFdy(value))), 1e-30);
+  float grad = length(vec2(dFdx(value), dFdy(value)));
   bool elevation = u_valueSource == 0;
   bool paper = elevation && u_fadingMode == 0;
-  // Density fading: the smooth measure, continuous across triangles (fwidth
-  // of a rough mesh would switch tiers per triangle). A field other than
+  bool map = u_fadingMode == 2;
+  // Density fading: the smooth normal's measure (bandPx = slopeTerm / perPx)
+  // and the conservative one, both continuous across triangles (fwidth of a
+  // rough mesh would switch tiers per triangle). A field other than
   // elevation has no smooth gradient here: fwidth it is.
-  float invPerPx = 1.0 / (elevation ? scale.x : fw);
-  float invMeasure = 1.0 / (paper ? grad : fw);
+  vec2 invPerPx = elevation ? vec2(scale.y / max(scale.z, 1e-30), 1.0 / scale.x) : vec2(1.0 / fw);
+  float invMeasure = 1.0 / (paper || map ? max(grad, 1e-30) : fw);
   // Pixels per unit of half-thickness d, and (that / V0)^k.
   float bandPx = paper ? scale.y : (elevation ? scale.z : 1.0) * invMeasure;
   float vk = paper ? scale.w : pow(max(bandPx / u_fadeV0, 1e-12), u_fadeK);
+  // Precision: where float32 cannot tell the value from one pixel to the
+  // next (a flat triangle: every fragment of a flat lying exactly on a level
+  // is "on the line", and interpolation noise speckles it), the lines fade,
+  // so that a flat on a level shows only its outline, drawn by the sloping
+  // triangles around it. Full weight from eight units in the last place of
+  // the value per pixel (a line then sits within 1/8 px), none below four.
+  float ulp = 1.2e-7 * max(abs(value), 1e-3 * u_tierInterval[0]);
+  float precise = smoothstep(4.0 * ulp, 8.0 * ulp, grad);
   // Tiers 1-4 as a vec4 and tier 5 alone, without a loop or branches:
   // software GL (SwiftShader) paid a third of the frame for a loop indexing
   // the uniform arrays dynamically, and runs masked-off branches anyway.
@@ -75,12 +85,22 @@ vec4 isoContours(vec4 color, float value, vec4 scale) {
   vec4 o = vec4(u_tierOffset[0], u_tierOffset[1], u_tierOffset[2], u_tierOffset[3]);
   vec4 d = vec4(u_tierHalfWidth[0], u_tierHalfWidth[1], u_tierHalfWidth[2], u_tierHalfWidth[3]);
   vec4 dK = vec4(u_tierHalfWidthK[0], u_tierHalfWidthK[1], u_tierHalfWidthK[2], u_tierHalfWidthK[3]);
+  vec4 px = vec4(u_tierLinePx[0], u_tierLinePx[1], u_tierLinePx[2], u_tierLinePx[3]);
   vec4 spacing = vec4(u_tierSpacing[0], u_tierSpacing[1], u_tierSpacing[2], u_tierSpacing[3]);
-  vec4 on = vec4(u_tierEnabled[0], u_tierEnabled[1], u_tierEnabled[2], u_tierEnabled[3]);
-  vec4 W = isoTierWeights(value, D, o, d, dK, spacing, on, invPerPx, invMeasure, bandPx, vk);
-  float W5 = isoTierWeights(value, vec4(u_tierInterval[4]), vec4(u_tierOffset[4]), vec4(u_tierHalfWidth[4]),
-                            vec4(u_tierHalfWidthK[4]), vec4(u_tierSpacing[4]), vec4(u_tierEnabled[4]),
-                            invPerPx, invMeasure, bandPx, vk).x;
+  vec4 on = precise * vec4(u_tierEnabled[0], u_tierEnabled[1], u_tierEnabled[2], u_tierEnabled[3]);
+  // Paper and screen: V^k, V = |aQ - aP| / V0 with Q on the band's edge, the
+  // band's half-width on screen in pixels (not NDC, so that a thumbnail and
+  // a full-screen view show lines of the same weight) over V0; d_eff = d_g / V^k.
+  // Map: a fixed pixel weight per tier at every zoom, as a printed map.
+  vec4 Vk = max(dK * vk, 1e-12);
+  vec4 halfPx = map ? px : d * bandPx / Vk;
+  vec4 weight = map ? on : on * min(vec4(1.0), Vk);
+  vec4 W = isoTierWeights(value, D, o, halfPx, weight, spacing, invPerPx, invMeasure);
+  float Vk5 = max(u_tierHalfWidthK[4] * vk, 1e-12);
+  float halfPx5 = map ? u_tierLinePx[4] : u_tierHalfWidth[4] * bandPx / Vk5;
+  float weight5 = precise * u_tierEnabled[4] * (map ? 1.0 : min(1.0, Vk5));
+  float W5 = isoTierWeights(value, vec4(u_tierInterval[4]), vec4(u_tierOffset[4]), vec4(halfPx5),
+                            vec4(weight5), vec4(u_tierSpacing[4]), invPerPx, invMeasure).x;
   // Coarser tiers draw over finer ones: 5, 4, ..., 1.
   color = vec4(mix(color.rgb, u_tierColor[4], W5), mix(color.a, 1.0, W5));
   color = vec4(mix(color.rgb, u_tierColor[3], W.w), mix(color.a, 1.0, W.w));

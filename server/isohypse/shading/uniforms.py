@@ -14,9 +14,9 @@ from typing import Any
 
 from .includes import SHADERS_DIR
 from .lut import LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
-from .params import Meta, Params
+from .params import THICK_FRACTION, Meta, Params, horizontal_extent
 from .schema import direct_uniforms, uniform_code
-from .tiers import LOD_FADE_END, LOD_FADE_START, resolve_tiers
+from .tiers import FIELD_HALF_FRACTION, LOD_FADE_END, LOD_FADE_START, resolve_base_interval, resolve_tiers
 
 UniformValues = dict[str, float | int | list[float]]
 
@@ -51,6 +51,59 @@ def _mat3_mul(m: list[float], v: list[float]) -> list[float]:
 def _normalise(v: list[float]) -> list[float]:
     n = math.hypot(*v) or 1.0
     return [c / n for c in v]
+
+
+#: Map mode: width in pixels of an index tier's lines per unit of V0.
+MAP_MAJOR_PX = 2.5
+#: Map mode: a tier's weight follows its half-thickness over an index tier's default, within these bounds...
+MAP_RATIO_RANGE = (0.4, 2.0)
+#: ... to the power of this (the default 2.5 : 1 in half-thickness gives 2 : 1 in pixels).
+MAP_RATIO_EXPONENT = 0.75
+#: Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner.
+MAP_FINEST_FACTOR = 0.8
+
+
+def index_half_thickness(params: Params, meta: Meta) -> float:
+    """Default half-thickness of an index tier (tiers 1, 2): what map mode scales weights from."""
+    if field_index(params, meta) >= 0:
+        return FIELD_HALF_FRACTION * resolve_base_interval(params, meta)
+    return THICK_FRACTION * horizontal_extent(meta)
+
+
+def map_line_half_px(tiers: list[dict[str, Any]], reference: float, v0: float) -> list[float]:
+    """Half-widths in pixels of each tier's lines in map mode (``mapLineHalfPx``).
+
+    A printed map's weights, the same at every zoom: a tier whose
+    half-thickness is an index tier's default is ``2.5 * v0`` px wide, the
+    others follow their half-thickness over that (within 0.4..2, to the
+    power 0.75: the default thin tiers become 1.26 px), and the finest tier,
+    where it is finer than every other enabled tier, is 0.8 times thinner
+    still (1 px).
+
+    Parameters
+    ----------
+    tiers : list of dict
+        Resolved tiers (``resolve_tiers``), five.
+    reference : float
+        ``index_half_thickness``, value units.
+    v0 : float
+        ``fading.v0``, pixels.
+
+    Returns
+    -------
+    list of 5 float
+    """
+    intervals = [t["interval"] for t in tiers if t["enabled"]]
+    finest, coarse = (min(intervals), max(intervals)) if intervals else (0.0, 0.0)
+    lo, hi = MAP_RATIO_RANGE
+    out = []
+    for t in tiers:
+        ratio = min(hi, max(lo, t["halfThickness"] / reference)) if reference > 0 else 1.0
+        px = MAP_MAJOR_PX * v0 * math.pow(ratio, MAP_RATIO_EXPONENT)
+        if finest < coarse and t["interval"] <= finest * (1 + 1e-9):
+            px *= MAP_FINEST_FACTOR
+        out.append(px / 2)
+    return out
 
 
 def field_index(params: Params, meta: Meta) -> int:
@@ -109,6 +162,7 @@ def frame_uniforms(
         "u_tierHalfWidth": [t["halfThickness"] for t in tiers],
         "u_tierSpacing": [t["spacing"] for t in tiers],
         "u_tierHalfWidthK": [math.pow(t["halfThickness"], params["fading"]["k"]) for t in tiers],
+        "u_tierLinePx": map_line_half_px(tiers, index_half_thickness(params, meta), float(params["fading"]["v0"])),
         "u_tierColor": [c for t in tiers for c in t["color"]],
         "u_fadingMode": uniform_code("fading.mode", params["fading"]["mode"]),
         "u_density": [

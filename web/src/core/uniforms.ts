@@ -8,9 +8,17 @@
  * float64 here so the shader never derives `h` from a float32 world matrix.
  */
 import type { DatasetMeta, Params } from "./params";
+import { horizontalExtent, THICK_FRACTION } from "./params";
 import { hexToRgb, LUT_SIZE, lutColors, makeMapping } from "./lut";
 import { directUniforms, uniformCode } from "./paramSchema";
-import { LOD_FADE_END, LOD_FADE_START, resolveTiers } from "./tiers";
+import {
+  FIELD_HALF_FRACTION,
+  LOD_FADE_END,
+  LOD_FADE_START,
+  resolveBaseInterval,
+  resolveTiers,
+  type ResolvedTier,
+} from "./tiers";
 
 /** A uniform's value: a number, or a flat array of numbers. */
 export type UniformValue = number | number[];
@@ -69,6 +77,43 @@ function normalise(v: [number, number, number]): number[] {
   return [v[0] / l, v[1] / l, v[2] / l];
 }
 
+/** Map mode: width in pixels of an index tier's lines per unit of V0. */
+export const MAP_MAJOR_PX = 2.5;
+/** Map mode: a tier's weight follows its half-thickness over an index tier's default, within these bounds... */
+export const MAP_RATIO_RANGE: [number, number] = [0.4, 2];
+/** ... to the power of this (the default 2.5 : 1 in half-thickness gives 2 : 1 in pixels). */
+export const MAP_RATIO_EXPONENT = 0.75;
+/** Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner. */
+export const MAP_FINEST_FACTOR = 0.8;
+
+/** Default half-thickness of an index tier (tiers 1, 2): what map mode scales weights from. */
+export function indexHalfThickness(params: Params, meta: DatasetMeta): number {
+  if (fieldIndex(params, meta) >= 0) return FIELD_HALF_FRACTION * resolveBaseInterval(params, meta);
+  return THICK_FRACTION * horizontalExtent(meta);
+}
+
+/**
+ * Half-widths in pixels of each tier's lines in map mode: a printed map's
+ * weights, the same at every zoom (Python twin `map_line_half_px`). A tier
+ * whose half-thickness is an index tier's default (`reference`) is
+ * `2.5 * v0` px wide, the others follow their half-thickness over that
+ * (within 0.4..2, to the power 0.75: the default thin tiers become 1.26 px),
+ * and the finest tier, where it is finer than every other enabled tier, is
+ * 0.8 times thinner still (1 px).
+ */
+export function mapLineHalfPx(tiers: ResolvedTier[], reference: number, v0: number): number[] {
+  const intervals = tiers.filter((t) => t.enabled).map((t) => t.interval);
+  const finest = intervals.length ? Math.min(...intervals) : 0;
+  const coarse = intervals.length ? Math.max(...intervals) : 0;
+  const [lo, hi] = MAP_RATIO_RANGE;
+  return tiers.map((t) => {
+    const ratio = reference > 0 ? Math.min(hi, Math.max(lo, t.halfThickness / reference)) : 1;
+    let px = MAP_MAJOR_PX * v0 * Math.pow(ratio, MAP_RATIO_EXPONENT);
+    if (finest < coarse && t.interval <= finest * (1 + 1e-9)) px *= MAP_FINEST_FACTOR;
+    return px / 2;
+  });
+}
+
 /** Index of the selected field in `meta.fields`, or -1 for elevation (or an unknown field). */
 export function fieldIndex(params: Params, meta: DatasetMeta): number {
   if (params.field === null) return -1;
@@ -103,6 +148,7 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_tierHalfWidth: tiers.map((t) => t.halfThickness),
     u_tierSpacing: tiers.map((t) => t.spacing),
     u_tierHalfWidthK: tiers.map((t) => Math.pow(t.halfThickness, params.fading.k)),
+    u_tierLinePx: mapLineHalfPx(tiers, indexHalfThickness(params, meta), params.fading.v0),
     u_tierColor: tiers.flatMap((t) => t.color),
     u_fadingMode: uniformCode("fading.mode", params.fading.mode),
     u_density: [params.density.enabled ? 1 : 0, params.density.minPx, params.density.maxPx],
