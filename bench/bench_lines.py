@@ -10,7 +10,8 @@ colour, and prints one table per fading mode:
   exact contours (``picture_metrics.line_width_across``), ``-`` where the
   tier has no ink in view (faded out or no level there);
 - ``ends``: abrupt line ends per 1000 px along the exact contours of every
-  drawn level (``picture_metrics.abrupt_ends``, all tiers together);
+  drawn level (``picture_metrics.abrupt_ends``, all tiers together), and
+  ``e1`` .. ``e5`` per tier;
 - ``blob``: share of the ink deeper inside the ink than the widest line allows.
 
     .venv/bin/python bench/bench_lines.py [--modes paper,map] [--shaders DIR] [--only NAME] [--save DIR]
@@ -42,9 +43,10 @@ SAMPLES = {
     "mississippi": "mississippi-river-adcirc/ms-riv.grd",
     "pennsylvania": "pennsylvania-terrain-stl/example.stl",
     "shediac": "shediac-nb-topobathy-geotiff/TopoBathy.tif",
+    "salish": "",
 }
 #: One colour per tier, so that each tier's ink can be told apart.
-COLOURS = ["#e01010", "#141414", "#1030e0", "#109010", "#a0a0a0"]
+COLOURS = ["#e01010", "#141414", "#1030e0", "#109010", "#a010a0"]
 ZOOMS = (1, 4, 16, 64)
 SIZE = 800
 
@@ -65,7 +67,7 @@ def tier_levels_drawn(resolved: list[dict[str, Any]], i: int, lo: float, hi: flo
     return lv
 
 
-def measure(renderer: Any, ts: Any, surface: Any, mode: str, zoom: float) -> dict[str, Any]:
+def measure(renderer: Any, ts: Any, surface: Any, mode: str, zoom: float, alone: int = 0) -> dict[str, Any]:
     import picture_metrics as pm
     from isohypse.render.renderer import Scene, camera_for, scene_defaults
     from isohypse.shading.params import merge_params
@@ -75,7 +77,7 @@ def measure(renderer: Any, ts: Any, surface: Any, mode: str, zoom: float) -> dic
     view = {**view, "distance": view["distance"] / zoom}
     params = merge_params(params, {
         "opacity": 0.0, "fading": {"mode": mode},
-        "tiers": [{"color": c} for c in COLOURS],
+        "tiers": [{"color": c, "enabled": not alone or i + 1 == alone} for i, c in enumerate(COLOURS)],
     })
     scene = Scene(ts, view, params, SIZE, SIZE, (255, 255, 255))
     img = renderer.render(scene)
@@ -85,23 +87,30 @@ def measure(renderer: Any, ts: Any, surface: Any, mode: str, zoom: float) -> dic
     lo, hi = float(v[:, 2].min()), float(v[:, 2].max())
     resolved = resolve_tiers(params, ts.meta)
     widths: list[float] = []
+    tier_ends: list[float] = []
     ends = length = 0.0
     inks = np.zeros(img.shape[:2])
     for i, t in enumerate(resolved):
+        if not t["enabled"]:
+            widths.append(math.nan)
+            tier_ends.append(math.nan)
+            continue
         levels = tier_levels_drawn(resolved, i, lo, hi, float(params["seaLevel"]))
         strength = pm.ink_strength(img, COLOURS[i], background=(255, 255, 255))
         inks = np.maximum(inks, strength)
         if not len(levels):
             widths.append(math.nan)
+            tier_ends.append(math.nan)
             continue
         lines = [line for ls in pm.exact_contours(v, f, levels).values() for line in ls]
         w = pm.walk(pm.project_polylines(lines, project), img.shape[:2])
         widths.append(pm.line_width_across(strength, w))
         e = pm.abrupt_ends(strength, w)
+        tier_ends.append(e.per_1000)
         ends += e.count
         length += e.length
     blob = pm.blob_fraction(pm.ink_mask(inks), 2.0)
-    return {"img": img, "widths": widths, "ends": 1000 * ends / length if length else math.nan, "blob": blob}
+    return {"img": img, "widths": widths, "tier_ends": tier_ends, "ends": 1000 * ends / length if length else math.nan, "blob": blob}
 
 
 def main() -> None:
@@ -111,6 +120,7 @@ def main() -> None:
     ap.add_argument("--shaders", type=Path, default=REPO / "shaders")
     ap.add_argument("--only", default="")
     ap.add_argument("--save", type=Path, default=None)
+    ap.add_argument("--alone", type=int, default=0, help="draw only this tier (1..5)")
     args = ap.parse_args()
 
     from isohypse.build import build
@@ -124,9 +134,16 @@ def main() -> None:
     for mode in args.modes.split(","):
         print(f"\nfading {mode}, shaders {args.shaders}")
         print(f"{'sample':14s} {'zoom':>4s} " + " ".join(f"{'w' + str(i + 1):>5s}" for i in range(5))
-              + f" {'ends':>6s} {'blob':>6s}")
+              + f" {'ends':>6s} {'blob':>6s}  " + " ".join(f"{'e' + str(i + 1):>5s}" for i in range(5)))
         for name in names:
             src = args.data / SAMPLES[name]
+            if name == "salish":  # the demo grid, written from matplotlib's sample data
+                from isohypse.demo import write_salish_sea
+
+                src = out / "salish.nc"
+                if not src.exists():
+                    out.mkdir(parents=True, exist_ok=True)
+                    write_salish_sea(src)
             if not src.exists():
                 continue
             surface = read(src)
@@ -135,9 +152,10 @@ def main() -> None:
                 build(surface, folder)
             ts = Tileset(folder)
             for z in ZOOMS:
-                r = measure(renderer, ts, surface, mode, z)
+                r = measure(renderer, ts, surface, mode, z, args.alone)
                 ws = " ".join("    -" if math.isnan(w) else f"{w:5.2f}" for w in r["widths"])
-                print(f"{name:14s} {z:4d} {ws} {r['ends']:6.2f} {r['blob']:6.3f}", flush=True)
+                es = " ".join("    -" if math.isnan(e) else f"{e:5.1f}" for e in r["tier_ends"])
+                print(f"{name:14s} {z:4d} {ws} {r['ends']:6.2f} {r['blob']:6.3f}  {es}", flush=True)
                 if args.save:
                     args.save.mkdir(parents=True, exist_ok=True)
                     (args.save / f"{name}-{mode}-{z}x.png").write_bytes(encode_png(r["img"]))

@@ -38,7 +38,7 @@ vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 halfPx, vec4 weight, vec4 
   float densityTop = max(u_density.z, u_density.y + 1e-6);
   weight *= u_density.x > 0.5
     ? smoothstep(vec4(u_density.y), vec4(densityTop), spacing * invPerPx.x)
-      * smoothstep(vec4(2.0), vec4(4.0), spacing * invPerPx.y / (2.0 * halfPx))
+      * smoothstep(vec4(1.25), vec4(2.5), spacing * invPerPx.y / (2.0 * halfPx))
     : vec4(1.0);
   // Smoothing s, never under one pixel: anti-aliasing at any zoom.
   vec4 s = max(u_smoothing * halfPx, 1.0);

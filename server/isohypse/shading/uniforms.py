@@ -59,8 +59,8 @@ MAP_MAJOR_PX = 2.5
 MAP_RATIO_RANGE = (0.4, 2.0)
 #: ... to the power of this (the default 2.5 : 1 in half-thickness gives 2 : 1 in pixels).
 MAP_RATIO_EXPONENT = 0.75
-#: Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner.
-MAP_FINEST_FACTOR = 0.8
+#: Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner (under 1.1 px a line flickers between pixels).
+MAP_FINEST_FACTOR = 0.9
 
 
 def index_half_thickness(params: Params, meta: Meta) -> float:
@@ -77,8 +77,8 @@ def map_line_half_px(tiers: list[dict[str, Any]], reference: float, v0: float) -
     half-thickness is an index tier's default is ``2.5 * v0`` px wide, the
     others follow their half-thickness over that (within 0.4..2, to the
     power 0.75: the default thin tiers become 1.26 px), and the finest tier,
-    where it is finer than every other enabled tier, is 0.8 times thinner
-    still (1 px).
+    where it is finer than every other enabled tier, is 0.9 times thinner
+    still (1.13 px).
 
     Parameters
     ----------

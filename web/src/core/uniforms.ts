@@ -83,8 +83,8 @@ export const MAP_MAJOR_PX = 2.5;
 export const MAP_RATIO_RANGE: [number, number] = [0.4, 2];
 /** ... to the power of this (the default 2.5 : 1 in half-thickness gives 2 : 1 in pixels). */
 export const MAP_RATIO_EXPONENT = 0.75;
-/** Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner. */
-export const MAP_FINEST_FACTOR = 0.8;
+/** Map mode: the finest tier (its interval below every other enabled tier's) is drawn this much thinner (under 1.1 px a line flickers between pixels). */
+export const MAP_FINEST_FACTOR = 0.9;
 
 /** Default half-thickness of an index tier (tiers 1, 2): what map mode scales weights from. */
 export function indexHalfThickness(params: Params, meta: DatasetMeta): number {
@@ -99,7 +99,7 @@ export function indexHalfThickness(params: Params, meta: DatasetMeta): number {
  * `2.5 * v0` px wide, the others follow their half-thickness over that
  * (within 0.4..2, to the power 0.75: the default thin tiers become 1.26 px),
  * and the finest tier, where it is finer than every other enabled tier, is
- * 0.8 times thinner still (1 px).
+ * 0.9 times thinner still (1.13 px).
  */
 export function mapLineHalfPx(tiers: ResolvedTier[], reference: number, v0: number): number[] {
   const intervals = tiers.filter((t) => t.enabled).map((t) => t.interval);
