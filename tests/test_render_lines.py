@@ -1,0 +1,334 @@
+"""Contour lines as a printed map draws them, measured on the server renderer's pictures.
+
+Issue 9, items 1, 2, 3 and 5, on small generated surfaces:
+
+- map fading mode: each tier keeps its pixel weight at 1x, 4x, 16x and 64x
+  (index 2-3 px, intermediate 1-1.5 px, the finest thinner), while the
+  paper's mode still grows lines with zoom;
+- a coarse sawtooth and a coarse cone, whose triangles are much steeper than
+  their smooth vertex normals say: lines fade there instead of merging into
+  filled blobs;
+- a basin whose floor lies exactly on a level: its outline is drawn, its
+  floor is not painted, in the map and in 3D;
+- a plane triangulated irregularly far from the origin: its lines and
+  nothing else (no stray pixels).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+import picture_metrics as pm
+from conftest import OUTPUT
+from isohypse.render.renderer import Scene, TerrainRenderer, camera_for, encode_png, scene_defaults
+from isohypse.render.tileset import Tileset, TileStore
+from isohypse.shading.params import merge_params
+from isohypse.shading.tiers import resolve_tiers
+from isohypse.surface import Surface
+from test_render_fixtures import build_tileset
+
+ORIGIN = (780000.0, 3260000.0)
+WHITE = (255, 255, 255)
+#: One colour per tier, so that each tier's ink is told apart.
+COLOURS = ["#e01010", "#141414", "#1030e0", "#109010", "#a010a0"]
+ZOOMS = (1, 4, 16, 64)
+
+
+def grid_surface(n: int, size: float, fz: Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], Any],
+                 name: str) -> Surface:
+    """An n x n grid of ``size`` metres, two triangles per cell, z = fz(x, y) (x, y from the corner)."""
+    xs = np.linspace(0.0, size, n)
+    X, Y = np.meshgrid(xs, xs)
+    Z = np.asarray(fz(X, Y), dtype=np.float64)
+    verts = np.c_[X.ravel() + ORIGIN[0], Y.ravel() + ORIGIN[1], Z.ravel()]
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.r_[np.c_[a, b, c], np.c_[a, c, d]]
+    return Surface(vertices=verts, faces=faces.astype(np.int64), name=name, crs={"kind": "projected"}).validate()
+
+
+def ramp(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """0..220 m over 1 km, mostly eastwards (oblique, so that a line's pixel phase varies along
+    it): B = 100, tier 5 lines 5 m apart."""
+    return 0.2 * x + 0.02 * y
+
+
+def sawtooth(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Ridges 20 m high every 250 m on a gentle ramp: each vertex's smooth normal averages two
+    opposite steep faces into nearly vertical, so the normals say "flat" where every triangle is steep."""
+    i = np.rint(x / 125.0).astype(int)
+    return np.asarray(20.0 * (i % 2) + 0.02 * x + 0.01 * y, dtype=np.float64)
+
+
+def cone(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """A coarse cone (5 x 5 vertices): the apex's normal is vertical, its triangles rise 0.6."""
+    return np.asarray(290.0 - 0.6 * np.hypot(x - 500.0, y - 500.0), dtype=np.float64)
+
+
+BASIN_N, BASIN_SIZE = 41, 600.0
+
+
+def basin(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Hills up to 50 m around a floor at exactly 0 m (a level of tier 1 with sea level 0)."""
+    return np.maximum(0.0, 40.0 * np.sin(x / 150.0) * np.cos(y / 190.0) + x / 20.0 - 10.0)
+
+
+def irregular_plane() -> Surface:
+    """z = 10 + 0.02 x + 0.011 y on jittered Delaunay points, 1 km square, far from the origin."""
+    from scipy.spatial import Delaunay
+
+    rng = np.random.default_rng(3)
+    g = np.linspace(0.0, 1000.0, 80)
+    U, V = np.meshgrid(g, g)
+    u, v = U.ravel(), V.ravel()
+    inner = (u > 0) & (u < 1000) & (v > 0) & (v < 1000)
+    u[inner] += rng.uniform(-0.4, 0.4, inner.sum()) * (g[1] - g[0])
+    v[inner] += rng.uniform(-0.4, 0.4, inner.sum()) * (g[1] - g[0])
+    faces = Delaunay(np.c_[u, v]).simplices.astype(np.int64)
+    z = 10.0 + 0.02 * u + 0.011 * v
+    return Surface(vertices=np.c_[u + ORIGIN[0], v + ORIGIN[1], z], faces=faces, name="plane",
+                   crs={"kind": "projected"}).validate()
+
+
+SURFACES: dict[str, Callable[[], Surface]] = {
+    "ramp": lambda: grid_surface(33, 1000.0, ramp, "ramp"),
+    "sawtooth": lambda: grid_surface(9, 1000.0, sawtooth, "sawtooth"),
+    "cone": lambda: grid_surface(5, 1000.0, cone, "cone"),
+    "basin": lambda: grid_surface(BASIN_N, BASIN_SIZE, basin, "basin"),
+    "plane": irregular_plane,
+}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], tuple[Tileset, Surface]]:
+    cache: dict[str, tuple[Tileset, Surface]] = {}
+    root = tmp_path_factory.mktemp("lines")
+
+    def get(name: str) -> tuple[Tileset, Surface]:
+        if name not in cache:
+            s = SURFACES[name]()
+            cache[name] = (Tileset(build_tileset(s, root / name)), s)
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def renderer() -> Iterator[TerrainRenderer]:
+    r = TerrainRenderer(TileStore())
+    yield r
+    r.close()
+
+
+def scene_for(ts: Tileset, patch: dict[str, Any], view: dict[str, Any] | None = None, zoom: float = 1.0,
+              size: int = 400) -> Scene:
+    """Contours only over white, each tier in its own colour, ``patch`` merged over that."""
+    v, p = scene_defaults(ts)
+    v = {**v, "distance": v["distance"] / zoom, **(view or {})}
+    p = merge_params(p, {"opacity": 0.0, "tiers": [{"color": c} for c in COLOURS]})
+    p = merge_params(p, patch)
+    return Scene(ts, v, p, size, size, WHITE)
+
+
+def contours_px(scene: Scene, surface: Surface, levels: npt.NDArray[np.float64]) -> list[npt.NDArray[np.float64]]:
+    """Exact contours of ``levels`` projected to the picture's pixels."""
+    cam, group = camera_for(scene)
+    project = pm.pixel_mapping(cam.projection @ cam.view @ group, scene.width, scene.height)
+    return [project(p) for ls in pm.exact_contours(surface.vertices, surface.faces, levels).values() for p in ls]
+
+
+def own_levels(scene: Scene, i: int, lo: float, hi: float) -> npt.NDArray[np.float64]:
+    """Levels of tier ``i`` in [lo, hi] that no coarser tier draws over."""
+    tiers = resolve_tiers(scene.params, scene.tileset.meta)
+    t = tiers[i]
+    lv = pm.tier_levels(t["interval"], t["offset"], lo, hi, float(scene.params["seaLevel"]))
+    for u in tiers[:i]:
+        q = (lv - float(scene.params["seaLevel"]) - u["offset"]) / u["interval"]
+        lv = lv[np.abs(q - np.round(q)) > 1e-6]
+    return lv
+
+
+def save(name: str, img: npt.NDArray[np.uint8]) -> None:
+    OUTPUT.mkdir(parents=True, exist_ok=True)
+    (OUTPUT / f"lines-{name}.png").write_bytes(encode_png(img))
+
+
+def tier_width(renderer: TerrainRenderer, ts: Tileset, surface: Surface, mode: str, i: int, zoom: float) -> float:
+    """Median width in pixels of tier ``i``'s lines on the ramp, seen about one of its own levels."""
+    probe = scene_for(ts, {"fading": {"mode": mode}})
+    level = own_levels(probe, i, 1.0, 219.0)
+    level = level[np.argmin(np.abs(level - 97.0))]  # a level near the middle
+    target = [ORIGIN[0] + (level - 10.0) / 0.2 + 0.3 * 1000.0 / (20 * zoom), ORIGIN[1] + 500.0, level]
+    scene = scene_for(ts, {"fading": {"mode": mode}}, {"target": target}, zoom)
+    img = renderer.render(scene)
+    lines = contours_px(scene, surface, own_levels(scene, i, 1.0, 219.0))  # not the half-lines on the edges
+    strength = pm.ink_strength(img, COLOURS[i], background=WHITE)
+    w = pm.line_width_across(strength, pm.walk(lines, img.shape[:2]))
+    if math.isnan(w):
+        save(f"width-{mode}-t{i + 1}-{zoom}x", img)
+    return w
+
+
+def test_map_mode_keeps_each_tier_s_weight_at_every_zoom(renderer: TerrainRenderer, built: Any) -> None:
+    ts, surface = built("ramp")
+    widths = {(i, z): tier_width(renderer, ts, surface, "map", i, z) for i in (0, 2, 4) for z in ZOOMS}
+    for z in ZOOMS:
+        major, minor = widths[(0, z)], widths[(2, z)]
+        assert 2.0 <= major <= 3.0, (z, widths)
+        assert 1.0 <= minor <= 1.5, (z, widths)
+        assert major / minor >= 1.7, (z, widths)  # the index tier reads heavier at every zoom
+    # the finest tier's lines lie 5 m (1.8 px) apart at 1x: (nearly) faded out there, thinner than tier 3 once in
+    assert math.isnan(widths[(4, 1)]) or widths[(4, 1)] < 0.5, widths
+    for z in ZOOMS[1:]:
+        assert 0.9 <= widths[(4, z)] < widths[(2, z)], (z, widths)
+    spread = [widths[(i, 64)] / widths[(i, 1)] for i in (0, 2)]
+    assert all(0.9 < s < 1.1 for s in spread), widths
+
+
+def test_paper_mode_still_grows_lines_with_zoom(renderer: TerrainRenderer, built: Any) -> None:
+    ts, surface = built("ramp")
+    w1, w64 = (tier_width(renderer, ts, surface, "paper", 0, z) for z in (1, 64))
+    # V^k with k = 0.6: a line grows as zoom^0.4 (64^0.4 = 5.3)
+    assert w64 / w1 > 3.5, (w1, w64)
+
+
+@pytest.mark.parametrize("name", ["sawtooth", "cone"])
+@pytest.mark.parametrize("mode", ["map", "paper"])
+def test_steep_triangles_fade_their_lines_instead_of_filling(renderer: TerrainRenderer, built: Any,
+                                                              name: str, mode: str) -> None:
+    ts, _ = built(name)
+    for zoom in (1, 4):
+        scene = scene_for(ts, {"fading": {"mode": mode}, "tiers": [{"color": "#000000"}] * 5}, zoom=zoom)
+        img = renderer.render(scene)
+        mask = pm.ink_mask(pm.ink_strength(img, "#000000", background=WHITE))
+        blob = pm.blob_fraction(mask, 1.5 if mode == "map" else 2.5)
+        if blob > 0.005:
+            save(f"blob-{name}-{mode}-{zoom}x", img)
+        # before the conservative slope: 54 % (1x) and 99 % (4x) of the sawtooth's ink was fill
+        assert blob <= 0.005, (zoom, blob)  # (lines of a level meet in a V on each ridge)
+        assert 0.0 < mask.mean() < 0.4, (zoom, mask.mean())
+
+
+def basin_floor(scene: Scene, depth: npt.NDArray[np.float32], cam: Any, group: npt.NDArray[np.float64]) -> tuple[
+        npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Pixels on the basin's floor, at least one grid cell from any slope, and pixels near its rim (h, w)."""
+    n, size = BASIN_N, BASIN_SIZE
+    xs = np.linspace(0.0, size, n)
+    Z = basin(*np.meshgrid(xs, xs))
+    floor_cell = np.zeros((n - 1, n - 1), dtype=bool)
+    rim_cell = np.zeros((n - 1, n - 1), dtype=bool)
+    for i in range(n - 1):
+        for j in range(n - 1):
+            block = Z[max(i - 1, 0):i + 3, max(j - 1, 0):j + 3]
+            corners = Z[i:i + 2, j:j + 2]
+            floor_cell[i, j] = i > 0 and j > 0 and i < n - 2 and j < n - 2 and block.max() == 0.0
+            rim_cell[i, j] = corners.max() > 0.0 and corners.min() == 0.0
+    h, w = depth.shape
+    jj, ii = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    ndc = np.stack([jj / w * 2 - 1, 1 - ii / h * 2, depth.astype(np.float64) * 2 - 1, np.ones_like(jj)], axis=-1)
+    p = ndc @ np.linalg.inv(cam.projection @ cam.view @ group).T
+    p = p[..., :3] / p[..., 3:4]
+    cx = np.floor((p[..., 0] - ORIGIN[0]) / (size / (n - 1))).astype(int)
+    cy = np.floor((p[..., 1] - ORIGIN[1]) / (size / (n - 1))).astype(int)
+    ok = (depth < 1.0) & (cx >= 0) & (cx < n - 1) & (cy >= 0) & (cy < n - 1)
+    on_floor = np.zeros((h, w), dtype=bool)
+    on_rim = np.zeros((h, w), dtype=bool)
+    on_floor[ok] = floor_cell[cy[ok], cx[ok]]
+    on_rim[ok] = rim_cell[cy[ok], cx[ok]]
+    return on_floor, on_rim
+
+
+@pytest.mark.parametrize("projection", ["map", "3d"])
+@pytest.mark.parametrize("mode", ["map", "paper"])
+def test_a_flat_on_a_level_shows_its_outline_not_a_fill(renderer: TerrainRenderer, built: Any,
+                                                       projection: str, mode: str) -> None:
+    ts, _ = built("basin")
+    patch = {"fading": {"mode": mode}, "density": {"enabled": False},
+             "tiers": [{"color": "#000000"}] + [{"enabled": False}] * 4}
+    view = {"projection": projection, "tilt": 55.0 if projection == "3d" else 0.0}
+    scene = scene_for(ts, patch, view, size=500)
+    img = renderer.render(scene)
+    # the drawn surface's depth, opaque (contours only discards what carries no line)
+    solid = Scene(ts, scene.view, merge_params(scene.params, {"opacity": 1.0}), scene.width, scene.height, WHITE)
+    drawn = renderer._draw(solid, WHITE, read_depth=True)
+    assert drawn.depth is not None
+    floor, rim = basin_floor(scene, drawn.depth, drawn.camera, drawn.group)
+    assert floor.sum() > 2000 and rim.sum() > 500
+    ink = pm.ink_strength(img, "#000000", background=WHITE)
+    painted = int((floor & (ink > 0.1)).sum())
+    if painted:
+        save(f"flat-{projection}-{mode}", img)
+    assert painted == 0  # before: the whole floor in screen mode, a grey wash and black wedges in paper mode
+    # the level's outline runs along the rim triangles (in paper mode thinned by gradient compensation)
+    outline = int((rim & (ink > 0.25)).sum())
+    assert outline > (0.08 if mode == "map" else 0.04) * rim.sum(), (rim.sum(), outline)  # a rim cell is 11 px wide
+
+
+@pytest.mark.parametrize(("projection", "tilt"), [("map", 0.0), ("3d", 50.0)])
+def test_a_plane_shows_its_lines_and_nothing_else(renderer: TerrainRenderer, built: Any,
+                                                 projection: str, tilt: float) -> None:
+    ts, surface = built("plane")
+    for zoom in (1, 4, 16):
+        scene = scene_for(ts, {}, {"projection": projection, "tilt": tilt}, zoom, size=800)
+        img = renderer.render(scene)
+        lo, hi = float(surface.vertices[:, 2].min()), float(surface.vertices[:, 2].max())
+        tiers = resolve_tiers(scene.params, ts.meta)
+        levels = np.concatenate([pm.tier_levels(t["interval"], t["offset"], lo, hi, 0.0) for t in tiers])
+        lines = contours_px(scene, surface, np.unique(levels))
+        for p in lines:  # points near the camera plane project far off the picture
+            p[np.any(np.abs(p[:, :2] - 400.0) > 1200.0, axis=1)] = np.nan
+        ink = np.max([pm.ink_strength(img, c, background=WHITE) for c in COLOURS], axis=0)
+        mask = pm.ink_mask(ink, 0.25)
+        strays = pm.stray_pixels(mask, lines, distance=3.0)
+        if strays.count:
+            save(f"plane-{projection}-{zoom}x", img)
+        assert mask.sum() > 1000
+        assert strays.count == 0, (zoom, np.argwhere(strays.mask)[:10].tolist())
+
+
+def test_map_weights_follow_the_tiers_half_thickness() -> None:
+    from isohypse.shading.params import default_params
+    from isohypse.shading.uniforms import frame_uniforms
+
+    meta = {"bounds": [[0, 0, 0], [1000, 1000, 200]], "elevation": {"min": 0, "max": 200}, "seaLevel": 0}
+    eye = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
+    p = default_params(meta)
+    assert p["fading"]["mode"] == "map"  # the default view is the printed map's
+    half = frame_uniforms(p, meta, eye, eye, (800, 800))["u_tierLinePx"]
+    assert half == pytest.approx([1.25, 1.25, 0.6287, 0.6287, 0.5658], abs=1e-3)
+    # doubling tier 1's half-thickness makes it heavier (2^0.75), and V0 scales every weight
+    p2 = merge_params(p, {"tiers": [{"halfThickness": 5.0}], "fading": {"v0": 2.0}})
+    half2 = frame_uniforms(p2, meta, eye, eye, (800, 800))["u_tierLinePx"]
+    assert isinstance(half2, list)
+    assert half2[0] == pytest.approx(2 * 1.25 * 2**0.75, rel=1e-6)
+    assert half2[2] == pytest.approx(2 * 0.6287, abs=1e-3)
+    # without a finer tier, the finest enabled one is not thinned
+    p3 = merge_params(p, {"tiers": [None, None, None, None, {"enabled": False}]})
+    assert frame_uniforms(p3, meta, eye, eye, (800, 800))["u_tierLinePx"][2] == pytest.approx(0.5658, abs=1e-3)
+
+
+def test_max_incident_slope() -> None:
+    from isohypse.render.normals import MAX_SLOPE, max_incident_slope
+
+    # a square pyramid (apex 0.5 m over a 2 x 2 m base: faces rise 0.5), a vertical sliver on one
+    # side, a lone vertex
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [0, 0, 0.5],
+                  [1, -1, 3.0], [5, 5, 5]], dtype=np.float64)
+    f = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4], [1, 5, 2]], dtype=np.uint32)
+    s = max_incident_slope(v, f)
+    assert s[:5] == pytest.approx([0.5] * 5, rel=1e-6)  # the sliver stands on edge: not counted at 1 and 2
+    assert s[5] == pytest.approx(MAX_SLOPE)  # its own corner has no other face
+    assert s[6] == 0.0
+    # a steep face beside a gentle one: both shared corners take the steep one's slope
+    v2 = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 3.0]], dtype=np.float64)
+    s2 = max_incident_slope(v2, np.array([[0, 1, 2], [1, 3, 2]], dtype=np.uint32))
+    assert s2[0] == 0.0
+    assert s2[1] == pytest.approx(3.0 * math.sqrt(2), rel=1e-6)
+    assert s2[2] == s2[1] == s2[3]
+
