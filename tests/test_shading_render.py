@@ -273,14 +273,16 @@ def test_water_is_shinier_than_land(page: Any) -> None:
     assert abs(int(shiny[SIZE // 2, land, :3].astype(int).sum()) - int(dull[SIZE // 2, land, :3].astype(int).sum())) <= 2
 
 
-def test_lines_get_thicker_with_half_thickness(page: Any) -> None:
+@pytest.mark.parametrize(("mode", "thin_d", "thick_d"), [("paper", 0.02, 0.3), ("map", 0.005, 0.02)])
+def test_lines_get_thicker_with_half_thickness(page: Any, mode: str, thin_d: float, thick_d: float) -> None:
+    # map mode: weights follow d over an index tier's default (0.01 m here) within 0.4..2 of it
     def width(d: float) -> int:
-        img = render(page, {"tiers": [{"halfThickness": d}] + [{"enabled": False}] * 4})
+        img = render(page, {"tiers": [{"halfThickness": d}] + [{"enabled": False}] * 4, "fading": {"mode": mode}})
         row = img[SIZE // 2, :, :3].astype(int)
         red = (row[:, 0] - np.maximum(row[:, 1], row[:, 2])) > 60
         return int(red[column_of(0.0) - 20 : column_of(0.0) + 21].sum())
 
-    thin, thick = width(0.02), width(0.3)
+    thin, thick = width(thin_d), width(thick_d)
     assert 1 <= thin < thick, (thin, thick)
     assert math.isfinite(thick)
 
