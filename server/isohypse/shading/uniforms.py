@@ -16,7 +16,13 @@ from .includes import SHADERS_DIR
 from .lut import LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
 from .params import THICK_FRACTION, Meta, Params, horizontal_extent
 from .schema import direct_uniforms, uniform_code
-from .tiers import FIELD_HALF_FRACTION, LOD_FADE_END, LOD_FADE_START, resolve_base_interval, resolve_tiers
+from .tiers import (
+    FIELD_HALF_FRACTION,
+    LOD_FADE_END,
+    LOD_FADE_START,
+    resolve_base_interval,
+    resolve_tiers,
+)
 
 UniformValues = dict[str, float | int | list[float]]
 
