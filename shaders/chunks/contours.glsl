@@ -74,10 +74,11 @@ vec4 isoContours(vec4 color, float value, vec4 scale) {
   // next (a flat triangle: every fragment of a flat lying exactly on a level
   // is "on the line", and interpolation noise speckles it), the lines fade,
   // so that a flat on a level shows only its outline, drawn by the sloping
-  // triangles around it. Full weight from eight units in the last place of
-  // the value per pixel (a line then sits within 1/8 px), none below four.
+  // triangles around it. Full weight from four units in the last place of
+  // the value per pixel (a line then sits within 1/4 px), none below two:
+  // a 1 m DEM at 400 m keeps its lines on slopes above 2 % at 0.01 m/px.
   float ulp = 1.2e-7 * max(abs(value), 1e-3 * u_tierInterval[0]);
-  float precise = smoothstep(4.0 * ulp, 8.0 * ulp, grad);
+  float precise = smoothstep(2.0 * ulp, 4.0 * ulp, grad);
   // Tiers 1-4 as a vec4 and tier 5 alone, without a loop or branches:
   // software GL (SwiftShader) paid a third of the frame for a loop indexing
   // the uniform arrays dynamically, and runs masked-off branches anyway.
