@@ -103,8 +103,11 @@ def test_contours_off_disables_every_tier() -> None:
 # ------------------------------------------------------------- mapping and legend
 
 
+LINEAR = {"mapping": {"kind": "linear", "power": 1.0, "scale": 0.25}}
+
+
 def test_linear_mapping_scales_each_side() -> None:
-    m = lut.make_mapping(params(), META)
+    m = lut.make_mapping(params(LINEAR), META)
     assert lut.value_to_t(m, -22.4) == 0.0
     assert lut.value_to_t(m, 8.2) == 1.0
     assert lut.value_to_t(m, -11.2) == pytest.approx(0.25)
@@ -114,7 +117,7 @@ def test_linear_mapping_scales_each_side() -> None:
 
 
 def test_atan_power_below_one_crowds_colours_near_sea_level() -> None:
-    lin = lut.make_mapping(params(), META)
+    lin = lut.make_mapping(params(LINEAR), META)
     at = lut.make_mapping(params({"mapping": {"kind": "atan", "power": 0.5, "scale": 0.25}}), META)
     assert lut.value_to_t(at, 0.5) - 0.5 > 2 * (lut.value_to_t(lin, 0.5) - 0.5)
     # t = 0.5 + 0.5 (2/pi atan(h/H))^p with H = 0.25 * 8.2
@@ -132,7 +135,7 @@ def test_histogram_mapping_equalises_each_side() -> None:
 
 
 def test_inverse_mapping_and_band_edges() -> None:
-    for patch in ({}, {"mapping": {"kind": "atan", "power": 0.7, "scale": 0.25}}):
+    for patch in (LINEAR, {"mapping": {"kind": "atan", "power": 0.7, "scale": 0.25}}):
         m = lut.make_mapping(params(patch), META)
         for t in (0.1, 0.45, 0.55, 0.9):
             assert lut.value_to_t(m, lut.t_to_value(m, t)) == pytest.approx(t, abs=1e-9)
@@ -140,14 +143,49 @@ def test_inverse_mapping_and_band_edges() -> None:
         assert len(edges) == 21 and edges[10] == 0.0 and edges == sorted(edges)
 
 
-def test_legend_ticks_follow_the_mapping() -> None:
-    lin = lut.legend_ticks(lut.make_mapping(params(), META))
-    assert 0.0 in [t["value"] for t in lin]
-    at_map = lut.make_mapping(params({"mapping": {"kind": "atan", "power": 0.5, "scale": 0.1}}), META)
-    for t in lut.legend_ticks(at_map):
-        assert t["t"] == pytest.approx(lut.value_to_t(at_map, t["value"]))
-    ticks = lut.legend_ticks(at_map)
-    assert all(b["t"] - a["t"] >= 0.06 - 1e-12 for a, b in zip(ticks, ticks[1:], strict=False))
+def test_tick_candidates_are_round_and_start_at_sea_level() -> None:
+    m = lut.make_mapping(params({"mapping": {"kind": "atan", "power": 0.5, "scale": 0.1}}), META)
+    c = lut.tick_candidates(m)
+    assert c[0] == 0.0 and len(set(c)) == len(c)
+    assert all(m.domain.min <= v <= m.domain.max for v in c)
+    # sea level 2 m: the legend prints heights from sea level, so candidates stay round in h
+    shifted = lut.make_mapping(params({"seaLevel": 2.0, "mapping": {"kind": "linear", "power": 1.0, "scale": 1.0}}), META)
+    assert all(float(v).is_integer() for v in lut.tick_candidates(shifted))
+
+
+def test_absolute_tints_mean_the_same_height_everywhere() -> None:
+    prairie = {"bounds": [[0, 0, 120], [5e4, 5e4, 180]], "elevation": {"min": 120, "max": 180}, "seaLevel": 0}
+    alps = {"bounds": [[0, 0, 600], [5e4, 5e4, 4800]], "elevation": {"min": 600, "max": 4800}, "seaLevel": 0}
+
+    def entry(meta: dict[str, Any], z: float) -> int:
+        m = lut.make_mapping(default_params(meta), meta)
+        assert m.kind == "absolute"
+        return math.floor(lut.value_to_t(m, z) * 20)
+
+    assert entry(prairie, 150) == entry(alps, 150) == 12
+    assert entry(alps, 3300) == 18
+    m = lut.make_mapping(default_params(alps), alps)
+    for i, z in enumerate(lut.ABSOLUTE_BREAKS[1:-1]):
+        assert math.floor(lut.value_to_t(m, z - 1e-6) * 20) == i
+        assert math.floor(lut.value_to_t(m, z + 1e-6) * 20) == i + 1
+    field = merge_params(params(), {"field": "salinity", "mapping": {"kind": "absolute"}})
+    assert lut.make_mapping(field, META).kind == "linear"
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "previous", "expected"),
+    [(0, 350, None, 100), (0, 90, 100, 100), (0, 60, 100, 10), (0, 1400, 100, 100), (0, 1500, 100, 1000)],
+)
+def test_visible_base_interval_has_hysteresis(lo: float, hi: float, previous: float | None, expected: float) -> None:
+    assert tiers.visible_base_interval(lo, hi, previous) == expected
+
+
+def test_visible_base_interval_is_used_only_where_asked() -> None:
+    assert tiers.resolve_base_interval(params({"baseInterval": "visible"}), META, 1.0) == 1.0
+    assert tiers.resolve_base_interval(params({"baseInterval": "visible"}), META) == 10.0  # no view yet: the paper's
+    assert tiers.resolve_base_interval(params({"baseInterval": None}), META, 1.0) == 10.0
+    assert tiers.resolve_base_interval(params({"baseInterval": 5.0}), META, 1.0) == 5.0
+    assert tiers.base_interval_source(params({"baseInterval": "visible"}), 1.0) == "visible"
 
 
 def test_three_presets_of_twenty_colours() -> None:

@@ -21,10 +21,13 @@ import numpy as np
 import pytest
 
 from isohypse.shading.includes import SHADERS_DIR, load_program
+from isohypse.shading.lut import ABSOLUTE_BREAKS, LUT_PRESETS
 from isohypse.shading.params import default_params, merge_params
 from isohypse.shading.uniforms import frame_uniforms, tile_uniforms
 
 pytestmark = pytest.mark.browser
+
+LUT_PRESETS_CLASSIC = LUT_PRESETS["classic"]
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 128
@@ -142,11 +145,13 @@ def render(
     projection: list[float] = PROJ,
     model_view: list[float] = MODEL_VIEW,
     view: list[float] = VIEW,
+    heights: tuple[float, float] = (-2.0, 2.0),
 ) -> np.ndarray:
-    """RGBA image (SIZE, SIZE, 4) uint8, row 0 at the top."""
+    """RGBA image (SIZE, SIZE, 4) uint8, row 0 at the top; ``heights``: h at the left and right edges."""
     params = merge_params(default_params(META), {"exaggeration": 1.0, **(patch or {})})
     values = frame_uniforms(params, META, projection, view, (SIZE, SIZE))
-    values.update(tile_uniforms(params, META, {"hScale": 4.0, "hOffset": -2.0, "geometricError": tile_error}, model_view))
+    h0, h1 = heights
+    values.update(tile_uniforms(params, META, {"hScale": h1 - h0, "hOffset": h0, "geometricError": tile_error}, model_view))
     data = base64.b64decode(page.evaluate("([u, t]) => window.drawWith(u, t)", [values, TYPES]))
     img = np.frombuffer(data, np.uint8).reshape(SIZE, SIZE, 4)[::-1]
     return img
@@ -265,7 +270,8 @@ def test_exaggeration_changes_shading_but_not_lines(page: Any) -> None:
 
 def test_water_is_shinier_than_land(page: Any) -> None:
     # Light from straight behind the camera: specular peaks everywhere on the ramp's half-way vector.
-    base = {"contours": False, "light": {"azimuth": 270.0, "elevation": 45.0, "ambient": 0.3}}
+    base = {"contours": False, "light": {"azimuth": 270.0, "elevation": 45.0, "ambient": 0.3},
+            "mapping": {"kind": "linear", "power": 1.0, "scale": 0.25}}
     dull = render(page, {**base, "water": {"shininess": 60.0, "specular": 0.0}})
     shiny = render(page, {**base, "water": {"shininess": 1.0, "specular": 0.8}})
     sea, land = column_of(-1.0), column_of(1.0)
@@ -381,3 +387,47 @@ def test_perspective_view_renders_without_holes(page: Any) -> None:
             assert xs.max() - xs.min() + 1 == len(xs), "holes in the drawn surface"
     plain = render(page, {"contours": False}, projection=as_list(proj), model_view=as_list(view @ model), view=as_list(view))
     assert np.abs(img.astype(int) - plain.astype(int)).max() > 100  # the lines are there
+
+
+SPECULAR_PEAK = {"contours": False, "light": {"azimuth": 270.0, "elevation": 45.0, "ambient": 0.3},
+                 "water": {"shininess": 1.0, "specular": 1.0}}
+
+
+def test_water_shine_never_reads_as_snow(page: Any) -> None:
+    """At full specular strength every water colour keeps its blue: no streak reaches the
+    highest land colour (white in the classic LUT), as added white light did."""
+    white = np.array([255, 255, 255])
+    for entry in range(10):
+        # a single sea colour under the specular peak: a LUT whose ten sea entries are that colour
+        colours = [LUT_PRESETS_CLASSIC[entry]] * 10 + LUT_PRESETS_CLASSIC[10:]
+        img = render(page, {**SPECULAR_PEAK, "lut": {"preset": "classic", "stepped": True, "colors": colours},
+                            "mapping": {"kind": "linear", "power": 1.0, "scale": 0.25}})
+        sea = img[SIZE // 4: 3 * SIZE // 4, column_of(-1.8): column_of(-0.2), :3].astype(int).reshape(-1, 3)
+        albedo = np.array([int(LUT_PRESETS_CLASSIC[entry][k:k + 2], 16) for k in (1, 3, 5)])
+        assert (sea[:, 2] >= sea[:, 0]).all() and (sea[:, 2] >= sea[:, 1]).all(), entry  # still blue
+        # at least as saturated as the tint itself, so never whiter than the palest water
+        assert (sea[:, 2] - sea[:, 0]).min() >= 0.9 * (albedo[2] - albedo[0]) - 2, (entry, sea.min(axis=0))
+        assert np.abs(sea - white).sum(axis=1).min() > 40, entry
+
+
+def test_absolute_tints_change_at_the_fixed_heights(page: Any) -> None:
+    """The shader's absolute branch: a ramp from -2500 m to +2500 m shows each LUT colour
+    between its breaks, and the colour changes where core says (within a pixel)."""
+    flat = {"contours": False, "light": {"azimuth": 0.0, "elevation": 90.0, "ambient": 1.0},
+            "water": {"shininess": 60.0, "specular": 0.0}, "land": {"shininess": 8.0, "specular": 0.0},
+            "mapping": {"kind": "absolute", "power": 1.0, "scale": 0.25}}
+    lo, hi = -2500.0, 2500.0
+    img = render(page, flat, heights=(lo, hi))
+    row = img[SIZE // 2, :, :3].astype(int)
+    breaks = [b for b in ABSOLUTE_BREAKS if lo < b < hi]
+    for b, nxt in zip(breaks, breaks[1:], strict=False):
+        mid = (b + nxt) / 2
+        col = int(round((mid - lo) / (hi - lo) * SIZE - 0.5))
+        entry = ABSOLUTE_BREAKS.index(b)
+        want = np.array([int(LUT_PRESETS_CLASSIC[entry][k:k + 2], 16) for k in (1, 3, 5)])
+        if abs(nxt - b) / (hi - lo) * SIZE >= 3:  # a band at least 3 px wide
+            assert np.abs(row[col] - want).max() <= 2, (b, row[col], want)
+    # 1000 m, a band edge far from others: the colour changes within a pixel of it
+    x_edge = (1000.0 - lo) / (hi - lo) * SIZE
+    change = np.flatnonzero(np.abs(np.diff(row, axis=0)).max(axis=1) > 10)
+    assert np.min(np.abs(change + 1 - x_edge)) <= 1.0, (change, x_edge)

@@ -14,5 +14,14 @@ vec3 isoLight(vec3 albedo, vec3 n, vec3 viewDir, bool water) {
   float shininess = water ? u_shininess.x : u_shininess.y;
   float strength = water ? u_specular.x : u_specular.y;
   float spec = diffuse > 0.0 ? strength * pow(max(dot(n, halfway), 0.0), shininess) : 0.0;
-  return albedo * (u_ambient + (1.0 - u_ambient) * diffuse) + vec3(spec);
+  vec3 lit = albedo * (u_ambient + (1.0 - u_ambient) * diffuse);
+  if (water) {
+    // Water shines in its own hue, never towards white (white is the highest
+    // land colour: white streaks on a steep sea floor read as snow). The
+    // highlight moves the colour at most `strength` of the way to the tint
+    // at full brightness.
+    vec3 shine = albedo / max(max(albedo.r, max(albedo.g, albedo.b)), 1e-3);
+    return mix(lit, shine, clamp(spec, 0.0, 1.0));
+  }
+  return lit + vec3(spec);
 }

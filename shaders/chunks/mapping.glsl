@@ -1,9 +1,10 @@
 // Hypsometric tint: value -> LUT index t in [0, 1] -> colour (shading.md 2).
-uniform int u_mapping;          // 0 linear, 1 atan, 2 histogram
+uniform int u_mapping;          // 0 linear, 1 atan, 2 histogram, 3 absolute
 uniform float u_mappingPower;   // p
 uniform vec2 u_mappingScale;    // H (sea, land), > 0
 uniform float u_histCdf[64];    // signed side-CDF a(v), uniform samples over u_histRange
 uniform vec2 u_histRange;
+uniform float u_tintBreaks[21]; // absolute: v at a = -1, -0.9, ..., 1 (metres from sea level)
 uniform vec3 u_lut[20];         // 10 bathymetric, then 10 hypsometric entries
 uniform int u_lutStepped;
 
@@ -13,6 +14,16 @@ const float ISO_PI = 3.14159265358979;
 float isoSideValue(float v) {
   float H = v < 0.0 ? u_mappingScale.x : u_mappingScale.y;
   if (u_mapping == 1) return (2.0 / ISO_PI) * atan(v / H);
+  if (u_mapping == 3) {
+    // Fixed heights per band: LUT entry i spans [u_tintBreaks[i], u_tintBreaks[i + 1]).
+    float a = v < u_tintBreaks[0] ? -1.0 : 1.0;
+    for (int i = 0; i < 20; i++) {
+      float lo = u_tintBreaks[i];
+      float hi = u_tintBreaks[i + 1];
+      if (v >= lo && v < hi) a = (float(i) + (v - lo) / (hi - lo)) / 10.0 - 1.0;
+    }
+    return a;
+  }
   if (u_mapping == 2) {
     float x = clamp((v - u_histRange.x) / max(u_histRange.y - u_histRange.x, 1e-30), 0.0, 1.0) * 63.0;
     int i0 = int(floor(x));

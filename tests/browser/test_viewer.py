@@ -74,15 +74,19 @@ def test_icosahedron_map_golden(viewer, ico):
     viewer.open(f"/view/{ico}")
     img = viewer.canvas_image()
     compare_golden("icosahedron_map", img)
-    # the thick red tier-1 lines (h = 0 at the outline, h = 1 around the top) are there
-    assert colour_mask(img, (0xE0, 0x10, 0x10), 60).sum() > 300
+    # the thick red tier-1 lines (h = 0 at the outline, h = 1 around the top) are there; counted over
+    # the linear tints this check was made for (thin lines blend with the absolute tints' dark green)
+    viewer.set_params({"mapping": {"kind": "linear"}})
+    assert colour_mask(viewer.canvas_image(), (0xE0, 0x10, 0x10), 60).sum() > 300
 
 
 def test_icosahedron_3d_three_red_lines(viewer, ico):
     """Seen from the side: the thick red lines at -1, 0 and +1, nothing else red."""
     viewer.open(f"/view/{ico}")
     off = [None] + [{"enabled": False}] * 4
-    viewer.set_params({"tiers": off, "light": {"ambient": 1.0}, "water": {"specular": 0}, "land": {"specular": 0}})
+    # linear tints, as the golden was made: the thin red lines over deep blue and white, not pale blue
+    viewer.set_params({"tiers": off, "light": {"ambient": 1.0}, "water": {"specular": 0}, "land": {"specular": 0},
+                       "mapping": {"kind": "linear"}})
     viewer.set_view({"projection": "3d", "tilt": 90, "heading": 0, "distance": 6.0})
     img = viewer.canvas_image()
     compare_golden("icosahedron_3d", img)
@@ -288,7 +292,9 @@ def test_panel_applies_at_once(viewer, ico):
 def test_lut_editor_recolours_one_band_and_keeps_it_in_the_link(viewer, ico):
     viewer.open(f"/view/{ico}")
     page = viewer.page
-    viewer.set_params({"contours": False, "lut": {"stepped": True}, "land": {"specular": 0}, "water": {"specular": 0}})
+    # linear: the icosahedron's top reaches the last land band (absolute heights would keep 1.6 m in the first)
+    viewer.set_params({"contours": False, "lut": {"stepped": True}, "land": {"specular": 0}, "water": {"specular": 0},
+                       "mapping": {"kind": "linear"}})
     magenta = (255, 0, 255)
     assert colour_mask(viewer.canvas_image(), magenta, 60).sum() == 0
     # the top land band (index 19: the peaks) becomes magenta

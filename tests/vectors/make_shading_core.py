@@ -40,9 +40,19 @@ PATCHES: dict[str, dict[str, Any]] = {
         "tiers": [None, {"enabled": False}, {"interval": 0.25, "offset": 0.1, "halfThickness": 3.0}],
     },
     "contours-off": {"contours": False},
+    "absolute": {"mapping": {"kind": "absolute", "power": 1.0, "scale": 0.25}, "seaLevel": 2.0},
+    "absolute-field": {"field": "salinity", "mapping": {"kind": "absolute", "power": 1.0, "scale": 0.25}},
+    "visible-base": {"baseInterval": "visible"},
 }
 
 VALUES = [-22.4, -10.0, -1.0, -1e-6, 0.0, 1e-6, 0.7, 4.0, 8.2, 30.0]
+
+#: (lo, hi, previous) of the "visible" base interval: hysteresis kept and left, both sides of a decade.
+VISIBLE = [(0, 350, None), (0, 350, 100.0), (0, 90, 100.0), (0, 60, 100.0), (0, 1200, 100.0),
+           (0, 1600, 100.0), (-3, 4, 1.0), (-3, 4, 10.0), (5, 5, 10.0), (0, 14.9, 1.0), (0, 15, 1.0)]
+
+#: 3D Tiles boxes (centre, three half-axes) and sets of them.
+BOXES = [[10, 20, -474.5, 1188, 0, 0, 0, 982, 0, 0, 0, 4560.5], [0, 0, 5, 3, 1, 0, -1, 3, 0.5, 0, -0.5, 2]]
 
 
 def params_for(name: str) -> dict[str, Any]:
@@ -58,10 +68,21 @@ def main() -> None:
                            (0, 10, 0, hist), (5, 10, 6, hist)]:
         m = {"bounds": [[0, 0, lo], [1, 1, hi]], "elevation": {"min": lo, "max": hi}, "seaLevel": sea, "histogram": h}
         cases.append({"fn": "defaultMappingKind", "args": [m], "result": default_mapping_kind(m)})
+        feet = {**m, "units": "ft"}
+        cases.append({"fn": "defaultMappingKind", "args": [feet], "result": default_mapping_kind(feet)})
+    for lo, hi, prev in VISIBLE:
+        cases.append({"fn": "visibleBaseInterval", "args": [lo, hi, prev],
+                      "result": tiers.visible_base_interval(lo, hi, prev)})
+    for box in BOXES:
+        cases.append({"fn": "boxHeightRange", "args": [box], "result": list(levels.box_height_range(box))})
+    cases.append({"fn": "visibleHeightRange", "args": [BOXES], "result": list(levels.visible_height_range(BOXES) or [])})
     for name in PATCHES:
         p = params_for(name)
         m = lut.make_mapping(p, META)
         resolved = tiers.resolve_tiers(p, META)
+        # with a visible range's interval of 1: used only where baseInterval is "visible"
+        cases.append({"fn": "resolveTiersVisible", "params": name, "args": [1.0],
+                      "result": [tiers.base_interval_source(p, 1.0), tiers.resolve_tiers(p, META, 1.0)]})
         cases.append({"fn": "resolveTiers", "params": name, "result": resolved})
         cases.append({"fn": "mapping", "params": name, "result": {
             "kind": m.kind, "scales": list(m.scales), "domain": [m.domain.min, m.domain.max, m.domain.zero],
@@ -69,7 +90,8 @@ def main() -> None:
             "t": [lut.value_to_t(m, v) for v in VALUES],
             "inverse": [lut.t_to_value(m, t) for t in (0.05, 0.3, 0.5, 0.62, 0.97)],
             "bandEdges": lut.band_edges(m),
-            "ticks": lut.legend_ticks(m),
+            "ticks": lut.tick_candidates(m),
+            "fieldTicks": lut.tick_candidates(m, 8, m.domain.zero),
         }})
         for e in (0.0, 0.02, 0.3, 2.6, 4.0):
             cases.append({"fn": "drawableTiers", "params": name, "args": [e], "result": tiers.drawable_tiers(resolved, e)})

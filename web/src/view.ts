@@ -4,7 +4,7 @@
 import "./view.css";
 import { defaultParams, defaultView, type DeepPartial, type Params, type View } from "./core/params";
 import { encodeViewState, tryDecodeViewState } from "./core/viewState";
-import { resolveBaseInterval, resolveTiers } from "./core/tiers";
+import { resolveTiers } from "./core/tiers";
 import { LUT_PRESETS } from "./core/lut";
 import { Viewer, type TilesetMeta } from "./three/viewer";
 import type { PickResult } from "./three/pick";
@@ -115,7 +115,7 @@ function main(): void {
         uiQueued = false;
         if (!viewer.meta) return;
         panel?.update(viewer.params, viewer.rig.view.projection);
-        legend?.update(viewer.params);
+        legend?.update(viewer.params, viewer.baseInterval());
       });
     }
     window.clearTimeout(hashTimer);
@@ -256,8 +256,9 @@ function main(): void {
     panel = new Panel($("#panel") as HTMLFormElement, {
       presets: Object.keys(LUT_PRESETS),
       fields: (meta.fields ?? []).map((f) => f.name),
-      derived: () => resolveTiers(viewer.params, meta),
-      derivedBase: () => resolveBaseInterval(viewer.params, meta),
+      derived: () => resolveTiers(viewer.params, meta, viewer.visibleBaseInterval),
+      derivedBase: () => viewer.baseInterval().value,
+      units: meta.units ?? "m",
       onChange: (partial) => viewer.setParams(partial),
       onProjection: (p) => viewer.setView({ projection: p, tilt: p === "3d" && viewer.rig.view.tilt === 0 ? 45 : viewer.rig.view.tilt }),
       onFit: () => viewer.fit(),

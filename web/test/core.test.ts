@@ -12,7 +12,7 @@ import {
   niceFloor,
   type DatasetMeta,
 } from "../src/core/params";
-import { bandEdges, hexToRgb, legendTicks, LUT_PRESETS, makeMapping, tToValue, valueToT } from "../src/core/lut";
+import { ABSOLUTE_BREAKS, bandEdges, hexToRgb, LUT_PRESETS, makeMapping, tickCandidates, tToValue, valueToT } from "../src/core/lut";
 import { autoBaseInterval, drawableTiers, finestIntervalInView, lodFade, resolveBaseInterval, resolveTiers } from "../src/core/tiers";
 import { needsRefinement, pixelsPerMetre, refinementError, screenSpaceError, slopeFromBox, type LodCamera } from "../src/core/levels";
 import { frameUniforms, lightVector, tileUniforms } from "../src/core/uniforms";
@@ -141,12 +141,52 @@ describe("mapping", () => {
     expect(e[10]).toBe(0);
     expect([...e].sort((a, b) => a - b)).toEqual(e);
   });
-  it("places legend ticks where the colours are", () => {
+  it("offers legend ticks at round values, sea level first", () => {
     const m = makeMapping(mergeParams(defaultParams(barataria), { mapping: { kind: "atan", power: 0.5, scale: 0.1 } }), barataria);
-    const ticks = legendTicks(m);
-    expect(ticks.some((t) => t.value === 0)).toBe(true);
-    for (const t of ticks) expect(t.t).toBeCloseTo(valueToT(m, t.value), 12);
-    for (let i = 1; i < ticks.length; i++) expect(ticks[i].t - ticks[i - 1].t).toBeGreaterThanOrEqual(0.06 - 1e-12);
+    const c = tickCandidates(m);
+    expect(c[0]).toBe(0);
+    expect(new Set(c).size).toBe(c.length);
+    for (const v of c) {
+      expect(v).toBeGreaterThanOrEqual(m.domain.min);
+      expect(v).toBeLessThanOrEqual(m.domain.max);
+      // a multiple of a 1-2-5 step of at least range / 128 (atan stretches the bar near sea level)
+      const steps = [20, 10, 5, 2, 1, 0.5, 0.2];
+      expect(steps.some((s) => Math.abs(v / s - Math.round(v / s)) < 1e-9), String(v)).toBe(true);
+    }
+  });
+  it("offers round values of the printed number after a sea-level change", () => {
+    // sea level 2 m: the legend prints heights from sea level, so ticks are round in h (not -48, -28)
+    const m = makeMapping(mergeParams(defaultParams(barataria), { seaLevel: 2 }), barataria);
+    for (const v of tickCandidates(m)) expect(Number.isInteger(v)).toBe(true);
+    // a field prints its own values: round in value, not relative to the pivot
+    const f = makeMapping(mergeParams(defaultParams(barataria), { field: "salinity", pivot: 12.3 }), barataria);
+    for (const v of tickCandidates(f, 8, f.domain.zero)) expect(Math.abs((v + 12.3) % 5)).toBeLessThan(1e-9);
+  });
+  it("tints by absolute height: a 150 m prairie is lowland, a 3,300 m alp is rock", () => {
+    const prairie: DatasetMeta = { bounds: [[0, 0, 120], [50000, 50000, 180]], elevation: { min: 120, max: 180 }, seaLevel: 0 };
+    const alps: DatasetMeta = { bounds: [[0, 0, 600], [50000, 50000, 4800]], elevation: { min: 600, max: 4800 }, seaLevel: 0 };
+    const entry = (meta: DatasetMeta, z: number) => {
+      const m = makeMapping(defaultParams(meta), meta);
+      expect(m.kind).toBe("absolute");
+      return Math.floor(valueToT(m, z) * 20);
+    };
+    expect(entry(prairie, 150)).toBe(12); // 100-200 m
+    expect(entry(alps, 150)).toBe(12); // the same height, the same colour in another dataset
+    expect(entry(alps, 3300)).toBe(18); // 3000-5000 m: gray, not green
+    const lut = LUT_PRESETS.classic;
+    const [r, g, b] = hexToRgb(lut[18]);
+    expect(g).toBeLessThanOrEqual(Math.max(r, b) + 1e-9); // no green cast at 3,300 m
+    // every break is a band edge: just below and just above fall into neighbouring entries
+    const m = makeMapping(defaultParams(alps), alps);
+    ABSOLUTE_BREAKS.slice(1, -1).forEach((z, i) => {
+      expect(Math.floor(valueToT(m, z - 1e-6) * 20)).toBe(i);
+      expect(Math.floor(valueToT(m, z + 1e-6) * 20)).toBe(i + 1);
+    });
+  });
+  it("keeps absolute tints to elevation: a field falls back to linear", () => {
+    const p = mergeParams(defaultParams(barataria), { field: "salinity", mapping: { kind: "absolute" } });
+    expect(makeMapping(p, barataria).kind).toBe("linear");
+    expect(defaultParams({ ...barataria, units: "ft" }).mapping.kind).not.toBe("absolute");
   });
   it("has at least three presets of 20 colours, classic among them", () => {
     expect(Object.keys(LUT_PRESETS).length).toBeGreaterThanOrEqual(3);

@@ -3,9 +3,9 @@
 import { describe, expect, it } from "vitest";
 import vectors from "../../tests/vectors/shading_core.json";
 import { defaultMappingKind, defaultParams, mergeParams, type DatasetMeta, type DeepPartial, type Params } from "../src/core/params";
-import { bandEdges, legendTicks, makeMapping, tToValue, valueToT } from "../src/core/lut";
-import { autoBaseInterval, drawableTiers, resolveTiers, visibleTiers } from "../src/core/tiers";
-import { allowedVerticalError, needsRefinement, refinementError, type LodCamera, type LodTile } from "../src/core/levels";
+import { bandEdges, makeMapping, tickCandidates, tToValue, valueToT } from "../src/core/lut";
+import { autoBaseInterval, baseIntervalSource, drawableTiers, resolveTiers, visibleBaseInterval, visibleTiers } from "../src/core/tiers";
+import { allowedVerticalError, boxHeightRange, needsRefinement, refinementError, visibleHeightRange, type LodCamera, type LodTile } from "../src/core/levels";
 import { frameUniforms, tileUniforms } from "../src/core/uniforms";
 
 const meta = vectors.meta as unknown as DatasetMeta;
@@ -37,7 +37,7 @@ describe("the TypeScript core computes what the Python twin computes", () => {
   const cases = vectors.cases as Case[];
   it("has vectors for every function", () => {
     const fns = new Set(cases.map((c) => c.fn));
-    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms"]) {
+    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms", "visibleBaseInterval", "boxHeightRange", "visibleHeightRange", "resolveTiersVisible"]) {
       expect(fns.has(f), f).toBe(true);
     }
   });
@@ -67,12 +67,25 @@ describe("the TypeScript core computes what the Python twin computes", () => {
               t: vectors.values.map((v) => valueToT(m, v)),
               inverse: [0.05, 0.3, 0.5, 0.62, 0.97].map((t) => tToValue(m, t)),
               bandEdges: bandEdges(m),
-              ticks: legendTicks(m),
+              ticks: tickCandidates(m),
+              fieldTicks: tickCandidates(m, 8, m.domain.zero),
             },
             c.result,
           );
           break;
         }
+        case "visibleBaseInterval":
+          close(visibleBaseInterval(args[0] as number, args[1] as number, args[2] as number | null), c.result);
+          break;
+        case "boxHeightRange":
+          close(boxHeightRange(args[0] as number[]), c.result);
+          break;
+        case "visibleHeightRange":
+          close(visibleHeightRange(args[0] as number[][]), c.result);
+          break;
+        case "resolveTiersVisible":
+          close([baseIntervalSource(p, args[0] as number), resolveTiers(p, meta, args[0] as number)], c.result);
+          break;
         case "drawableTiers":
           close(drawableTiers(tiers, args[0] as number), c.result);
           break;

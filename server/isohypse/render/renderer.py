@@ -28,12 +28,12 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InvalidParameter
-from ..shading import includes, tiers, uniforms
+from ..shading import includes, uniforms
 from ..shading import params as shading_params
 from .camera import Camera, CameraView, build_camera
 from .context import DESKTOP_VERSION, create_context, supports_es3_shaders
 from .marks import Heights, Mark, MarkPainter
-from .select import Frame, select_tiles
+from .select import select_for_view
 from .tileset import TileMesh, Tileset, TileStore
 
 #: Background of the viewer's map (``#view`` in web/src/view.css); the canvas is transparent over it.
@@ -305,9 +305,7 @@ class TerrainRenderer:
         meta = scene.tileset.meta
         params = scene.params
         cam, group = camera_for(scene)
-        resolved = tiers.resolve_tiers(params, meta)
-        frame = Frame(camera=cam, group=group, params=params, tiers=resolved)
-        nodes = select_tiles(scene.tileset.root, frame)
+        nodes, _, visible_base = select_for_view(scene.tileset.root, cam, group, params, meta)
         meshes = self.store.get_many(scene.tileset, nodes)
 
         fbo = self._fbo(w, h)
@@ -331,7 +329,7 @@ class TerrainRenderer:
         else:
             ctx.disable(moderngl.BLEND)
 
-        values = uniforms.frame_uniforms(params, meta, _col(cam.projection), _col(cam.view), (w, h))
+        values = uniforms.frame_uniforms(params, meta, _col(cam.projection), _col(cam.view), (w, h), visible_base)
         for name, v in values.items():
             self._set(name, v)
         field_index = uniforms.field_index(params, meta)

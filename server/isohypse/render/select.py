@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..shading import levels
+from ..shading import levels, tiers
+from ..shading.params import Meta, Params
 from .camera import Camera
 from .tileset import TileNode
 
@@ -125,3 +126,35 @@ def select_tiles(root: TileNode, frame: Frame, max_tiles: int = 20000) -> list[T
             if len(out) > max_tiles:
                 break
     return out
+
+
+def select_for_view(
+    root: TileNode, camera: Camera, group: npt.NDArray[np.float64], params: Params, meta: Meta, rounds: int = 6
+) -> tuple[list[TileNode], list[dict[str, Any]], float | None]:
+    """Tiles to draw, the resolved tiers and the ``"visible"`` base interval they settle on.
+
+    The viewer follows the heights of the tiles it draws from frame to frame
+    (``visibleBaseInterval`` with hysteresis, starting from the first drawn
+    tiles); a picture has no previous frame, so the same rule is iterated
+    here: select, take the drawn tiles' height range, derive the interval,
+    select again with it, until it no longer changes.
+
+    Returns
+    -------
+    nodes : list of TileNode
+    resolved : list of dict
+        Core's resolved tiers, with the visible interval where it applies.
+    visible : float or None
+        The visible range's base interval (None when nothing is drawn).
+    """
+    visible: float | None = None
+    for _ in range(rounds):
+        resolved = tiers.resolve_tiers(params, meta, visible)
+        nodes = select_tiles(root, Frame(camera=camera, group=group, params=params, tiers=resolved))
+        rng = levels.visible_height_range([float(x) for x in n.box] for n in nodes)
+        nxt = visible if rng is None else tiers.visible_base_interval(rng[0], rng[1], visible)
+        if nxt == visible or params.get("baseInterval") != "visible":
+            return nodes, resolved, nxt
+        visible = nxt
+    resolved = tiers.resolve_tiers(params, meta, visible)
+    return select_tiles(root, Frame(camera=camera, group=group, params=params, tiers=resolved)), resolved, visible

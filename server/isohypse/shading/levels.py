@@ -9,6 +9,7 @@ viewportHeight, orthoHeight?, fovDeg?, exaggeration}``, ``tile`` a dict
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 from .params import FOV_DEG, Params
@@ -20,6 +21,21 @@ MAX_SCREEN_ERROR_PX = 2.0
 def slope_from_box(dx: float, dy: float, dz: float) -> float:
     """Height of a box over its larger side (errs low, so towards refining)."""
     return max(1e-3, dz / max(dx, dy, 1e-9))
+
+
+def box_height_range(box: Sequence[float]) -> tuple[float, float]:
+    """Lowest and highest z of a 3D Tiles ``boundingVolume.box`` (``boxHeightRange``)."""
+    half = abs(box[5]) + abs(box[8]) + abs(box[11])
+    return float(box[2] - half), float(box[2] + half)
+
+
+def visible_height_range(boxes: Iterable[Sequence[float]]) -> tuple[float, float] | None:
+    """Union of the boxes' height ranges: the visible range of the drawn tiles (None if none)."""
+    lo, hi = math.inf, -math.inf
+    for b in boxes:
+        a, c = box_height_range(b)
+        lo, hi = min(lo, a), max(hi, c)
+    return (lo, hi) if lo <= hi else None
 
 
 def pixels_per_metre(camera: dict[str, Any], distance: float) -> float:

@@ -34,6 +34,25 @@ LUT_PRESETS: dict[str, list[str]] = {
     ],
 }
 
+#: Band edges of the ``"absolute"`` mapping, metres from sea level: LUT entry
+#: ``i`` covers ``[ABSOLUTE_BREAKS[i], ABSOLUTE_BREAKS[i + 1])`` (see lut.ts).
+ABSOLUTE_BREAKS: list[float] = [
+    -11000, -4000, -2000, -1000, -200, -50, -20, -10, -5, -2,
+    0, 50, 100, 200, 500, 1000, 1500, 2000, 3000, 5000, 9000,
+]
+
+
+def absolute_side_value(v: float) -> float:
+    """``a(v)`` of the absolute mapping: ``-1 + k/10`` at ``ABSOLUTE_BREAKS[k]``, linear between, clamped."""
+    b = ABSOLUTE_BREAKS
+    if v < b[0]:
+        return -1.0
+    for i in range(LUT_SIZE):
+        if b[i] <= v < b[i + 1]:
+            return (i + (v - b[i]) / (b[i + 1] - b[i])) / 10 - 1
+    return 1.0
+
+
 _HEX = re.compile(r"^#?([0-9a-fA-F]{6})$")
 
 
@@ -146,10 +165,12 @@ class Mapping:
 
 
 def make_mapping(params: Params, meta: Meta) -> Mapping:
-    """Mapping of the current parameters (histogram without histogram: linear)."""
+    """Mapping of the current parameters (histogram without histogram, absolute for a field: linear)."""
     domain = value_domain(params, meta)
     kind = params["mapping"]["kind"]
     if kind == "histogram" and not domain.histogram:
+        kind = "linear"
+    if kind == "absolute" and _field(params, meta) is not None:
         kind = "linear"
     return Mapping(
         kind,
@@ -165,6 +186,8 @@ def side_value(m: Mapping, v: float) -> float:
     H = m.scales[0] if v < 0 else m.scales[1]
     if m.kind == "atan":
         return (2 / math.pi) * math.atan(v / H)
+    if m.kind == "absolute":
+        return absolute_side_value(v)
     if m.kind == "histogram" and m.samples:
         span = max(m.domain.max - m.domain.min, 1e-30)
         x = min(1.0, max(0.0, (v - m.domain.min) / span)) * (CDF_SAMPLES - 1)
@@ -225,22 +248,47 @@ def nice_step(span: float, n: int) -> float:
     return (1 if q < 1.5 else 2 if q < 3.5 else 5 if q < 7.5 else 10) * p
 
 
-def legend_ticks(m: Mapping, max_ticks: int = 8, min_dt: float = 0.06) -> list[dict[str, float]]:
-    """Ticks at round values placed by the mapping (see ``legendTicks``)."""
-    lo, hi = m.domain.min, m.domain.max
-    step = nice_step(hi - lo, max_ticks)
-    candidates: list[float] = []
-    if lo <= 0 <= hi:
-        candidates.append(0.0)
-    k = math.ceil(lo / step)
-    while k * step <= hi + 1e-9 * step:
-        v = k * step
-        if abs(v) > 1e-9 * step:
-            candidates.append(v)
-        k += 1
-    kept: list[dict[str, float]] = []
-    for v in candidates:
-        t = value_to_t(m, v)
-        if all(abs(x["t"] - t) >= min_dt for x in kept):
-            kept.append({"value": v, "absolute": v + m.domain.zero, "t": t})
-    return sorted(kept, key=lambda x: x["value"])
+def _roundness(v: float) -> int:
+    a = abs(v)
+    return next((i for i, d in enumerate((1000, 500, 100, 50, 10)) if a % d == 0), 5)
+
+
+def tick_candidates(m: Mapping, max_ticks: int | None = None, shift: float = 0.0) -> list[float]:
+    """Round values worth a legend tick, most important first (see ``tickCandidates``).
+
+    Returns
+    -------
+    list of float
+        Values ``v`` relative to the zero, within the domain: the zero, the
+        absolute mapping's band edges (roundest first), then multiples of
+        1-2-5 steps from about 2 to about ``max_ticks`` per bar (default 16,
+        128 for atan and histogram, which stretch part of the range); round in
+        ``v + shift`` (0 for elevation, the pivot for a field, whose pivot is
+        then no candidate itself).
+    """
+    lo, hi = m.domain.min + shift, m.domain.max + shift
+    span = hi - lo
+    eps = 1e-9 * max(abs(lo), abs(hi), 1e-30)
+    out: list[float] = []
+
+    def add(v: float) -> None:
+        if lo - eps <= v <= hi + eps and not any(abs(u - v) <= eps for u in out):
+            out.append(float(v))
+
+    if shift == 0 and lo <= 0 <= hi:
+        add(0.0)
+    if m.kind == "absolute" and shift == 0:
+        inside = [b for b in ABSOLUTE_BREAKS[1:-1] if lo <= b <= hi]
+        inside.sort(key=lambda b: (_roundness(b), -abs(b)))
+        for b in inside:
+            add(b)
+    finest = max_ticks if max_ticks is not None else (128 if m.kind in ("atan", "histogram") else 16)
+    n = 2
+    while n <= finest:
+        step = nice_step(span, n)
+        k = math.ceil(lo / step - 1e-9)
+        while k * step <= hi + eps:
+            add(0.0 if k == 0 else float(f"{k * step:.12g}"))
+            k += 1
+        n *= 2
+    return [u - shift for u in out]

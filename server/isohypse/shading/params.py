@@ -76,8 +76,17 @@ def default_exaggeration(meta: Meta) -> float:
     return float(min(100.0, max(1.0, e)))
 
 
+def in_metres(meta: Meta) -> bool:
+    """Whether the dataset's heights are metres (``inMetres``)."""
+    units = meta.get("units")
+    return units is None or str(units).lower() in ("m", "metre", "metres", "meter", "meters")
+
+
 def default_mapping_kind(meta: Meta) -> str:
-    """``linear``, or ``histogram`` for a surface wholly on one side of sea level (``defaultMappingKind``)."""
+    """``absolute`` for heights in metres; else ``linear``, or ``histogram`` for a
+    surface wholly on one side of sea level (``defaultMappingKind``)."""
+    if in_metres(meta):
+        return "absolute"
     lo, hi = elevation_range(meta)
     sea = meta.get("seaLevel")
     sea = float(sea) if sea is not None else 0.0

@@ -49,20 +49,57 @@ def _field(params: Params, meta: Meta) -> dict[str, Any] | None:
     return next((f for f in meta.get("fields") or [] if f["name"] == params["field"]), None)
 
 
-def resolve_base_interval(params: Params, meta: Meta) -> float:
-    """Manual base interval, else automatic from the selected value's range."""
+#: How far the visible range may leave the decade ``[B, 10 B)`` before ``"visible"`` switches.
+VISIBLE_HYSTERESIS = 1.5
+
+
+def visible_base_interval(lo: float, hi: float, previous: float | None) -> float:
+    """The ``"visible"`` base interval of the visible range ``[lo, hi]`` (``visibleBaseInterval``).
+
+    ``auto_base_interval(lo, hi)``, except that the interval in use, ``previous``,
+    is kept while ``hi - lo`` stays within ``[previous / H, 10 previous H)``,
+    ``H = VISIBLE_HYSTERESIS``.
+    """
+    nxt = auto_base_interval(lo, hi)
+    if previous is None or not (previous > 0) or nxt == previous:
+        return nxt
+    rng = hi - lo
+    if previous / VISIBLE_HYSTERESIS <= rng < 10 * previous * VISIBLE_HYSTERESIS:
+        return float(previous)
+    return nxt
+
+
+def base_interval_source(params: Params, visible_base: float | None = None) -> str:
+    """``"manual"``, ``"visible"`` or ``"dataset"``: which base interval is in force."""
     b = params.get("baseInterval")
-    if isinstance(b, (int, float)) and b > 0:
-        return float(b)
+    if isinstance(b, (int, float)) and not isinstance(b, bool) and b > 0:
+        return "manual"
+    if b == "visible" and visible_base is not None and visible_base > 0:
+        return "visible"
+    return "dataset"
+
+
+def dataset_base_interval(params: Params, meta: Meta) -> float:
+    """The paper's base interval, from the selected value's whole range."""
     field = _field(params, meta)
     if field is not None:
         return auto_base_interval(float(field["min"]), float(field["max"]))
     return auto_base_interval(*elevation_range(meta))
 
 
-def resolve_tiers(params: Params, meta: Meta) -> list[dict[str, Any]]:
+def resolve_base_interval(params: Params, meta: Meta, visible_base: float | None = None) -> float:
+    """The base interval in use: manual, the visible range's, or the paper's (``resolveBaseInterval``)."""
+    source = base_interval_source(params, visible_base)
+    if source == "manual":
+        return float(params["baseInterval"])
+    if source == "visible" and visible_base is not None:
+        return float(visible_base)
+    return dataset_base_interval(params, meta)
+
+
+def resolve_tiers(params: Params, meta: Meta, visible_base: float | None = None) -> list[dict[str, Any]]:
     """The five tiers with derived values filled in (see ``resolveTiers``)."""
-    B = resolve_base_interval(params, meta)
+    B = resolve_base_interval(params, meta, visible_base)
     extent = horizontal_extent(meta)
     is_field = _field(params, meta) is not None
     out = []

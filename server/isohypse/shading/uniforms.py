@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .includes import SHADERS_DIR
-from .lut import LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
+from .lut import ABSOLUTE_BREAKS, LUT_SIZE, hex_to_rgb, lut_colors, make_mapping
 from .params import Meta, Params
 from .schema import direct_uniforms, uniform_code
 from .tiers import LOD_FADE_END, LOD_FADE_START, resolve_tiers
@@ -69,6 +69,7 @@ def frame_uniforms(
     projection_matrix: Sequence[float],
     view_matrix: Sequence[float],
     viewport: tuple[float, float],
+    visible_base: float | None = None,
 ) -> UniformValues:
     """Uniforms shared by all tiles of a frame.
 
@@ -82,9 +83,12 @@ def frame_uniforms(
         World -> view, column-major; world axes parallel to the data frame.
     viewport : (float, float)
         Drawing-buffer width and height, pixels.
+    visible_base : float, optional
+        The base interval that follows the visible range (``visible_base_interval``
+        of the tiles in view), used when ``params["baseInterval"]`` is ``"visible"``.
     """
     mapping = make_mapping(params, meta)
-    tiers = resolve_tiers(params, meta)
+    tiers = resolve_tiers(params, meta, visible_base)
     rot = rotation_of(view_matrix)
     colors = lut_colors(params)
     light = params["light"]
@@ -100,6 +104,7 @@ def frame_uniforms(
         "u_mappingScale": [mapping.scales[0], mapping.scales[1]],
         "u_histCdf": mapping.samples if mapping.samples is not None else [0.0] * 64,
         "u_histRange": [mapping.domain.min, mapping.domain.max],
+        "u_tintBreaks": [float(b) for b in ABSOLUTE_BREAKS],
         "u_lut": [c for h in colors[:LUT_SIZE] for c in hex_to_rgb(h)],
         "u_lutStepped": 1 if params["lut"]["stepped"] else 0,
         "u_contours": 1 if params["contours"] and any(t["enabled"] for t in tiers) else 0,

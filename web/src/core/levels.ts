@@ -44,6 +44,32 @@ export function slopeFromBox(dx: number, dy: number, dz: number): number {
   return Math.max(1e-3, dz / Math.max(dx, dy, 1e-9));
 }
 
+/**
+ * Lowest and highest z of a 3D Tiles `boundingVolume.box` (centre, then
+ * three half-axes). Tile transforms only translate horizontally (contract
+ * 3), so these are tileset heights.
+ */
+export function boxHeightRange(box: ArrayLike<number>): [number, number] {
+  const half = Math.abs(box[5]) + Math.abs(box[8]) + Math.abs(box[11]);
+  return [box[2] - half, box[2] + half];
+}
+
+/**
+ * The visible height range: the union of the height ranges of the tiles
+ * drawn in view (`null` when none is drawn). It errs wide, towards the
+ * coarser interval, and changes only when the drawn tiles do.
+ */
+export function visibleHeightRange(boxes: Iterable<ArrayLike<number>>): [number, number] | null {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const b of boxes) {
+    const [a, c] = boxHeightRange(b);
+    lo = Math.min(lo, a);
+    hi = Math.max(hi, c);
+  }
+  return lo <= hi ? [lo, hi] : null;
+}
+
 /** Pixels per metre at `distance` (3d) or anywhere (map). */
 export function pixelsPerMetre(camera: LodCamera, distance: number): number {
   if (camera.projection === "map") return camera.viewportHeight / Math.max(camera.orthoHeight ?? 1, 1e-12);

@@ -40,6 +40,35 @@ export function hexToRgb(hex: string): [number, number, number] {
   return [((n >> 16) & 255) / 255, ((n >> 8) & 255) / 255, (n & 255) / 255];
 }
 
+/**
+ * Band edges of the `"absolute"` mapping, metres from sea level: LUT entry
+ * `i` covers `[ABSOLUTE_BREAKS[i], ABSOLUTE_BREAKS[i + 1])`, so a colour means
+ * the same height in every dataset (a 150 m prairie is lowland green, a
+ * 3,300 m alp gray rock). Sea 0-9 deep to shallow, land 10-19; the outer
+ * ends (-11000, 9000) only bound the interpolation of a continuous LUT.
+ * The sea is split finely near the shore (2, 5, 10, 20 m, as charts shade
+ * depths), since most surveyed water is estuary and shelf, with the shelf
+ * edge (200 m), the slope (1000, 2000 m) and the abyss (4000 m) beyond.
+ */
+export const ABSOLUTE_BREAKS: readonly number[] = [
+  -11000, -4000, -2000, -1000, -200, -50, -20, -10, -5, -2,
+  0, 50, 100, 200, 500, 1000, 1500, 2000, 3000, 5000, 9000,
+];
+
+/**
+ * `a(v)` of the absolute mapping: piecewise linear through the breaks, `-1 +
+ * k/10` at `ABSOLUTE_BREAKS[k]`, clamped beyond the ends (the shader's
+ * `u_mapping == 3` branch).
+ */
+export function absoluteSideValue(v: number): number {
+  const b = ABSOLUTE_BREAKS;
+  if (v < b[0]) return -1;
+  for (let i = 0; i < LUT_SIZE; i++) {
+    if (v >= b[i] && v < b[i + 1]) return (i + (v - b[i]) / (b[i + 1] - b[i])) / 10 - 1;
+  }
+  return 1;
+}
+
 /** The 20 colours in use: the editor's override or the preset (unknown preset: classic). */
 export function lutColors(params: Params): string[] {
   if (params.lut.colors && params.lut.colors.length === LUT_SIZE) return [...params.lut.colors];
@@ -146,10 +175,16 @@ export interface Mapping {
   samples: number[] | null;
 }
 
-/** Build the mapping of the current parameters (histogram falls back to linear without a histogram). */
+/**
+ * Build the mapping of the current parameters. Histogram falls back to
+ * linear without a histogram, absolute for a field (its heights in metres
+ * mean nothing there).
+ */
 export function makeMapping(params: Params, meta: DatasetMeta): Mapping {
   const domain = valueDomain(params, meta);
-  const kind: MappingKind = params.mapping.kind === "histogram" && !domain.histogram ? "linear" : params.mapping.kind;
+  let kind: MappingKind = params.mapping.kind;
+  if (kind === "histogram" && !domain.histogram) kind = "linear";
+  if (kind === "absolute" && isFieldSelected(params, meta)) kind = "linear";
   return {
     kind,
     power: params.mapping.power,
@@ -159,10 +194,16 @@ export function makeMapping(params: Params, meta: DatasetMeta): Mapping {
   };
 }
 
+/** Whether a known scalar field (not elevation) is the mapped value. */
+function isFieldSelected(params: Params, meta: DatasetMeta): boolean {
+  return params.field !== null && !!meta.fields?.some((f) => f.name === params.field);
+}
+
 /** `a(v)`, the signed side value before the power, as the shader computes it. */
 export function sideValue(m: Mapping, v: number): number {
   const H = v < 0 ? m.scales[0] : m.scales[1];
   if (m.kind === "atan") return (2 / Math.PI) * Math.atan(v / H);
+  if (m.kind === "absolute") return absoluteSideValue(v);
   if (m.kind === "histogram" && m.samples) {
     const span = Math.max(m.domain.max - m.domain.min, 1e-30);
     const x = Math.min(1, Math.max(0, (v - m.domain.min) / span)) * (CDF_SAMPLES - 1);
@@ -210,13 +251,6 @@ export function bandEdges(m: Mapping): number[] {
   return out;
 }
 
-/** A legend tick: `value` relative to the zero, `absolute` = value + zero, `t` its place on the bar. */
-export interface Tick {
-  value: number;
-  absolute: number;
-  t: number;
-}
-
 /** 1-2-5 step of about `span / n`. */
 export function niceStep(span: number, n: number): number {
   const raw = span / Math.max(1, n);
@@ -226,25 +260,44 @@ export function niceStep(span: number, n: number): number {
   return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
 }
 
+/** How round a band edge of the absolute mapping is: 1000s before 500s, 100s, 50s, 10s. */
+function roundness(v: number): number {
+  const a = Math.abs(v);
+  const i = [1000, 500, 100, 50, 10].findIndex((d) => a % d === 0);
+  return i < 0 ? 5 : i;
+}
+
 /**
- * Legend ticks at round values that follow the mapping: placed at `t` =
- * valueToT(value), so a non-linear mapping spreads or crowds them like the
- * colours. Ticks closer than `minDt` on the bar to an already kept one are
- * dropped, sea level (0) first, then the others from the ends inwards.
+ * Values worth a legend tick, most important first (a legend keeps them in
+ * this order while their labels fit): the zero (sea level or the pivot),
+ * the absolute mapping's band edges (roundest first), then multiples of
+ * 1-2-5 steps from coarse (about 2 per bar) to fine (about `maxTicks`;
+ * by default 16, or 128 for atan and histogram, which stretch part of the
+ * range over most of the bar).
+ * Round in what the legend prints, `v + shift`: elevation prints `v`, the
+ * height from sea level (`shift` 0, the legend states the sea level when it
+ * is not 0); a field prints its own values (`shift` = the pivot, and the
+ * pivot itself is not a candidate). Returned as `v`.
  */
-export function legendTicks(m: Mapping, maxTicks = 8, minDt = 0.06): Tick[] {
-  const { min, max } = m.domain;
-  const step = niceStep(max - min, maxTicks);
-  const candidates: number[] = [];
-  if (min <= 0 && max >= 0) candidates.push(0);
-  for (let k = Math.ceil(min / step); k * step <= max + 1e-9 * step; k++) {
-    const v = k * step;
-    if (Math.abs(v) > 1e-9 * step) candidates.push(v);
+export function tickCandidates(m: Mapping, maxTicks: number | null = null, shift = 0): number[] {
+  const finest = maxTicks ?? (m.kind === "atan" || m.kind === "histogram" ? 128 : 16);
+  const min = m.domain.min + shift;
+  const max = m.domain.max + shift;
+  const span = max - min;
+  const eps = 1e-9 * Math.max(Math.abs(min), Math.abs(max), 1e-30);
+  const out: number[] = [];
+  const add = (v: number) => {
+    if (v >= min - eps && v <= max + eps && !out.some((u) => Math.abs(u - v) <= eps)) out.push(v);
+  };
+  if (shift === 0 && min <= 0 && max >= 0) add(0);
+  if (m.kind === "absolute" && shift === 0) {
+    const inside = ABSOLUTE_BREAKS.slice(1, -1).filter((b) => b >= min && b <= max);
+    inside.sort((a, b) => roundness(a) - roundness(b) || Math.abs(b) - Math.abs(a));
+    inside.forEach(add);
   }
-  const kept: Tick[] = [];
-  for (const v of candidates) {
-    const t = valueToT(m, v);
-    if (kept.every((k) => Math.abs(k.t - t) >= minDt)) kept.push({ value: v, absolute: v + m.domain.zero, t });
+  for (let n = 2; n <= finest; n *= 2) {
+    const step = niceStep(span, n);
+    for (let k = Math.ceil(min / step - 1e-9); k * step <= max + eps; k++) add(k === 0 ? 0 : Number((k * step).toPrecision(12)));
   }
-  return kept.sort((a, b) => a.value - b.value);
+  return out.map((u) => u - shift);
 }

@@ -227,13 +227,20 @@ export function defaultExaggeration(meta: DatasetMeta): number {
   return Math.min(100, Math.max(1, e));
 }
 
+/** Whether the dataset's heights are metres (the readers convert to metres; a hand-made tileset may say otherwise). */
+export function inMetres(meta: DatasetMeta): boolean {
+  return meta.units === undefined || ["m", "metre", "metres", "meter", "meters"].includes(meta.units.toLowerCase());
+}
+
 /**
- * The default tint mapping: linear for a surface that crosses sea level;
- * histogram-equalised for one that lies wholly on one side (an inland DEM at
- * 300-400 m would otherwise use only the top two land colours), when the
- * tileset carries a histogram.
+ * The default tint mapping: absolute heights (a colour means the same
+ * height in every dataset, `ABSOLUTE_BREAKS` in lut.ts) for heights in
+ * metres. Otherwise as before: linear for a surface that crosses sea level,
+ * histogram-equalised for one wholly on one side (when the tileset carries a
+ * histogram).
  */
 export function defaultMappingKind(meta: DatasetMeta): MappingKind {
+  if (inMetres(meta)) return "absolute";
   const [lo, hi] = elevationRange(meta);
   const sea = meta.seaLevel ?? 0;
   const oneSided = lo >= sea || hi <= sea;

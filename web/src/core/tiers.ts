@@ -54,9 +54,53 @@ export function autoBaseInterval(min: number, max: number): number {
   return pow10(e);
 }
 
-/** The base interval in use: manual, else from the selected field's (or elevation's) range. */
-export function resolveBaseInterval(params: Params, meta: DatasetMeta): number {
-  if (typeof params.baseInterval === "number" && params.baseInterval > 0) return params.baseInterval;
+/**
+ * How far the visible range may leave the decade `[B, 10 B)` of the base
+ * interval in use before `"visible"` switches to the next one: a pan that
+ * moves the range across a power of ten and back does not flicker.
+ */
+export const VISIBLE_HYSTERESIS = 1.5;
+
+/**
+ * The `"visible"` base interval: `autoBaseInterval` of the visible range
+ * `[lo, hi]` (heights of the tiles in view), except that the interval in use,
+ * `previous`, is kept while the range stays within
+ * `[previous / VISIBLE_HYSTERESIS, 10 previous VISIBLE_HYSTERESIS)`.
+ */
+export function visibleBaseInterval(lo: number, hi: number, previous: number | null): number {
+  const next = autoBaseInterval(lo, hi);
+  if (previous === null || !(previous > 0) || next === previous) return next;
+  const range = hi - lo;
+  if (range >= previous / VISIBLE_HYSTERESIS && range < 10 * previous * VISIBLE_HYSTERESIS) return previous;
+  return next;
+}
+
+/** Where the base interval in use comes from (what the legend says). */
+export type BaseIntervalSource = "manual" | "dataset" | "visible";
+
+/**
+ * Which base interval is in force: the manual number; `"visible"` with the
+ * visible range's interval (`visibleBase`, from the renderer); else the
+ * paper's, from the selected field's (or elevation's) whole range. A
+ * `"visible"` without a visible interval yet (the first frame) is the paper's.
+ */
+export function baseIntervalSource(params: Params, visibleBase?: number | null): BaseIntervalSource {
+  const b = params.baseInterval;
+  if (typeof b === "number" && b > 0) return "manual";
+  if (b === "visible" && typeof visibleBase === "number" && visibleBase > 0) return "visible";
+  return "dataset";
+}
+
+/** The base interval in use (see `baseIntervalSource`). */
+export function resolveBaseInterval(params: Params, meta: DatasetMeta, visibleBase?: number | null): number {
+  const source = baseIntervalSource(params, visibleBase);
+  if (source === "manual") return params.baseInterval as number;
+  if (source === "visible") return visibleBase as number;
+  return datasetBaseInterval(params, meta);
+}
+
+/** The paper's base interval: from the selected field's (or elevation's) whole range. */
+export function datasetBaseInterval(params: Params, meta: DatasetMeta): number {
   const field = params.field === null ? undefined : meta.fields?.find((f) => f.name === params.field);
   if (field) return autoBaseInterval(field.min, field.max);
   const [lo, hi] = elevationRange(meta);
@@ -66,10 +110,10 @@ export function resolveBaseInterval(params: Params, meta: DatasetMeta): number {
 /**
  * The five tiers with derived values filled in: intervals and offsets from
  * the spec table times `B`, half-thickness from the horizontal extent
- * (elevation) or the interval (a field).
+ * (elevation) or the interval (a field). `visibleBase`: see `resolveBaseInterval`.
  */
-export function resolveTiers(params: Params, meta: DatasetMeta): ResolvedTier[] {
-  const B = resolveBaseInterval(params, meta);
+export function resolveTiers(params: Params, meta: DatasetMeta, visibleBase?: number | null): ResolvedTier[] {
+  const B = resolveBaseInterval(params, meta, visibleBase);
   const extent = horizontalExtent(meta);
   const isField = params.field !== null && !!meta.fields?.some((f) => f.name === params.field);
   const resolved = params.tiers.map((tier, i) => {

@@ -8,7 +8,7 @@
  * float64 here so the shader never derives `h` from a float32 world matrix.
  */
 import type { DatasetMeta, Params } from "./params";
-import { hexToRgb, LUT_SIZE, lutColors, makeMapping } from "./lut";
+import { ABSOLUTE_BREAKS, hexToRgb, LUT_SIZE, lutColors, makeMapping } from "./lut";
 import { directUniforms, uniformCode } from "./paramSchema";
 import { LOD_FADE_END, LOD_FADE_START, resolveTiers } from "./tiers";
 
@@ -40,6 +40,11 @@ export interface FrameInputs {
   viewMatrix: ArrayLike<number>;
   /** Drawing-buffer size, pixels. */
   viewport: [number, number];
+  /**
+   * The base interval that follows the visible range (`visibleBaseInterval`
+   * of the tiles in view), used when `params.baseInterval` is `"visible"`.
+   */
+  visibleBase?: number | null;
 }
 
 const IDENTITY4 = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1];
@@ -78,7 +83,7 @@ export function fieldIndex(params: Params, meta: DatasetMeta): number {
 /** Uniforms shared by all tiles of a frame. */
 export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInputs): UniformValues {
   const mapping = makeMapping(params, meta);
-  const tiers = resolveTiers(params, meta);
+  const tiers = resolveTiers(params, meta, frame.visibleBase);
   const rot = rotationOf(frame.viewMatrix);
   const colors = lutColors(params);
   const samples = mapping.samples ?? new Array<number>(64).fill(0);
@@ -94,6 +99,7 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_mappingScale: [mapping.scales[0], mapping.scales[1]],
     u_histCdf: samples,
     u_histRange: [mapping.domain.min, mapping.domain.max],
+    u_tintBreaks: [...ABSOLUTE_BREAKS],
     u_lut: colors.slice(0, LUT_SIZE).flatMap(hexToRgb),
     u_lutStepped: params.lut.stepped ? 1 : 0,
     u_contours: params.contours && tiers.some((t) => t.enabled) ? 1 : 0,

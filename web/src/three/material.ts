@@ -97,10 +97,18 @@ export class TerrainShading {
   }
 
   private tiers: ResolvedTier[] = [];
+  /** The base interval of the visible range (`"visible"` base interval), from the viewer. */
+  private visibleBase: number | null = null;
+
+  /** Set the visible range's base interval (used while `params.baseInterval` is `"visible"`). */
+  setVisibleBase(b: number | null): void {
+    this.visibleBase = b;
+    this.tiers = resolveTiers(this.params, this.meta, b);
+  }
 
   setParams(params: Params): void {
     this.params = params;
-    this.tiers = resolveTiers(params, this.meta);
+    this.tiers = resolveTiers(params, this.meta, this.visibleBase);
     const fields = this.meta.fields ?? [];
     this.fieldIndex = params.field === null ? -1 : fields.findIndex((f) => f.name === params.field);
     const transparent = params.opacity < 1;
@@ -161,6 +169,7 @@ export class TerrainShading {
       projectionMatrix: cam.projectionMatrix.elements,
       viewMatrix: rig.rigidViewMatrix(tmpView).elements,
       viewport: [size.x, size.y],
+      visibleBase: this.visibleBase,
     }) as UniformValues;
     for (const [name, v] of Object.entries(values)) if (this.frame[name]) assign(this.frame[name], v);
   }

@@ -14,6 +14,8 @@ import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
 import { LUT_PRESETS } from "../core/lut";
+import { visibleHeightRange } from "../core/levels";
+import { baseIntervalSource, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
 export interface TilesetMeta extends DatasetMeta {
@@ -65,6 +67,8 @@ export class Viewer {
   private lastProgress = -1;
   private running = true;
   private lastDraw = 0;
+  /** The base interval of the heights in view, with hysteresis (`visibleBaseInterval`). */
+  private visibleBase: number | null = null;
 
   constructor(readonly canvas: HTMLCanvasElement, private readonly events: Partial<ViewerEvents> = {}) {
     this.renderer = new WebGLRenderer({ canvas, antialias: false, alpha: true, powerPreference: "high-performance" });
@@ -227,6 +231,7 @@ export class Viewer {
     this.rig.apply();
     this.syncCamera();
     tiles.update();
+    this.followVisibleRange(tiles);
     const idle = tiles.idle;
     // Draw when something changed; while tiles stream, at most every
     // LOADING_DRAW_MS, so that a slow frame (software GL) does not starve parsing.
@@ -247,6 +252,37 @@ export class Viewer {
     this.waiters = this.waiters.filter((w) => w.frames < IDLE_FRAMES);
     done.forEach((w) => w.resolve());
   };
+
+  /**
+   * The `"visible"` base interval from the drawn tiles' bounding boxes:
+   * changes only when the set of drawn tiles moves the range out of the
+   * hysteresis band, and then redraws (tiers, refinement and the legend).
+   */
+  private followVisibleRange(tiles: TerrainTiles): void {
+    const range = visibleHeightRange(
+      [...tiles.visibleTiles].flatMap((t) => {
+        const box = (t.boundingVolume as { box?: number[] }).box;
+        return box ? [box] : [];
+      }),
+    );
+    if (!range) return;
+    const next = visibleBaseInterval(range[0], range[1], this.visibleBase);
+    if (next === this.visibleBase) return;
+    this.visibleBase = next;
+    this.shading?.setVisibleBase(next);
+    if (this.params.baseInterval === "visible") this.changed();
+  }
+
+  /** The base interval in force and where it comes from (legend, panel). */
+  baseInterval(): { value: number; source: BaseIntervalSource } {
+    const meta = this.meta ?? { bounds: [[0, 0, 0], [1, 1, 1]] as [[number, number, number], [number, number, number]] };
+    return { value: resolveBaseInterval(this.params, meta, this.visibleBase), source: baseIntervalSource(this.params, this.visibleBase) };
+  }
+
+  /** The visible range's base interval, or null before the first tiles are drawn. */
+  get visibleBaseInterval(): number | null {
+    return this.visibleBase;
+  }
 
   private draw(): void {
     if (!this.shading) return;

@@ -33,8 +33,38 @@ export class ScaleBar {
   }
 }
 
+const SVG_NS = "http://www.w3.org/2000/svg";
+
+/**
+ * The north arrow's picture, centred on (0, 0) (its pivot): a compass needle,
+ * dark half to the north, light half to the south, with an "N" beyond its
+ * north tip. Symmetric about its axis and about its pivot, so that it never
+ * reads as a mouse pointer.
+ */
+export function northArrowSvg(): SVGSVGElement {
+  const svg = document.createElementNS(SVG_NS, "svg");
+  svg.setAttribute("viewBox", "-14 -22 28 44");
+  svg.setAttribute("width", "28");
+  svg.setAttribute("height", "44");
+  svg.setAttribute("aria-hidden", "true");
+  const el = (tag: string, attrs: Record<string, string>, text?: string) => {
+    const e = document.createElementNS(SVG_NS, tag);
+    for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+    if (text) e.textContent = text;
+    svg.append(e);
+  };
+  el("circle", { cx: "0", cy: "0", r: "2" });
+  el("path", { class: "needle-n", d: "M0 -13 L4 0 L-4 0 Z" });
+  el("path", { class: "needle-s", d: "M0 13 L4 0 L-4 0 Z" });
+  el("circle", { cx: "0", cy: "0", r: "1.3" });
+  el("text", { x: "0", y: "-14.5", "text-anchor": "middle" }, "N");
+  return svg;
+}
+
 export class NorthArrow {
-  constructor(private readonly el: HTMLElement) {}
+  constructor(private readonly el: HTMLElement) {
+    el.replaceChildren(northArrowSvg());
+  }
 
   /** @param heading degrees clockwise from north of the screen's up direction */
   update(heading: number): void {

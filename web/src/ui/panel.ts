@@ -13,6 +13,8 @@ export interface PanelOptions {
   derived: () => { interval: number; offset: number; halfThickness: number }[];
   /** Resolved base interval. */
   derivedBase: () => number;
+  /** Vertical units of the dataset (labels). */
+  units?: string;
   onChange(partial: DeepPartial<Params>): void;
   onProjection(p: "map" | "3d"): void;
   onFit(): void;
@@ -34,12 +36,20 @@ function fmt(x: number): string {
   return String(Number(x.toPrecision(6)));
 }
 
+/** A derived value as a placeholder: 3 significant digits, so that it fits its box. */
+function short(x: number): string {
+  if (!Number.isFinite(x)) return "";
+  return String(Number(x.toPrecision(3)));
+}
+
 export class Panel {
   private readonly bindings: Binding[] = [];
   private readonly projButtons: Record<string, HTMLButtonElement> = {};
   private current: Params | null = null;
+  private readonly units: string;
 
   constructor(private readonly form: HTMLFormElement, private readonly o: PanelOptions) {
+    this.units = o.units ?? "m";
     form.addEventListener("submit", (e) => e.preventDefault());
     form.replaceChildren(
       this.viewGroup(),
@@ -102,7 +112,8 @@ export class Panel {
   private control(path: string): HTMLLabelElement {
     const s = spec(path);
     const name = s.panel?.name ?? path;
-    const label = (s.label ?? path) + (s.unit && s.unit !== "data" ? ` (${s.unit})` : "");
+    const unit = s.unit === "data" ? this.units : s.unit;
+    const label = (s.label ?? path) + (unit ? ` (${unit})` : "");
     const get = (p: Params) => getAt({ params: p }, path);
     const set = (v: unknown) => patchAt(path, v) as DeepPartial<Params>;
     if (s.type === "bool" || (s.type === "enum" && s.values?.every((v) => typeof v.value === "boolean"))) {
@@ -177,9 +188,14 @@ export class Panel {
   }
 
   private tierGroup(): HTMLFieldSetElement {
-    const base = h("input", { type: "number", step: "any", name: "baseInterval" }) as HTMLInputElement;
-    this.bind(base, "auto", (p) => p.baseInterval, (v: number | null) => ({ baseInterval: v }) as DeepPartial<Params>);
-    const table = h("table", {}, h("tr", {}, ...["", "on", "interval", "offset", "colour", "width"].map((t) => h("th", {}, t))));
+    const base = h("input", { type: "number", step: "any", name: "baseInterval", title: "a fixed base interval (empty: automatic)" }) as HTMLInputElement;
+    this.bind(base, "auto", (p) => (typeof p.baseInterval === "number" ? p.baseInterval : null), (v: number | null) => ({ baseInterval: v }) as DeepPartial<Params>);
+    const mode = this.select("Base interval", [["visible", "from the view"], ["dataset", "whole dataset"], ["fixed", "fixed"]],
+      (p) => (p.baseInterval === "visible" ? "visible" : p.baseInterval === null ? "dataset" : "fixed"),
+      (v) => ({ baseInterval: v === "visible" ? "visible" : v === "dataset" ? null : this.o.derivedBase() }), "baseIntervalMode");
+    const u = this.units;
+    const heads = ["", "on", `interval (${u})`, `offset (${u})`, "colour", `half-width (${u})`];
+    const table = h("table", { class: "tiers" }, h("tr", {}, ...heads.map((t) => h("th", {}, t))));
     for (let i = 0; i < 5; i++) {
       const tier = (patch: object): DeepPartial<Params> => {
         const tiers: unknown[] = [];
@@ -200,7 +216,8 @@ export class Panel {
     }
     return h("fieldset", {}, h("legend", {}, "Contours"),
       this.control("contours"),
-      h("label", {}, "Base interval", base),
+      mode,
+      h("label", {}, `Fixed base interval (${u})`, base),
       table,
     );
   }
@@ -233,11 +250,11 @@ export class Panel {
     }
     // placeholders: the automatic values in use
     const base = this.form.querySelector<HTMLInputElement>("input[name=baseInterval]");
-    if (base) base.placeholder = `auto ${fmt(this.o.derivedBase())}`;
+    if (base) base.placeholder = `auto ${short(this.o.derivedBase())}`;
     derived.forEach((d, i) => {
       const set = (name: string, x: number) => {
         const el = this.form.querySelector<HTMLInputElement>(`input[name=tier${i + 1}-${name}]`);
-        if (el) el.placeholder = fmt(x);
+        if (el) el.placeholder = short(x);
       };
       set("interval", d.interval);
       set("offset", d.offset);
