@@ -7,7 +7,9 @@ colour bar's ``data-ticks``, measured with the canvas's own font).
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -99,7 +101,24 @@ def test_other_mappings_keep_labels_apart(viewer, terrain):
         assert_readable(s)
 
 
-def test_the_base_interval_follows_the_view_and_the_legend_says_so(viewer, relief):
+def flattest_leaf(path: Path) -> tuple[list[float], list[float]]:
+    """The box of the leaf tile with the least height range, and the root's translation."""
+    doc = json.loads(path.read_text())
+    leaves: list[list[float]] = []
+
+    def walk(t: dict[str, Any]) -> None:
+        if t.get("children"):
+            for c in t["children"]:
+                walk(c)
+        else:
+            leaves.append(t["boundingVolume"]["box"])
+
+    walk(doc["root"])
+    m = doc["root"]["transform"]
+    return min(leaves, key=lambda b: b[11]), [m[12], m[13], m[14]]
+
+
+def test_the_base_interval_follows_the_view_and_the_legend_says_so(viewer, relief, tiles_root):
     viewer.open(f"/view/{relief}")
     meta = viewer.js("() => window.isohypse.meta")
     paper = meta["baseInterval"]
@@ -107,10 +126,12 @@ def test_the_base_interval_follows_the_view_and_the_legend_says_so(viewer, relie
     whole = legend(viewer)["base"]
     assert whole.startswith(f"Base interval {paper:g} m")
     lo, hi = meta["bounds"]
-    # zoomed in 64 times: the heights in view span far less than the dataset's
-    target = [lo[0] + 0.2 * (hi[0] - lo[0]), lo[1] + 0.7 * (hi[1] - lo[1]), 0]
+    # zoomed into the flattest leaf tile: the heights in view span far less than the dataset's
+    box, origin = flattest_leaf(tiles_root / relief / "tileset.json")
+    assert 2 * box[11] < paper / 1.5
+    target = [origin[0] + box[0], origin[1] + box[1], 0]
     view = viewer.js("() => window.isohypse.getView()")
-    viewer.set_view({"target": target, "distance": view["distance"] / 64})
+    viewer.set_view({"target": target, "distance": view["distance"] * 0.5 * box[3] / (hi[0] - lo[0])})
     near = legend(viewer)
     value = float(re.match(r"Base interval ([\d.e+-]+) m", near["base"]).group(1))
     assert value < paper and "from the heights in view" in near["base"], (near["base"], paper)

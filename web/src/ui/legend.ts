@@ -192,13 +192,15 @@ export class Legend {
     ctx.fillStyle = "#222";
     ctx.textAlign = "left";
     const labelY = BAR_Y + BAR_H + 14;
-    if (units) ctx.fillText(units, w - unitW + 2, labelY);
+    const unitBox: [number, number] = [w - unitW + 2, w - 2];
+    if (units) ctx.fillText(units, unitBox[0], labelY);
     this.ticks = layoutTicks(tickCandidates(m, null, params.field === null ? 0 : m.domain.zero), {
       xOf: (v) => px(valueToT(m, v)),
       text: (v) => fmt(params.field === null ? v : v + m.domain.zero),
       measure: (s) => ctx.measureText(s).width,
-      bounds: [0, x1 + 2],
+      bounds: [0, w],
       gap: LABEL_GAP,
+      reserved: units ? [unitBox] : [],
     });
     for (const tick of this.ticks) {
       ctx.fillRect(Math.round(tick.x), BAR_Y + BAR_H, 1, 4);
@@ -207,7 +209,7 @@ export class Legend {
     // what the bar says, for screen readers; the label boxes, for tests
     this.canvas.setAttribute("aria-label", `colour bar: ${this.ticks.map((t) => t.text).join(", ")}${units ? ` ${units}` : ""}`);
     this.canvas.dataset.ticks = JSON.stringify(this.ticks.map((t) => ({ text: t.text, x: t.x, left: t.left, right: t.right })));
-    this.canvas.dataset.unit = JSON.stringify(units ? { text: units, left: w - unitW + 2, right: w - 2 } : null);
+    this.canvas.dataset.unit = JSON.stringify(units ? { text: units, left: unitBox[0], right: unitBox[1] } : null);
     drawTierMarks(ctx, m, tiers, px);
   }
 }
