@@ -15,9 +15,10 @@ import numpy.typing as npt
 import pytest
 
 from isohypse.build import build
-from isohypse.render.renderer import Scene, camera_for
+from isohypse.render.renderer import Scene, TerrainRenderer, camera_for
 from isohypse.render.select import select_for_view
 from isohypse.render.service import RenderService
+from isohypse.render.tileset import TileStore
 from isohypse.shading import lut, tiers
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
@@ -166,3 +167,34 @@ def test_pictures_follow_the_visible_interval(service: RenderService, small_tile
     whole_v = picture(service, small_tiles, "v1;b:v", 160, 160)
     whole_p = picture(service, small_tiles, "v1;b:a", 160, 160)
     assert np.array_equal(whole_v, whole_p)
+
+
+def test_one_tile_zoomed_in_takes_the_interval_of_the_heights_in_view(tmp_path: Path) -> None:
+    """A single-tile surface (its box is the whole range): the height grid inside the view decides.
+    A 180 m slope with a flat 2 m terrace; zoomed into the terrace, 'visible' gives 1 m, the paper 100 m."""
+    xs = np.linspace(0.0, 4000.0, 81)
+    X, _ = np.meshgrid(xs, xs)
+    z = np.where(X < 1000.0, 10.0 + 0.002 * X, 12.0 + 0.06 * (X - 1000.0))
+    folder = tmp_path / "terrace"
+    build(grid(81, 4000.0, z, "terrace"), folder)
+    store = TileStore()
+    renderer = TerrainRenderer(store)
+    svc = RenderService(workers=1)
+    try:
+        def interval(state: str) -> float:
+            job = svc.job(folder, 200, 200, state, None)
+            assert len(job.tileset.root.walk()) == 1
+            renderer.render(Scene(job.tileset, job.view, job.params, 200, 200))
+            return renderer.last.base_interval
+
+        whole = interval("v1")
+        # the terrace: x 0..1000 m of 4000, centred at 500 m; 1/16 of the extent across
+        t = "t:500500,4002000,11;d:{}"
+        d = svc.job(folder, 8, 8, "v1", None).view["distance"] / 16
+        near = interval("v1;" + t.format(d))
+        paper = interval("v1;b:a;" + t.format(d))
+    finally:
+        renderer.close()
+        svc.close()
+    assert whole == 100.0 and paper == 100.0
+    assert near == 1.0

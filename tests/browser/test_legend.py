@@ -195,3 +195,44 @@ def test_legend_data_matches_the_drawn_mapping(viewer, terrain):
     lo, hi = meta["elevation"]["min"], meta["elevation"]["max"]
     for t in s["ticks"]:
         assert lo - 1e-6 <= float(t["text"]) <= hi + 1e-6, t
+
+
+def terrace():
+    """One tile (4 km, 81 x 81 vertices): a flat 2 m terrace (x < 1 km) under a 180 m slope."""
+    import numpy as np
+
+    from isohypse.surface import Surface
+
+    xs = np.linspace(0.0, 4000.0, 81)
+    X, Y = np.meshgrid(xs, xs)
+    Z = np.where(X < 1000.0, 10.0 + 0.002 * X, 12.0 + 0.06 * (X - 1000.0))
+    idx = np.arange(81 * 81).reshape(81, 81)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.r_[np.c_[a, b, c], np.c_[a, c, d]].astype(np.int64)
+    verts = np.c_[X.ravel() + 500000.0, Y.ravel() + 4000000.0, Z.ravel()]
+    return Surface(vertices=verts, faces=faces, name="terrace", crs={"kind": "projected"}).validate()
+
+
+def test_the_heights_in_view_of_one_tile_decide_alike_in_browser_and_server(viewer, tileset, tiles_root):
+    """The tile's box spans the whole range; its height grid inside the view says 2 m: base interval 1 m,
+    in the viewer and in the server renderer's picture of the same view state."""
+    from isohypse.render.renderer import Scene, TerrainRenderer
+    from isohypse.render.service import RenderService
+    from isohypse.render.tileset import TileStore
+
+    tid = tileset("terrace", terrace)
+    viewer.open(f"/view/{tid}")
+    assert legend(viewer)["base"] == "Base interval 100 m (automatic, from the heights in view)"
+    view = viewer.js("() => window.isohypse.getView()")
+    for projection, tilt in (("map", 0), ("3d", 40)):
+        viewer.set_view({"projection": projection, "tilt": tilt, "target": [500500, 4002000, 11], "distance": view["distance"] / 16})
+        assert legend(viewer)["base"] == "Base interval 1 m (automatic, from the heights in view)", projection
+        state = viewer.js("() => window.isohypse.getState()")
+        svc, renderer = RenderService(workers=1), TerrainRenderer(TileStore())
+        try:
+            job = svc.job(tiles_root / tid, 640, 400, state, None)
+            renderer.render(Scene(job.tileset, job.view, job.params, 640, 400))
+            assert renderer.last.base_interval == 1.0, projection
+        finally:
+            renderer.close()
+            svc.close()

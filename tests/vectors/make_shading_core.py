@@ -15,6 +15,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from isohypse.shading import levels, lut, tiers, uniforms
 from isohypse.shading.params import default_mapping_kind, default_params, merge_params
 
@@ -51,6 +53,17 @@ VALUES = [-22.4, -10.0, -1.0, -1e-6, 0.0, 1e-6, 0.7, 4.0, 8.2, 30.0]
 VISIBLE = [(0, 350, None), (0, 350, 100.0), (0, 90, 100.0), (0, 60, 100.0), (0, 1200, 100.0),
            (0, 1600, 100.0), (-3, 4, 1.0), (-3, 4, 10.0), (5, 5, 10.0), (0, 14.9, 1.0), (0, 15, 1.0)]
 
+#: A 5 x 5 vertex grid (stored positions, glTF y up) with a ridge, and orthographic clip matrices
+#: (column-major, stored -> clip) seeing all of it, its x < 0.3 strip, and none of it.
+CELL_POSITIONS = [c for j in range(5) for i in range(5) for c in (i / 4, 0.1 + 0.2 * i + 0.01 * ((i * 7 + j * 3) % 5), j / 4)]
+CELL_INDEX = [v for j in range(4) for i in range(4)
+              for v in (j * 5 + i, j * 5 + i + 1, (j + 1) * 5 + i + 1, j * 5 + i, (j + 1) * 5 + i + 1, (j + 1) * 5 + i)]
+CELL_CLIPS = [
+    [2, 0, 0, 0, 0, 0, -1, 0, 0, 2, 0, 0, -1, -1, 0.5, 1],
+    [10, 0, 0, 0, 0, 0, -1, 0, 0, 2, 0, 0, -2, -1, 0.5, 1],
+    [2, 0, 0, 0, 0, 0, -1, 0, 0, 2, 0, 0, -5, -1, 0.5, 1],
+]
+
 #: 3D Tiles boxes (centre, three half-axes) and sets of them.
 BOXES = [[10, 20, -474.5, 1188, 0, 0, 0, 982, 0, 0, 0, 4560.5], [0, 0, 5, 3, 1, 0, -1, 3, 0.5, 0, -0.5, 2]]
 
@@ -76,6 +89,12 @@ def main() -> None:
     for box in BOXES:
         cases.append({"fn": "boxHeightRange", "args": [box], "result": list(levels.box_height_range(box))})
     cases.append({"fn": "visibleHeightRange", "args": [BOXES], "result": list(levels.visible_height_range(BOXES) or [])})
+    cells = levels.height_cells(CELL_POSITIONS, CELL_INDEX, 4)
+    cases.append({"fn": "heightCells", "args": [CELL_POSITIONS, CELL_INDEX, 4],
+                  "result": [cells.x0, cells.z0, cells.dx, cells.dz, cells.ymin.tolist(), cells.ymax.tolist()]})
+    for clip in CELL_CLIPS:
+        rng = levels.visible_cell_range(cells, np.asarray(clip).reshape(4, 4).T, 30.0, -20.0)
+        cases.append({"fn": "visibleCellRange", "args": [clip], "result": list(rng) if rng else None})
     for name in PATCHES:
         p = params_for(name)
         m = lut.make_mapping(p, META)

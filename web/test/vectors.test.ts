@@ -5,7 +5,7 @@ import vectors from "../../tests/vectors/shading_core.json";
 import { defaultMappingKind, defaultParams, mergeParams, type DatasetMeta, type DeepPartial, type Params } from "../src/core/params";
 import { bandEdges, makeMapping, tickCandidates, tToValue, valueToT } from "../src/core/lut";
 import { autoBaseInterval, baseIntervalSource, drawableTiers, resolveTiers, visibleBaseInterval, visibleTiers } from "../src/core/tiers";
-import { allowedVerticalError, boxHeightRange, needsRefinement, refinementError, visibleHeightRange, type LodCamera, type LodTile } from "../src/core/levels";
+import { allowedVerticalError, boxHeightRange, heightCells, needsRefinement, refinementError, visibleCellRange, visibleHeightRange, type LodCamera, type LodTile } from "../src/core/levels";
 import { frameUniforms, tileUniforms } from "../src/core/uniforms";
 
 const meta = vectors.meta as unknown as DatasetMeta;
@@ -37,7 +37,7 @@ describe("the TypeScript core computes what the Python twin computes", () => {
   const cases = vectors.cases as Case[];
   it("has vectors for every function", () => {
     const fns = new Set(cases.map((c) => c.fn));
-    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms", "visibleBaseInterval", "boxHeightRange", "visibleHeightRange", "resolveTiersVisible"]) {
+    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms", "visibleBaseInterval", "boxHeightRange", "visibleHeightRange", "resolveTiersVisible", "heightCells", "visibleCellRange"]) {
       expect(fns.has(f), f).toBe(true);
     }
   });
@@ -83,6 +83,17 @@ describe("the TypeScript core computes what the Python twin computes", () => {
         case "visibleHeightRange":
           close(visibleHeightRange(args[0] as number[][]), c.result);
           break;
+        case "heightCells": {
+          const h = heightCells(args[0] as number[], args[1] as number[], args[2] as number);
+          close([h.x0, h.z0, h.dx, h.dz, Array.from(h.ymin), Array.from(h.ymax)], c.result);
+          break;
+        }
+        case "visibleCellRange": {
+          const cells = heightCells(vectors.cases.find((x) => x.fn === "heightCells")!.args![0] as number[],
+            vectors.cases.find((x) => x.fn === "heightCells")!.args![1] as number[], 4);
+          close(visibleCellRange(cells, args[0] as number[], 30, -20), c.result);
+          break;
+        }
         case "resolveTiersVisible":
           close([baseIntervalSource(p, args[0] as number), resolveTiers(p, meta, args[0] as number)], c.result);
           break;

@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InvalidParameter
-from ..shading import includes, uniforms
+from ..shading import includes, levels, tiers, uniforms
 from ..shading import params as shading_params
 from .camera import Camera, CameraView, build_camera
 from .context import DESKTOP_VERSION, create_context, supports_es3_shaders
@@ -87,9 +87,12 @@ class _Pass:
 
 @dataclass
 class RenderStats:
+    """What the last picture drew: tiles, triangles, their levels, and the base interval in force."""
+
     tiles: int = 0
     triangles: int = 0
     levels: list[int] = field(default_factory=list)
+    base_interval: float = 0.0
 
 
 def group_matrix(origin: tuple[float, float, float], exaggeration: float) -> npt.NDArray[np.float64]:
@@ -188,6 +191,7 @@ class TerrainRenderer:
         self._gpu_used = 0
         self._fbos: OrderedDict[tuple[int, int], tuple[moderngl.Framebuffer, list[Any]]] = OrderedDict()
         self._painter: MarkPainter | None = None
+        self._cells: OrderedDict[str, levels.HeightCells] = OrderedDict()
         self.last = RenderStats()
 
     def warm_up(self) -> None:
@@ -305,7 +309,9 @@ class TerrainRenderer:
         meta = scene.tileset.meta
         params = scene.params
         cam, group = camera_for(scene)
-        nodes, _, visible_base = select_for_view(scene.tileset.root, cam, group, params, meta)
+        nodes, _, visible_base = select_for_view(
+            scene.tileset.root, cam, group, params, meta, lambda drawn: self._heights_in_view(scene.tileset, drawn, cam, group)
+        )
         meshes = self.store.get_many(scene.tileset, nodes)
 
         fbo = self._fbo(w, h)
@@ -341,7 +347,7 @@ class TerrainRenderer:
             items.append((depth, node, mesh, model_view))
         # three: opaque front to back, transparent back to front (view-space z is negative ahead)
         items.sort(key=lambda t: t[0], reverse=not transparent)
-        stats = RenderStats()
+        stats = RenderStats(base_interval=tiers.resolve_base_interval(params, meta, visible_base))
         for _, node, mesh, model_view in items:
             record = {
                 "hScale": float(mesh.extras.get("hScale", 0.0)),
@@ -367,6 +373,26 @@ class TerrainRenderer:
         # how far below the full-resolution surface the drawn tiles may lie (world metres)
         slack = max((m.geometric_error for m in meshes), default=0.0) * float(params["exaggeration"])
         return _Pass(np.ascontiguousarray(img[::-1]), cam, group, zbuf, slack)
+
+    def _heights_in_view(
+        self, tileset: Tileset, nodes: list[Any], cam: Camera, group: npt.NDArray[np.float64]
+    ) -> tuple[float, float] | None:
+        """Heights in view of the drawn tiles: their height grids' cells inside the frustum (as the viewer)."""
+        lo, hi = math.inf, -math.inf
+        clip = cam.projection @ cam.view @ group
+        for mesh in self.store.get_many(tileset, nodes):
+            cells = self._cells.get(mesh.key)
+            if cells is None:
+                cells = levels.height_cells(mesh.position, mesh.indices)
+                self._cells[mesh.key] = cells
+                while len(self._cells) > 4096:
+                    self._cells.popitem(last=False)
+            rng = levels.visible_cell_range(
+                cells, clip @ mesh.model, float(mesh.extras.get("hScale", 0.0)), float(mesh.extras.get("hOffset", 0.0))
+            )
+            if rng is not None:
+                lo, hi = min(lo, rng[0]), max(hi, rng[1])
+        return (lo, hi) if lo <= hi else None
 
     def render(self, scene: Scene) -> npt.NDArray[np.uint8]:
         """The picture with its marks: (h, w, 3) over ``scene.background``, or (h, w, 4) straight alpha."""

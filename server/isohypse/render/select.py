@@ -13,6 +13,7 @@ feeds it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -128,16 +129,28 @@ def select_tiles(root: TileNode, frame: Frame, max_tiles: int = 20000) -> list[T
     return out
 
 
+def box_heights(nodes: list[TileNode]) -> tuple[float, float] | None:
+    """The height range of the tiles' bounding boxes."""
+    return levels.visible_height_range([float(x) for x in n.box] for n in nodes)
+
+
 def select_for_view(
-    root: TileNode, camera: Camera, group: npt.NDArray[np.float64], params: Params, meta: Meta, rounds: int = 6
+    root: TileNode,
+    camera: Camera,
+    group: npt.NDArray[np.float64],
+    params: Params,
+    meta: Meta,
+    heights: Callable[[list[TileNode]], tuple[float, float] | None] = box_heights,
+    rounds: int = 6,
 ) -> tuple[list[TileNode], list[dict[str, Any]], float | None]:
     """Tiles to draw, the resolved tiers and the ``"visible"`` base interval they settle on.
 
-    The viewer follows the heights of the tiles it draws from frame to frame
+    The viewer follows the heights in view from frame to frame
     (``visibleBaseInterval`` with hysteresis, starting from the first drawn
     tiles); a picture has no previous frame, so the same rule is iterated
-    here: select, take the drawn tiles' height range, derive the interval,
-    select again with it, until it no longer changes.
+    here: select, take the heights in view of the drawn tiles (``heights``:
+    their height grids inside the frustum, or their boxes), derive the
+    interval, select again with it, until it no longer changes.
 
     Returns
     -------
@@ -151,7 +164,7 @@ def select_for_view(
     for _ in range(rounds):
         resolved = tiers.resolve_tiers(params, meta, visible)
         nodes = select_tiles(root, Frame(camera=camera, group=group, params=params, tiers=resolved))
-        rng = levels.visible_height_range([float(x) for x in n.box] for n in nodes)
+        rng = heights(nodes)
         nxt = visible if rng is None else tiers.visible_base_interval(rng[0], rng[1], visible)
         if nxt == visible or params.get("baseInterval") != "visible":
             return nodes, resolved, nxt

@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+import numpy.typing as npt
 
 from .params import FOV_DEG, Params
 from .tiers import LOD_FADE_START, finest_interval_in_view
@@ -88,3 +92,94 @@ def needs_refinement(
 ) -> bool:
     """Whether a tile with children must be replaced by them."""
     return refinement_error(camera, tile, tiers, params, max_screen_error) > max_screen_error
+
+
+#: Cells per side of a tile's height grid (``height_cells``).
+HEIGHT_CELLS = 8
+
+
+@dataclass
+class HeightCells:
+    """Lowest and highest stored height per cell of an n x n grid over a tile (``HeightCells``).
+
+    Attributes
+    ----------
+    n : int
+    x0, z0, dx, dz : float
+        Stored x and z of the grid's corner and the cell sizes (glTF frame, y up).
+    ymin, ymax : (n * n,) float64
+        Per cell, row-major over (z, x); +inf / -inf where no triangle lies.
+    """
+
+    n: int
+    x0: float
+    z0: float
+    dx: float
+    dz: float
+    ymin: npt.NDArray[np.float64]
+    ymax: npt.NDArray[np.float64]
+
+
+def height_cells(pos: npt.ArrayLike, index: npt.ArrayLike | None, n: int = HEIGHT_CELLS) -> HeightCells:
+    """The height grid of a tile (``heightCells``): each triangle in every cell its box touches.
+
+    Parameters
+    ----------
+    pos : (count, 3) float
+        Stored positions as the shader receives them, glTF frame (y up).
+    index : (triangles, 3) int or None
+        Vertex indices; None for a triangle soup.
+    """
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 3)
+    tri = np.arange(len(p) - len(p) % 3).reshape(-1, 3) if index is None else np.asarray(index, np.int64).reshape(-1, 3)
+    x0, x1 = float(p[:, 0].min()), float(p[:, 0].max())
+    z0, z1 = float(p[:, 2].min()), float(p[:, 2].max())
+    dx, dz = max(x1 - x0, 1e-30) / n, max(z1 - z0, 1e-30) / n
+    t = p[tri]  # (m, 3 vertices, 3)
+
+    def cell(v: npt.NDArray[np.float64], v0: float, d: float) -> npt.NDArray[np.int64]:
+        return np.clip(np.floor((v - v0) / d), 0, n - 1).astype(np.int64)
+
+    i0, i1 = cell(t[:, :, 0].min(axis=1), x0, dx), cell(t[:, :, 0].max(axis=1), x0, dx)
+    j0, j1 = cell(t[:, :, 2].min(axis=1), z0, dz), cell(t[:, :, 2].max(axis=1), z0, dz)
+    lo, hi = t[:, :, 1].min(axis=1), t[:, :, 1].max(axis=1)
+    ymin = np.full(n * n, np.inf)
+    ymax = np.full(n * n, -np.inf)
+    for dj in range(int((j1 - j0).max(initial=0)) + 1):
+        for di in range(int((i1 - i0).max(initial=0)) + 1):
+            ok = (j0 + dj <= j1) & (i0 + di <= i1)
+            k = (j0[ok] + dj) * n + (i0[ok] + di)
+            np.minimum.at(ymin, k, lo[ok])
+            np.maximum.at(ymax, k, hi[ok])
+    return HeightCells(n, x0, z0, dx, dz, ymin, ymax)
+
+
+def visible_cell_range(
+    cells: HeightCells, clip: npt.ArrayLike, h_scale: float, h_offset: float
+) -> tuple[float, float] | None:
+    """Elevation range of the cells in view (``visibleCellRange``).
+
+    Parameters
+    ----------
+    clip : (4, 4) float
+        Stored position -> clip space (column vectors), projection, view and model composed.
+    """
+    m = np.asarray(clip, dtype=np.float64)
+    n = cells.n
+    j, i = np.divmod(np.arange(n * n), n)
+    ok = cells.ymin <= cells.ymax
+    j, i, y0, y1 = j[ok], i[ok], cells.ymin[ok], cells.ymax[ok]
+    outside = np.zeros((len(j), 6), np.int64)
+    for c in range(8):
+        x = cells.x0 + (i + (c & 1)) * cells.dx
+        y = np.where(c & 2, y1, y0)
+        z = cells.z0 + (j + (1 if c & 4 else 0)) * cells.dz
+        q = np.stack([x, y, z, np.ones_like(x)]).T @ m.T
+        cx, cy, cz, cw = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        for plane, out in enumerate((cx < -cw, cx > cw, cy < -cw, cy > cw, cz < -cw, cz > cw)):
+            outside[:, plane] += out
+    inside = ~(outside == 8).any(axis=1)
+    if not inside.any():
+        return None
+    a, b = h_scale * y0[inside] + h_offset, h_scale * y1[inside] + h_offset
+    return float(min(a.min(), b.min())), float(max(a.max(), b.max()))

@@ -127,3 +127,98 @@ export function needsRefinement(
 ): boolean {
   return refinementError(camera, tile, tiers, params, maxScreenError) > maxScreenError;
 }
+
+/** Cells per side of a tile's height grid (`heightCells`). */
+export const HEIGHT_CELLS = 8;
+
+/**
+ * Lowest and highest stored height per cell of an n x n grid over a tile's
+ * stored horizontal extent (glTF x and z; y is up), each triangle counted in
+ * every cell its horizontal bounding box touches: a conservative picture of
+ * which heights lie where, so that the visible range of a view that sees part
+ * of a tile is that part's, not the whole tile's. Heights are as stored
+ * (`POSITION.y`); `z = hScale * y + hOffset` makes them elevations.
+ */
+export interface HeightCells {
+  n: number;
+  /** Stored x and z of the grid's corner, and the cell size along each. */
+  x0: number;
+  z0: number;
+  dx: number;
+  dz: number;
+  /** (n * n) per cell, row-major over (z, x); +Infinity / -Infinity where no triangle lies. */
+  ymin: Float64Array;
+  ymax: Float64Array;
+}
+
+/**
+ * The height grid of a tile from its positions as the shader receives them.
+ *
+ * @param pos (count * 3) stored positions, glTF frame (y up)
+ * @param index (3 * triangles) vertex indices, or null for a triangle soup
+ */
+export function heightCells(pos: ArrayLike<number>, index: ArrayLike<number> | null, n = HEIGHT_CELLS): HeightCells {
+  let x0 = Infinity, x1 = -Infinity, z0 = Infinity, z1 = -Infinity;
+  for (let i = 0; i < pos.length; i += 3) {
+    x0 = Math.min(x0, pos[i]); x1 = Math.max(x1, pos[i]);
+    z0 = Math.min(z0, pos[i + 2]); z1 = Math.max(z1, pos[i + 2]);
+  }
+  const dx = Math.max(x1 - x0, 1e-30) / n;
+  const dz = Math.max(z1 - z0, 1e-30) / n;
+  const ymin = new Float64Array(n * n).fill(Infinity);
+  const ymax = new Float64Array(n * n).fill(-Infinity);
+  const cell = (v: number, v0: number, d: number) => Math.min(n - 1, Math.max(0, Math.floor((v - v0) / d)));
+  const m = index ? index.length : pos.length / 3;
+  for (let f = 0; f + 2 < m; f += 3) {
+    const a = 3 * (index ? index[f] : f), b = 3 * (index ? index[f + 1] : f + 1), c = 3 * (index ? index[f + 2] : f + 2);
+    const i0 = cell(Math.min(pos[a], pos[b], pos[c]), x0, dx), i1 = cell(Math.max(pos[a], pos[b], pos[c]), x0, dx);
+    const j0 = cell(Math.min(pos[a + 2], pos[b + 2], pos[c + 2]), z0, dz), j1 = cell(Math.max(pos[a + 2], pos[b + 2], pos[c + 2]), z0, dz);
+    const lo = Math.min(pos[a + 1], pos[b + 1], pos[c + 1]), hi = Math.max(pos[a + 1], pos[b + 1], pos[c + 1]);
+    for (let j = j0; j <= j1; j++) {
+      for (let i = i0; i <= i1; i++) {
+        const k = j * n + i;
+        if (lo < ymin[k]) ymin[k] = lo;
+        if (hi > ymax[k]) ymax[k] = hi;
+      }
+    }
+  }
+  return { n, x0, z0, dx, dz, ymin, ymax };
+}
+
+/**
+ * The elevation range of the cells of a tile inside the view: a cell counts
+ * unless all 8 corners of its box lie outside one clip plane (the test tile
+ * selection uses). `null` when no cell is in view.
+ *
+ * @param clip stored position -> clip space, column-major 4x4 (projection, view and the mesh's world matrix)
+ */
+export function visibleCellRange(cells: HeightCells, clip: ArrayLike<number>, hScale: number, hOffset: number): [number, number] | null {
+  const { n, x0, z0, dx, dz, ymin, ymax } = cells;
+  let lo = Infinity, hi = -Infinity;
+  const out = new Array<number>(6);
+  for (let j = 0; j < n; j++) {
+    for (let i = 0; i < n; i++) {
+      const k = j * n + i;
+      if (!(ymin[k] <= ymax[k])) continue;
+      out.fill(0);
+      for (let c = 0; c < 8; c++) {
+        const x = x0 + (i + (c & 1)) * dx, y = c & 2 ? ymax[k] : ymin[k], z = z0 + (j + (c & 4 ? 1 : 0)) * dz;
+        const cx = clip[0] * x + clip[4] * y + clip[8] * z + clip[12];
+        const cy = clip[1] * x + clip[5] * y + clip[9] * z + clip[13];
+        const cz = clip[2] * x + clip[6] * y + clip[10] * z + clip[14];
+        const cw = clip[3] * x + clip[7] * y + clip[11] * z + clip[15];
+        if (cx < -cw) out[0]++;
+        if (cx > cw) out[1]++;
+        if (cy < -cw) out[2]++;
+        if (cy > cw) out[3]++;
+        if (cz < -cw) out[4]++;
+        if (cz > cw) out[5]++;
+      }
+      if (out.some((o) => o === 8)) continue;
+      const a = hScale * ymin[k] + hOffset, b = hScale * ymax[k] + hOffset;
+      lo = Math.min(lo, a, b);
+      hi = Math.max(hi, a, b);
+    }
+  }
+  return lo <= hi ? [lo, hi] : null;
+}

@@ -1,6 +1,6 @@
 // The viewer: renderer, cameras, tiles, shading, picking, readiness; the
 // object behind window.isohypse (docs/viewer.md).
-import { Color, Mesh, Scene, Vector2, Vector3, WebGLRenderer, BufferAttribute, type Object3D } from "three";
+import { Color, Matrix4, Mesh, Scene, Vector2, Vector3, WebGLRenderer, BufferAttribute, type Object3D } from "three";
 import type { Tile } from "3d-tiles-renderer/core";
 import {
   cloneParams, defaultParams, defaultView, mergeParams,
@@ -9,12 +9,12 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
+import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
 import { LUT_PRESETS } from "../core/lut";
-import { visibleHeightRange } from "../core/levels";
+import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from "../core/levels";
 import { baseIntervalSource, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
@@ -43,6 +43,8 @@ export interface LoadOptions {
 }
 
 const IDLE_FRAMES = 4;
+const viewProjection = new Matrix4();
+const clipMatrix = new Matrix4();
 const LOADING_DRAW_MS = 250;
 
 interface Waiter {
@@ -170,6 +172,8 @@ export class Viewer {
         normals ??= smoothNormals(local, index);
         slopes ??= maxIncidentSlope(local, index);
       }
+      // which heights lie where in the tile, for the "visible" base interval
+      mesh.userData.heightCells = heightCells(attributeValues(pos), geom.index ? geom.index.array : null);
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
       geom.setAttribute("a_slope", new BufferAttribute(slopes, 1));
       // three.js uploads every attribute of a geometry: the encoded ones are spent.
@@ -254,19 +258,38 @@ export class Viewer {
   };
 
   /**
-   * The `"visible"` base interval from the drawn tiles' bounding boxes:
-   * changes only when the set of drawn tiles moves the range out of the
-   * hysteresis band, and then redraws (tiers, refinement and the legend).
+   * The `"visible"` base interval from the heights in view: of each drawn
+   * tile, the cells of its height grid inside the view frustum (its bounding
+   * box while its content is not prepared). Changes only when the range
+   * leaves the hysteresis band, and then redraws (tiers, refinement, legend).
    */
   private followVisibleRange(tiles: TerrainTiles): void {
-    const range = visibleHeightRange(
-      [...tiles.visibleTiles].flatMap((t) => {
-        const box = (t.boundingVolume as { box?: number[] }).box;
-        return box ? [box] : [];
-      }),
-    );
-    if (!range) return;
-    const next = visibleBaseInterval(range[0], range[1], this.visibleBase);
+    const cam = this.rig.camera;
+    cam.updateMatrixWorld();
+    viewProjection.multiplyMatrices(cam.projectionMatrix, cam.matrixWorldInverse);
+    let lo = Infinity;
+    let hi = -Infinity;
+    const add = (r: [number, number] | null) => {
+      if (r) { lo = Math.min(lo, r[0]); hi = Math.max(hi, r[1]); }
+    };
+    for (const t of tiles.visibleTiles) {
+      const scene = (t as Tile & { engineData?: { scene?: Object3D | null } }).engineData?.scene;
+      let cells = 0;
+      scene?.traverse((o) => {
+        const mesh = o as Mesh;
+        const grid = mesh.userData?.heightCells as HeightCells | undefined;
+        const rec = mesh.isMesh ? tileRecord(mesh) : null;
+        if (!grid || !rec) return;
+        cells++;
+        mesh.updateWorldMatrix(true, false);
+        clipMatrix.multiplyMatrices(viewProjection, mesh.matrixWorld);
+        add(visibleCellRange(grid, clipMatrix.elements, rec.hScale, rec.hOffset));
+      });
+      const box = (t.boundingVolume as { box?: number[] }).box;
+      if (!cells && box) add(boxHeightRange(box));
+    }
+    if (!(lo <= hi)) return;
+    const next = visibleBaseInterval(lo, hi, this.visibleBase);
     if (next === this.visibleBase) return;
     this.visibleBase = next;
     this.shading?.setVisibleBase(next);
