@@ -14,9 +14,9 @@ centre, map view and 3D (tilt 55, heading 20), 480x360. Per picture:
   specular, no contours);
 - ``B``: the base interval in force (``"visible"`` from the drawn tiles, or
   the paper's from the dataset's range where the code has no ``"visible"``);
-- ``ms``: median time of 3 renders of the map picture with tiles warm,
-  linear mapping and the default mapping side by side (what the absolute
-  branch costs on this GL).
+- ``ms``: median time of 7 renders of the map picture with tiles warm,
+  linear mapping and the default mapping interleaved (what the absolute
+  branch and the visible interval cost on this GL).
 
     .venv/bin/python bench/bench_tints.py [--only galveston]
 
@@ -96,16 +96,17 @@ def base_interval(service: Any, folder: Path, state: str) -> tuple[float, str]:
     return resolved[0]["interval"], str(job.params.get("baseInterval"))
 
 
-def timed(service: Any, folder: Path, state: str, repeats: int = 3) -> float:
-    job = service.job(folder, W, H, state, (255, 0, 255))
-    service.render(job)
-    times = []
-    for _ in range(repeats):
-        job = service.job(folder, W, H, state + f";o:{0.25 + 1e-6 * (len(times) + 1)}", (255, 0, 255))  # not the PNG cache
-        t0 = time.perf_counter()
-        service.render(job)
-        times.append(time.perf_counter() - t0)
-    return 1000 * statistics.median(times)
+def timed(service: Any, folder: Path, states: list[str], repeats: int = 7) -> list[float]:
+    """Median ms per picture of each state, the states interleaved (tiles warm, never the PNG cache)."""
+    times: list[list[float]] = [[] for _ in states]
+    for r in range(repeats + 1):
+        for k, state in enumerate(states):
+            job = service.job(folder, W, H, state + f";o:{0.25 + 1e-6 * (r + 1)}", (255, 0, 255))
+            t0 = time.perf_counter()
+            service.render(job)
+            if r:  # the first round warms tiles and program
+                times[k].append(time.perf_counter() - t0)
+    return [1000 * statistics.median(t) for t in times]
 
 
 def main() -> None:
@@ -134,7 +135,8 @@ def main() -> None:
                     tints = sum(1 for c in colours if (plain == c).all(axis=1).sum() > 0.002 * len(plain))
                     b, mode = base_interval(service, folder, f"v1;{cam}")
                     print(f"{name:30} {view:7} {zoom:>3}x {white:8.2f} {tints:5d} {b:7g} {mode:>8}", flush=True)
-            timing.append((name, timed(service, folder, "v1;m:l,1,0.25"), timed(service, folder, "v1")))
+            lin, default = timed(service, folder, ["v1;m:l,1,0.25", "v1"])
+            timing.append((name, lin, default))
     finally:
         service.close()
     print()
