@@ -115,7 +115,8 @@ function main(): void {
         uiQueued = false;
         if (!viewer.meta) return;
         panel?.update(viewer.params, viewer.rig.view.projection);
-        legend?.update(viewer.params, viewer.baseInterval());
+        const base = viewer.baseInterval();
+        if (base) legend?.update(viewer.params, base);
       });
     }
     window.clearTimeout(hashTimer);
@@ -257,7 +258,7 @@ function main(): void {
       presets: Object.keys(LUT_PRESETS),
       fields: (meta.fields ?? []).map((f) => f.name),
       derived: () => resolveTiers(viewer.params, meta, viewer.visibleBaseInterval),
-      derivedBase: () => viewer.baseInterval().value,
+      derivedBase: () => viewer.baseInterval()?.value ?? NaN,
       units: meta.units ?? "m",
       onChange: (partial) => viewer.setParams(partial),
       onProjection: (p) => viewer.setView({ projection: p, tilt: p === "3d" && viewer.rig.view.tilt === 0 ? 45 : viewer.rig.view.tilt }),

@@ -34,7 +34,7 @@ from .camera import Camera, CameraView, build_camera
 from .context import DESKTOP_VERSION, create_context, supports_es3_shaders
 from .marks import Heights, Mark, MarkPainter
 from .select import select_for_view
-from .tileset import TileMesh, Tileset, TileStore
+from .tileset import TileMesh, TileNode, Tileset, TileStore
 
 #: Background of the viewer's map (``#view`` in web/src/view.css); the canvas is transparent over it.
 VIEWER_BACKGROUND = (0xF4, 0xF2, 0xEE)
@@ -375,7 +375,7 @@ class TerrainRenderer:
         return _Pass(np.ascontiguousarray(img[::-1]), cam, group, zbuf, slack)
 
     def _heights_in_view(
-        self, tileset: Tileset, nodes: list[Any], cam: Camera, group: npt.NDArray[np.float64]
+        self, tileset: Tileset, nodes: list[TileNode], cam: Camera, group: npt.NDArray[np.float64]
     ) -> tuple[float, float] | None:
         """Heights in view of the drawn tiles: their height grids' cells inside the frustum (as the viewer)."""
         lo, hi = math.inf, -math.inf

@@ -43,9 +43,10 @@ export interface LoadOptions {
 }
 
 const IDLE_FRAMES = 4;
+const LOADING_DRAW_MS = 250;
+// scratch matrices of followVisibleRange
 const viewProjection = new Matrix4();
 const clipMatrix = new Matrix4();
-const LOADING_DRAW_MS = 250;
 
 interface Waiter {
   frames: number;
@@ -296,10 +297,10 @@ export class Viewer {
     if (this.params.baseInterval === "visible") this.changed();
   }
 
-  /** The base interval in force and where it comes from (legend, panel). */
-  baseInterval(): { value: number; source: BaseIntervalSource } {
-    const meta = this.meta ?? { bounds: [[0, 0, 0], [1, 1, 1]] as [[number, number, number], [number, number, number]] };
-    return { value: resolveBaseInterval(this.params, meta, this.visibleBase), source: baseIntervalSource(this.params, this.visibleBase) };
+  /** The base interval in force and where it comes from (legend, panel); null before the tileset is in. */
+  baseInterval(): { value: number; source: BaseIntervalSource } | null {
+    if (!this.meta) return null;
+    return { value: resolveBaseInterval(this.params, this.meta, this.visibleBase), source: baseIntervalSource(this.params, this.visibleBase) };
   }
 
   /** The visible range's base interval, or null before the first tiles are drawn. */
