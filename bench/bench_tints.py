@@ -12,8 +12,9 @@ centre, map view and 3D (tilt 55, heading 20), 480x360. Per picture:
 - ``tints``: distinct stepped-LUT colours among the surface pixels (before
   lighting: the picture is drawn again with ambient light only, no
   specular, no contours);
-- ``B``: the base interval in force (``"visible"`` from the drawn tiles, or
-  the paper's from the dataset's range where the code has no ``"visible"``);
+- ``B``: the base interval the renderer drew with, and the parameter
+  (``visible``: from the heights in view; ``None``: the paper's, from the
+  dataset's range);
 - ``ms``: median time of 7 renders of the map picture with tiles warm,
   linear mapping and the default mapping interleaved (what the absolute
   branch and the visible interval cost on this GL).
@@ -84,16 +85,16 @@ def distance(meta: dict[str, Any]) -> float:
     return 1.1 * max(hi[0] - lo[0], hi[1] - lo[1]) / (2 * math.tan(math.pi / 8))
 
 
-def base_interval(service: Any, folder: Path, state: str) -> tuple[float, str]:
+def base_interval(renderer: Any, service: Any, folder: Path, state: str) -> tuple[float, str]:
+    """The base interval the server renderer drew with, and the parameter's value."""
+    from isohypse.render.renderer import Scene
+
     job = service.job(folder, W, H, state, (255, 0, 255))
-    try:
-        from isohypse.render.renderer import Scene, camera_for
-        from isohypse.render.select import select_for_view
-    except ImportError:  # a checkout without the "visible" interval: the paper's
-        return float(job.tileset.meta.get("baseInterval") or 0), "dataset"
-    cam, group = camera_for(Scene(job.tileset, job.view, job.params, W, H))
-    _, resolved, _ = select_for_view(job.tileset.root, cam, group, job.params, job.tileset.meta)
-    return resolved[0]["interval"], str(job.params.get("baseInterval"))
+    renderer.render(Scene(job.tileset, job.view, job.params, W, H))
+    b = getattr(renderer.last, "base_interval", None)
+    if b is None:  # a checkout without the "visible" interval: the paper's
+        return float(job.tileset.meta.get("baseInterval") or 0), str(job.params.get("baseInterval"))
+    return float(b), str(job.params.get("baseInterval"))
 
 
 def timed(service: Any, folder: Path, states: list[str], repeats: int = 7) -> list[float]:
@@ -114,10 +115,13 @@ def main() -> None:
     ap.add_argument("--only", action="append", default=[], help="sample folder name (part of it); repeatable")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "out" / "tints", help="build cache")
     args = ap.parse_args()
+    from isohypse.render.renderer import TerrainRenderer
     from isohypse.render.service import RenderService
+    from isohypse.render.tileset import TileStore
 
     names = [n for n in SAMPLES if not args.only or any(o in n for o in args.only)]
     service = RenderService(workers=1)
+    renderer = TerrainRenderer(TileStore())
     print(f"{'sample':30} {'view':7} {'zoom':>4} {'white %':>8} {'tints':>5} {'B':>7} {'mode':>8}")
     timing = []
     try:
@@ -133,11 +137,12 @@ def main() -> None:
                     white = 100 * float(np.all(img >= 235, axis=1).mean()) if len(img) else 0.0
                     colours = {tuple(c) for c in plain}
                     tints = sum(1 for c in colours if (plain == c).all(axis=1).sum() > 0.002 * len(plain))
-                    b, mode = base_interval(service, folder, f"v1;{cam}")
+                    b, mode = base_interval(renderer, service, folder, f"v1;{cam}")
                     print(f"{name:30} {view:7} {zoom:>3}x {white:8.2f} {tints:5d} {b:7g} {mode:>8}", flush=True)
             lin, default = timed(service, folder, ["v1;m:l,1,0.25", "v1"])
             timing.append((name, lin, default))
     finally:
+        renderer.close()
         service.close()
     print()
     print(f"{'sample':30} {'linear ms':>10} {'default ms':>10} {'ratio':>6}")
