@@ -13,7 +13,7 @@ import {
   type DatasetMeta,
 } from "../src/core/params";
 import { ABSOLUTE_BREAKS, bandEdges, hexToRgb, LUT_PRESETS, makeMapping, tickCandidates, tToValue, valueToT } from "../src/core/lut";
-import { autoBaseInterval, drawableTiers, finestIntervalInView, lodFade, resolveBaseInterval, resolveTiers } from "../src/core/tiers";
+import { autoBaseInterval, baseIntervalSource, drawableTiers, finestIntervalInView, initialVisibleBase, lodFade, resolveBaseInterval, resolveTiers, visibleBaseInterval } from "../src/core/tiers";
 import { needsRefinement, pixelsPerMetre, refinementError, screenSpaceError, slopeFromBox, type LodCamera } from "../src/core/levels";
 import { frameUniforms, lightVector, tileUniforms } from "../src/core/uniforms";
 
@@ -182,6 +182,19 @@ describe("mapping", () => {
       expect(Math.floor(valueToT(m, z - 1e-6) * 20)).toBe(i);
       expect(Math.floor(valueToT(m, z + 1e-6) * 20)).toBe(i + 1);
     });
+  });
+  it("follows the heights in view with hysteresis, for elevation only", () => {
+    const p = defaultParams(barataria);
+    expect(p.baseInterval).toBe("visible");
+    expect(initialVisibleBase(barataria)).toBe(10); // the paper's, -22.4..8.2
+    // panning across the 10 m decade boundary and back keeps 10 m until the range leaves the band
+    let b = initialVisibleBase(barataria);
+    const seen = [9.5, 10.5, 7, 9.9, 6.5, 7.5, 14.9, 15].map((r) => (b = visibleBaseInterval(0, r, b)));
+    expect(seen).toEqual([10, 10, 10, 10, 1, 1, 1, 10]);
+    expect(resolveBaseInterval(p, barataria, 1)).toBe(1);
+    const field = mergeParams(p, { field: "salinity" });
+    expect(baseIntervalSource(field, 1)).toBe("dataset"); // heights in view say nothing of salinity
+    expect(resolveBaseInterval(field, barataria, 1)).toBe(10);
   });
   it("keeps absolute tints to elevation: a field falls back to linear", () => {
     const p = mergeParams(defaultParams(barataria), { field: "salinity", mapping: { kind: "absolute" } });

@@ -145,12 +145,13 @@ def select_for_view(
 ) -> tuple[list[TileNode], list[dict[str, Any]], float | None]:
     """Tiles to draw, the resolved tiers and the ``"visible"`` base interval they settle on.
 
-    The viewer follows the heights in view from frame to frame
-    (``visibleBaseInterval`` with hysteresis, starting from the first drawn
-    tiles); a picture has no previous frame, so the same rule is iterated
-    here: select, take the heights in view of the drawn tiles (``heights``:
-    their height grids inside the frustum, or their boxes), derive the
-    interval, select again with it, until it no longer changes.
+    The viewer starts from the paper's interval (``initialVisibleBase``) and,
+    each time its tiles have settled, applies ``visibleBaseInterval`` (with
+    hysteresis against the interval in use) to the heights in view of the
+    drawn tiles; the same steps are iterated here: select, take the heights
+    in view (``heights``: the tiles' height grids inside the frustum, or
+    their boxes), derive the interval, select again with it, until it no
+    longer changes.
 
     Returns
     -------
@@ -160,7 +161,7 @@ def select_for_view(
     visible : float or None
         The visible range's base interval (None when nothing is drawn).
     """
-    visible: float | None = None
+    visible: float | None = tiers.initial_visible_base(meta)
     for _ in range(rounds):
         resolved = tiers.resolve_tiers(params, meta, visible)
         nodes = select_tiles(root, Frame(camera=camera, group=group, params=params, tiers=resolved))

@@ -70,13 +70,18 @@ def visible_base_interval(lo: float, hi: float, previous: float | None) -> float
 
 
 def base_interval_source(params: Params, visible_base: float | None = None) -> str:
-    """``"manual"``, ``"visible"`` or ``"dataset"``: which base interval is in force."""
+    """``"manual"``, ``"visible"`` (elevation only) or ``"dataset"``: which base interval is in force."""
     b = params.get("baseInterval")
     if isinstance(b, (int, float)) and not isinstance(b, bool) and b > 0:
         return "manual"
-    if b == "visible" and visible_base is not None and visible_base > 0:
+    if b == "visible" and params.get("field") is None and visible_base is not None and visible_base > 0:
         return "visible"
     return "dataset"
+
+
+def initial_visible_base(meta: Meta) -> float:
+    """Where ``"visible"`` starts and its hysteresis is first measured from (``initialVisibleBase``)."""
+    return auto_base_interval(*elevation_range(meta))
 
 
 def dataset_base_interval(params: Params, meta: Meta) -> float:

@@ -80,15 +80,28 @@ export type BaseIntervalSource = "manual" | "dataset" | "visible";
 
 /**
  * Which base interval is in force: the manual number; `"visible"` with the
- * visible range's interval (`visibleBase`, from the renderer); else the
- * paper's, from the selected field's (or elevation's) whole range. A
- * `"visible"` without a visible interval yet (the first frame) is the paper's.
+ * interval of the heights in view (`visibleBase`, from the renderer); else
+ * the paper's, from the selected field's (or elevation's) whole range. A
+ * `"visible"` without a visible interval, or on a field (the renderers
+ * follow heights, not field values), is the paper's.
  */
 export function baseIntervalSource(params: Params, visibleBase?: number | null): BaseIntervalSource {
   const b = params.baseInterval;
   if (typeof b === "number" && b > 0) return "manual";
-  if (b === "visible" && typeof visibleBase === "number" && visibleBase > 0) return "visible";
+  if (b === "visible" && params.field === null && typeof visibleBase === "number" && visibleBase > 0) return "visible";
   return "dataset";
+}
+
+/**
+ * Where the `"visible"` interval starts, before any tile is drawn, and what
+ * its hysteresis is first measured against: the paper's interval of the
+ * elevation range. The viewer and the server renderer both start here and
+ * update it only from settled tiles (`visibleBaseInterval`), so a page
+ * opened on a link and its thumbnail settle on the same interval.
+ */
+export function initialVisibleBase(meta: DatasetMeta): number {
+  const [lo, hi] = elevationRange(meta);
+  return autoBaseInterval(lo, hi);
 }
 
 /** The base interval in use (see `baseIntervalSource`). */

@@ -15,7 +15,7 @@ import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
 import { LUT_PRESETS } from "../core/lut";
 import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from "../core/levels";
-import { baseIntervalSource, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
+import { baseIntervalSource, initialVisibleBase, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
 export interface TilesetMeta extends DatasetMeta {
@@ -114,6 +114,7 @@ export class Viewer {
     }
     this.meta = meta;
     this.params = defaultParams(meta);
+    this.visibleBase = initialVisibleBase(meta);
     const origin = meta.origin ?? [0, 0, 0];
     this.rig.origin = [origin[0], origin[1], origin[2] ?? 0];
     const [lo, hi] = meta.bounds;
@@ -122,6 +123,7 @@ export class Viewer {
     this.rig.view = defaultView(meta);
 
     this.shading = new TerrainShading(meta, this.params);
+    this.shading.setVisibleBase(this.visibleBase);
     const tiles = new TerrainTiles(url, headers);
     tiles.group.position.set(-this.rig.origin[0], -this.rig.origin[1], -this.rig.origin[2]);
     tiles.refinementError = (tile, distance) => this.shading?.refinementError(tile, distance, this.rig, this.renderer) ?? 0;
@@ -236,8 +238,9 @@ export class Viewer {
     this.rig.apply();
     this.syncCamera();
     tiles.update();
-    this.followVisibleRange(tiles);
     const idle = tiles.idle;
+    // from settled tiles only: the interval moves in the same steps as the server renderer's
+    if (idle) this.followVisibleRange(tiles);
     // Draw when something changed; while tiles stream, at most every
     // LOADING_DRAW_MS, so that a slow frame (software GL) does not starve parsing.
     const now = performance.now();
@@ -261,8 +264,9 @@ export class Viewer {
   /**
    * The `"visible"` base interval from the heights in view: of each drawn
    * tile, the cells of its height grid inside the view frustum (its bounding
-   * box while its content is not prepared). Changes only when the range
-   * leaves the hysteresis band, and then redraws (tiers, refinement, legend).
+   * box while its content is not prepared). Called once the tiles have
+   * settled; changes only when the range leaves the hysteresis band, and
+   * then redraws (tiers, refinement, legend).
    */
   private followVisibleRange(tiles: TerrainTiles): void {
     const cam = this.rig.camera;
