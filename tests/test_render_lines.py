@@ -69,10 +69,14 @@ def renderer() -> Iterator[TerrainRenderer]:
 
 def scene_for(ts: Tileset, patch: dict[str, Any], view: dict[str, Any] | None = None, zoom: float = 1.0,
               size: int = 400) -> Scene:
-    """Contours only over white, each tier in its own colour, ``patch`` merged over that."""
+    """Contours only over white, each tier in its own colour, ``patch`` merged over that.
+
+    The base interval is the paper's (the dataset's range): these tests
+    measure each tier's weight, so the tiers must not change with the view.
+    """
     v, p = scene_defaults(ts)
     v = {**v, "distance": v["distance"] / zoom, **(view or {})}
-    p = merge_params(p, {"opacity": 0.0, "tiers": [{"color": c} for c in COLOURS]})
+    p = merge_params(p, {"opacity": 0.0, "baseInterval": None, "tiers": [{"color": c} for c in COLOURS]})
     p = merge_params(p, patch)
     return Scene(ts, v, p, size, size, WHITE)
 

@@ -1,6 +1,6 @@
 // The viewer: renderer, cameras, tiles, shading, picking, readiness; the
 // object behind window.isohypse (docs/viewer.md).
-import { Color, Mesh, Scene, Vector2, Vector3, WebGLRenderer, BufferAttribute, type Object3D } from "three";
+import { Color, Matrix4, Mesh, Scene, Vector2, Vector3, WebGLRenderer, BufferAttribute, type Object3D } from "three";
 import type { Tile } from "3d-tiles-renderer/core";
 import {
   cloneParams, defaultParams, defaultView, mergeParams,
@@ -9,11 +9,13 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
-import { localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
+import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
 import { LUT_PRESETS } from "../core/lut";
+import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from "../core/levels";
+import { baseIntervalSource, initialVisibleBase, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
 export interface TilesetMeta extends DatasetMeta {
@@ -42,6 +44,9 @@ export interface LoadOptions {
 
 const IDLE_FRAMES = 4;
 const LOADING_DRAW_MS = 250;
+// scratch matrices of followVisibleRange
+const viewProjection = new Matrix4();
+const clipMatrix = new Matrix4();
 
 interface Waiter {
   frames: number;
@@ -65,6 +70,8 @@ export class Viewer {
   private lastProgress = -1;
   private running = true;
   private lastDraw = 0;
+  /** The base interval of the heights in view, with hysteresis (`visibleBaseInterval`). */
+  private visibleBase: number | null = null;
 
   constructor(readonly canvas: HTMLCanvasElement, private readonly events: Partial<ViewerEvents> = {}) {
     this.renderer = new WebGLRenderer({ canvas, antialias: false, alpha: true, powerPreference: "high-performance" });
@@ -107,6 +114,7 @@ export class Viewer {
     }
     this.meta = meta;
     this.params = defaultParams(meta);
+    this.visibleBase = initialVisibleBase(meta);
     const origin = meta.origin ?? [0, 0, 0];
     this.rig.origin = [origin[0], origin[1], origin[2] ?? 0];
     const [lo, hi] = meta.bounds;
@@ -115,6 +123,7 @@ export class Viewer {
     this.rig.view = defaultView(meta);
 
     this.shading = new TerrainShading(meta, this.params);
+    this.shading.setVisibleBase(this.visibleBase);
     const tiles = new TerrainTiles(url, headers);
     tiles.group.position.set(-this.rig.origin[0], -this.rig.origin[1], -this.rig.origin[2]);
     tiles.refinementError = (tile, distance) => this.shading?.refinementError(tile, distance, this.rig, this.renderer) ?? 0;
@@ -166,6 +175,8 @@ export class Viewer {
         normals ??= smoothNormals(local, index);
         slopes ??= maxIncidentSlope(local, index);
       }
+      // which heights lie where in the tile, for the "visible" base interval
+      mesh.userData.heightCells = heightCells(attributeValues(pos), geom.index ? geom.index.array : null);
       geom.setAttribute("a_normal", new BufferAttribute(normals, 3));
       geom.setAttribute("a_slope", new BufferAttribute(slopes, 1));
       // three.js uploads every attribute of a geometry: the encoded ones are spent.
@@ -228,6 +239,8 @@ export class Viewer {
     this.syncCamera();
     tiles.update();
     const idle = tiles.idle;
+    // from settled tiles only: the interval moves in the same steps as the server renderer's
+    if (idle) this.followVisibleRange(tiles);
     // Draw when something changed; while tiles stream, at most every
     // LOADING_DRAW_MS, so that a slow frame (software GL) does not starve parsing.
     const now = performance.now();
@@ -247,6 +260,57 @@ export class Viewer {
     this.waiters = this.waiters.filter((w) => w.frames < IDLE_FRAMES);
     done.forEach((w) => w.resolve());
   };
+
+  /**
+   * The `"visible"` base interval from the heights in view: of each drawn
+   * tile, the cells of its height grid inside the view frustum (its bounding
+   * box while its content is not prepared). Called once the tiles have
+   * settled; changes only when the range leaves the hysteresis band, and
+   * then redraws (tiers, refinement, legend).
+   */
+  private followVisibleRange(tiles: TerrainTiles): void {
+    const cam = this.rig.camera;
+    cam.updateMatrixWorld();
+    viewProjection.multiplyMatrices(cam.projectionMatrix, cam.matrixWorldInverse);
+    let lo = Infinity;
+    let hi = -Infinity;
+    const add = (r: [number, number] | null) => {
+      if (r) { lo = Math.min(lo, r[0]); hi = Math.max(hi, r[1]); }
+    };
+    for (const t of tiles.visibleTiles) {
+      const scene = (t as Tile & { engineData?: { scene?: Object3D | null } }).engineData?.scene;
+      let cells = 0;
+      scene?.traverse((o) => {
+        const mesh = o as Mesh;
+        const grid = mesh.userData?.heightCells as HeightCells | undefined;
+        const rec = mesh.isMesh ? tileRecord(mesh) : null;
+        if (!grid || !rec) return;
+        cells++;
+        mesh.updateWorldMatrix(true, false);
+        clipMatrix.multiplyMatrices(viewProjection, mesh.matrixWorld);
+        add(visibleCellRange(grid, clipMatrix.elements, rec.hScale, rec.hOffset));
+      });
+      const box = (t.boundingVolume as { box?: number[] }).box;
+      if (!cells && box) add(boxHeightRange(box));
+    }
+    if (!(lo <= hi)) return;
+    const next = visibleBaseInterval(lo, hi, this.visibleBase);
+    if (next === this.visibleBase) return;
+    this.visibleBase = next;
+    this.shading?.setVisibleBase(next);
+    if (this.params.baseInterval === "visible") this.changed();
+  }
+
+  /** The base interval in force and where it comes from (legend, panel); null before the tileset is in. */
+  baseInterval(): { value: number; source: BaseIntervalSource } | null {
+    if (!this.meta) return null;
+    return { value: resolveBaseInterval(this.params, this.meta, this.visibleBase), source: baseIntervalSource(this.params, this.visibleBase) };
+  }
+
+  /** The visible range's base interval, or null before the first tiles are drawn. */
+  get visibleBaseInterval(): number | null {
+    return this.visibleBase;
+  }
 
   private draw(): void {
     if (!this.shading) return;
