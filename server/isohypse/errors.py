@@ -27,6 +27,18 @@ class LimitExceeded(IsohypseError):
     """A request or file goes past a configured limit (size, count, memory)."""
 
 
+class HeadersTooLarge(LimitExceeded):
+    """A request's header block goes past the size or count limit."""
+
+
+class RequestTimeout(IsohypseError):
+    """A request's headers or body stopped arriving before it was complete."""
+
+
+class InsufficientStorage(IsohypseError):
+    """The data directory's disk has less free space than the configured margin."""
+
+
 class NotFound(IsohypseError):
     """A dataset, tile or other named thing does not exist."""
 

@@ -51,6 +51,15 @@ class Settings(BaseSettings):
     trusted_user_header : str or None
         Name of a header set by a single sign-on proxy in front of the
         service; when set, authors' names are taken from it (and only from it).
+    request_timeout_s : float
+        A request's headers must arrive within this many seconds, and its
+        body may pause no longer (408, connection closed).
+    max_header_kb, max_headers : int
+        Largest request header block (KiB: target, names and values) and
+        most header lines; more is 431.
+    min_free_disk_mb : int
+        Uploads are refused (507) while the data directory's disk would keep
+        less than this many MiB free.
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -66,6 +75,10 @@ class Settings(BaseSettings):
     admin_token: str | None = Field(default=None, repr=False)
     public: bool = False
     trusted_user_header: str | None = None
+    request_timeout_s: float = Field(default=30.0, gt=0, le=3600)
+    max_header_kb: int = Field(default=64, ge=1, le=1024)
+    max_headers: int = Field(default=100, ge=8, le=10_000)
+    min_free_disk_mb: int = Field(default=1024, ge=0)
 
     @field_validator("data_dir", "web_dir")
     @classmethod
@@ -89,6 +102,10 @@ class Settings(BaseSettings):
     @property
     def max_upload_bytes(self) -> int:
         return self.max_upload_mb * 1024 * 1024
+
+    @property
+    def min_free_disk_bytes(self) -> int:
+        return self.min_free_disk_mb * 1024 * 1024
 
     @property
     def resolved_database_url(self) -> str:

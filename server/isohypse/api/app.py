@@ -25,6 +25,7 @@ from . import errors
 from .access import authorize
 from .content import ContentCache
 from .deps import Services
+from .limits import BodyTimeout
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
 from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
 
@@ -82,6 +83,8 @@ def create_app(settings: Settings) -> FastAPI:
         lifespan=lifespan,
     )
     errors.install(app)
+    # a body that stops arriving ends its request (408) instead of holding it forever
+    app.add_middleware(BodyTimeout, seconds=settings.request_timeout_s)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(authorize)])
     return app

@@ -6,6 +6,16 @@ stream is fed to python-multipart's push parser; the ``file`` part is written
 through a :class:`~isohypse.store.files.UploadWriter` in blocks of about
 1 MiB (off the event loop), so memory stays bounded whatever the file size,
 and the upload stops with 413 as soon as it passes the limit.
+
+What a hostile body can make the server hold is bounded here too: at most
+:data:`MAX_PARTS` parts, :data:`FIELD_LIMIT` bytes per text field and
+:data:`PART_HEADER_LIMIT` bytes of part headers (python-multipart itself
+bounds none of them: two million tiny fields grew the server by 475 MB and
+kept the event loop busy for tens of seconds). Past a limit nothing more is
+parsed; the rest of the body is read and dropped (up to :data:`DRAIN_BYTES`)
+so the client sees the answer. An upload is refused with 507 when the data
+directory's disk would keep less than the configured margin free, also when
+the disk fills while it streams.
 """
 
 from __future__ import annotations
@@ -14,17 +24,25 @@ import asyncio
 import math
 import uuid
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, cast
 
 from fastapi import Request
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from ..errors import InputError, InvalidParameter, IsohypseError, LimitExceeded
+from ..errors import InputError, InsufficientStorage, InvalidParameter, IsohypseError, LimitExceeded
 from ..store import Dataset, Stores
 from ..store.files import UploadWriter, safe_filename
+from .limits import check_free_space, is_disk_full
 
 FIELD_LIMIT = 4096  # bytes of a text field (name, sea_level)
+#: Parts of one upload: file, name, sea_level, elevation_up, with room to spare.
+MAX_PARTS = 16
+#: Bytes of one part's header lines (Content-Disposition, Content-Type, ...).
+PART_HEADER_LIMIT = 8192
 FLUSH_BYTES = 1 << 20
+#: How often (bytes written) free space is looked at again while a file streams.
+SPACE_CHECK_BYTES = 64 << 20
 #: Bytes still read (and dropped) after the limit so the client sees the 413
 #: instead of a reset connection; beyond that the connection is dropped.
 DRAIN_BYTES = 16 << 20
@@ -62,6 +80,10 @@ UPLOAD_OPENAPI: dict[str, Any] = {
 }
 
 
+class _Stop(Exception):
+    """Raised from a parser callback to stop parsing once a limit is passed."""
+
+
 @dataclass
 class _Part:
     headers: dict[str, str] = field(default_factory=dict)
@@ -86,21 +108,40 @@ class _Receiver:
         self.file_done = False
         self.pending = bytearray()
         self.received = 0
+        self.parts = 0
+        self.header_bytes = 0
         self.error: Exception | None = None
 
     def callbacks(self) -> dict[str, Any]:
         return {
             "on_part_begin": self.on_part_begin,
-            "on_header_field": lambda d, s, e: self.header_field.extend(d[s:e]),
-            "on_header_value": lambda d, s, e: self.header_value.extend(d[s:e]),
+            "on_header_field": self.on_header_bytes(self.header_field),
+            "on_header_value": self.on_header_bytes(self.header_value),
             "on_header_end": self.on_header_end,
             "on_headers_finished": self.on_headers_finished,
             "on_part_data": self.on_part_data,
             "on_part_end": self.on_part_end,
         }
 
+    def stop(self, error: Exception) -> None:
+        self.error = error
+        raise _Stop
+
     def on_part_begin(self) -> None:
+        self.parts += 1
+        if self.parts > MAX_PARTS:
+            self.stop(LimitExceeded(f"more than {MAX_PARTS} parts in the form"))
         self.part = _Part()
+        self.header_bytes = 0
+
+    def on_header_bytes(self, into: bytearray) -> Any:
+        def collect(data: bytes, start: int, end: int) -> None:
+            self.header_bytes += end - start
+            if self.header_bytes > PART_HEADER_LIMIT:
+                self.stop(LimitExceeded(
+                    f"form part headers larger than {PART_HEADER_LIMIT // 1024} KiB"))
+            into.extend(data[start:end])
+        return collect
 
     def on_header_end(self) -> None:
         key = self.header_field.decode("latin-1").strip().lower()
@@ -134,7 +175,8 @@ class _Receiver:
         else:
             self.part.text.extend(data[start:end])
             if len(self.part.text) > FIELD_LIMIT:
-                self.error = InvalidParameter(f"form field {self.part.name!r} is too long")
+                self.stop(InvalidParameter(
+                    f"form field {self.part.name[:40]!r} is longer than {FIELD_LIMIT} bytes"))
 
     def on_part_end(self) -> None:
         if self._is_file_part():
@@ -176,57 +218,99 @@ def _recognise(stores: Stores, dataset_id: str, filename: str) -> None:
         raise type(exc)(f"{filename}: {exc}") from None
 
 
-async def receive_upload(request: Request, stores: Stores, limit: int) -> Dataset:
+async def _stream_body(request: Request, parser: MultipartParser, rx: _Receiver,
+                       disk: Path | None, min_free: int, declared: int) -> None:
+    """Feed the body to ``parser``; past a limit, read and drop the rest (up to DRAIN_BYTES)."""
+    drained = 0
+    checked = 0
+    async for chunk in request.stream():
+        if rx.error is not None:
+            drained += len(chunk)
+            if drained > DRAIN_BYTES:
+                break
+            continue
+        try:
+            parser.write(chunk)
+        except _Stop:
+            continue
+        except OSError:
+            raise  # opening the upload file failed: the disk, not the body
+        except Exception as exc:  # python-multipart's FormParserError and friends
+            raise InvalidParameter(f"malformed multipart body: {exc}") from None
+        if rx.writer is not None and len(rx.pending) >= FLUSH_BYTES:
+            block = bytes(rx.pending)
+            rx.pending.clear()
+            await asyncio.to_thread(rx.writer.write, block)
+            if disk is not None and rx.writer.size - checked >= SPACE_CHECK_BYTES:
+                # others write too (builds, thumbnails): look again as the file grows
+                checked = rx.writer.size
+                check_free_space(disk, min_free, max(0, declared - rx.received))
+
+
+async def receive_upload(request: Request, stores: Stores, limit: int, *,
+                         disk: Path | None = None, min_free: int = 0) -> Dataset:
     """Stream a ``multipart/form-data`` upload into a new queued dataset.
+
+    Parameters
+    ----------
+    request : Request
+    stores : Stores
+    limit : int
+        Largest file in bytes.
+    disk : Path, optional
+        A folder on the disk uploads are written to (the data directory);
+        with ``min_free``, the upload is refused while less is free.
+    min_free : int
+        Bytes that must stay free on ``disk`` after the upload.
 
     Raises
     ------
     LimitExceeded
-        The body is larger than ``limit`` bytes (answered 413).
+        The body is larger than ``limit`` bytes, or has too many parts or
+        too large part headers (answered 413).
+    InsufficientStorage
+        The disk keeps less than ``min_free`` free, or fills up (answered 507).
     InvalidParameter, InputError
         Not multipart, no ``file`` field, empty file, malformed fields.
     UnsupportedFormat
         No reader recognises the file by its name or content (answered 415).
+    RequestTimeout
+        The body stopped arriving (raised by :class:`~.limits.BodyTimeout`).
     """
     ctype, params = parse_options_header(request.headers.get("content-type", ""))
     boundary = params.get(b"boundary")
     if ctype != b"multipart/form-data" or not boundary:
         raise InvalidParameter("expected a multipart/form-data body with the file in field 'file'")
-    declared = request.headers.get("content-length")
-    if declared and declared.isdigit() and int(declared) > limit + 64 * 1024:
+    raw = request.headers.get("content-length", "")
+    declared = int(raw) if raw.isdigit() else 0
+    if declared > limit + 64 * 1024:
         raise LimitExceeded(f"upload larger than the limit of {limit // (1024 * 1024)} MiB")
+    if disk is not None:
+        check_free_space(disk, min_free, declared)
 
     dataset_id = uuid.uuid4().hex
     rx = _Receiver(stores, dataset_id, limit)
     parser = MultipartParser(boundary, cast(Any, rx.callbacks()))
-    drained = 0
     try:
-        async for chunk in request.stream():
+        try:
+            await _stream_body(request, parser, rx, disk, min_free, declared)
             if rx.error is not None:
-                drained += len(chunk)
-                if drained > DRAIN_BYTES:
-                    break
-                continue
-            try:
-                parser.write(chunk)
-            except Exception as exc:  # python-multipart's FormParserError and friends
-                raise InvalidParameter(f"malformed multipart body: {exc}") from None
-            if rx.writer is not None and len(rx.pending) >= FLUSH_BYTES:
-                block = bytes(rx.pending)
+                raise rx.error
+            parser.finalize()
+            if rx.writer is None or not rx.file_done:
+                raise InvalidParameter("no file in form field 'file'")
+            if rx.pending:
+                await asyncio.to_thread(rx.writer.write, bytes(rx.pending))
                 rx.pending.clear()
-                await asyncio.to_thread(rx.writer.write, block)
-        if rx.error is not None:
-            raise rx.error
-        parser.finalize()
-        if rx.writer is None or not rx.file_done:
-            raise InvalidParameter("no file in form field 'file'")
-        if rx.pending:
-            await asyncio.to_thread(rx.writer.write, bytes(rx.pending))
-            rx.pending.clear()
-        if rx.writer.size == 0:
-            raise InputError("the uploaded file is empty")
-        options = _options(rx.fields)
-        size = await asyncio.to_thread(rx.writer.commit)
+            if rx.writer.size == 0:
+                raise InputError("the uploaded file is empty")
+            options = _options(rx.fields)
+            size = await asyncio.to_thread(rx.writer.commit)
+        except OSError as exc:
+            if is_disk_full(exc):
+                raise InsufficientStorage(
+                    "the server's disk is full; delete datasets or try later") from None
+            raise
     except BaseException:
         if rx.writer is not None:
             await asyncio.to_thread(rx.writer.abort)

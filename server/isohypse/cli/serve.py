@@ -31,6 +31,16 @@ import click
 @click.option("--trusted-user-header", default=None,
               help="Header a single sign-on proxy sets to the user's name; authors are taken "
                    "from it [ISOHYPSE_TRUSTED_USER_HEADER, off].")
+@click.option("--request-timeout-s", type=float, default=None,
+              help="Headers must arrive within, and a body may pause at most, this many "
+                   "seconds (408) [ISOHYPSE_REQUEST_TIMEOUT_S, 30].")
+@click.option("--max-header-kb", type=int, default=None,
+              help="Largest request header block in KiB (431) [ISOHYPSE_MAX_HEADER_KB, 64].")
+@click.option("--max-headers", type=int, default=None,
+              help="Most request header lines (431) [ISOHYPSE_MAX_HEADERS, 100].")
+@click.option("--min-free-disk-mb", type=int, default=None,
+              help="Refuse uploads (507) while the data directory's disk would keep less "
+                   "free [ISOHYPSE_MIN_FREE_DISK_MB, 1024].")
 def serve(
     host: str | None,
     port: int | None,
@@ -42,6 +52,10 @@ def serve(
     admin_token: str | None,
     public: bool,
     trusted_user_header: str | None,
+    request_timeout_s: float | None,
+    max_header_kb: int | None,
+    max_headers: int | None,
+    min_free_disk_mb: int | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -60,6 +74,10 @@ def serve(
         admin_token=admin_token,
         public=True if public else None,
         trusted_user_header=trusted_user_header,
+        request_timeout_s=request_timeout_s,
+        max_header_kb=max_header_kb,
+        max_headers=max_headers,
+        min_free_disk_mb=min_free_disk_mb,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):
@@ -68,6 +86,7 @@ def serve(
     import uvicorn
 
     from ..api import create_app
+    from ..api.limits import bounded_http_protocol
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     mode = "public: everything open" if settings.public else "private: datasets need a key"
@@ -77,6 +96,9 @@ def serve(
         create_app(settings),
         host=settings.host,
         port=settings.port,
+        # uvicorn bounds neither the header block nor the time it takes to arrive
+        http=bounded_http_protocol(settings.max_header_kb * 1024, settings.max_headers,
+                                   settings.request_timeout_s),
         log_level="info",
         access_log=False,
         timeout_graceful_shutdown=3,

@@ -129,7 +129,9 @@ class _LocalUpload:
         return self.size
 
     def abort(self) -> None:
-        self._fh.close()
+        # closing flushes; on a full disk that fails, and the partial file must still go
+        with contextlib.suppress(OSError):
+            self._fh.close()
         self.partial.unlink(missing_ok=True)
         # The upload folder holds only this file: remove it when now empty.
         with contextlib.suppress(OSError):

@@ -20,15 +20,19 @@ router = APIRouter(tags=["datasets"])
     status_code=202,
     response_model=UploadOut,
     openapi_extra={**UPLOAD_OPENAPI, **requires("create")},
-    responses={413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB"},
-               422: {"description": "No file, empty file or malformed fields"}},
+    responses={408: {"description": "The body stopped arriving (ISOHYPSE_REQUEST_TIMEOUT_S)"},
+               413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB, or too many parts"},
+               422: {"description": "No file, empty file or malformed fields"},
+               507: {"description": "Less free disk space than ISOHYPSE_MIN_FREE_DISK_MB"}},
 )
 async def upload_dataset(request: Request, services: ServicesDep) -> JSONResponse:
     """Upload one surface (form field ``file``); it is queued for conversion.
 
     The answer carries the owner key, this once.
     """
-    ds = await receive_upload(request, services.stores, services.settings.max_upload_bytes)
+    settings = services.settings
+    ds = await receive_upload(request, services.stores, settings.max_upload_bytes,
+                              disk=settings.data_dir, min_free=settings.min_free_disk_bytes)
     _share, key = await asyncio.to_thread(
         services.stores.shares.create, ds.id, role="owner", label="owner")
     services.jobs.wake()
