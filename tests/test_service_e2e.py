@@ -56,7 +56,7 @@ def test_upload_events_tiles_and_viewer(tmp_path: Path, real_data: Path, chromiu
     port = free_port()
     with server(tmp_path / "data", port, extra=["--no-demo"]) as srv:
         base = srv.base
-        assert httpx.get(f"{base}/api/datasets").json() == {"datasets": []}
+        assert httpx.get(f"{base}/api/datasets").json()["datasets"] == []
         mesh = real_data / MESH
         with open(mesh, "rb") as fh:
             r = httpx.post(f"{base}/api/datasets", files={"file": (mesh.name, fh)},

@@ -58,7 +58,7 @@ def test_uploads_are_listed_only_where_the_key_is(browser, private_server, tmp_p
         b.page.goto(base + "/")
         b.page.locator("#empty").wait_for(state="visible", timeout=20_000)
         assert b.page.locator("li.dataset").count() == 0
-        assert httpx.get(f"{base}/api/datasets").json() == {"datasets": []}
+        assert httpx.get(f"{base}/api/datasets").json()["datasets"] == []
         assert httpx.get(f"{base}/api/datasets/{dataset_id}").status_code == 404
         assert httpx.get(f"{base}/api/datasets/{dataset_id}",
                          headers={"Authorization": f"Bearer {key}"}).json()["role"] == "owner"

@@ -14,7 +14,7 @@ Levels:
 ``create``
     anyone may upload; the upload answer carries the owner key.
 ``list``
-    anyone; the route lists only what :func:`visible_datasets` allows.
+    anyone; the route lists only what :func:`visible_page` allows.
 ``view`` / ``edit`` / ``owner``
     a route of one dataset (path parameter ``dataset_id``): the caller's best
     role on that dataset must be at least this. No role at all is 404, the
@@ -37,6 +37,7 @@ import re
 import time
 import unicodedata
 from dataclasses import dataclass, field
+from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
@@ -261,22 +262,21 @@ async def get_principal(request: Request) -> Principal:
 PrincipalDep = Annotated[Principal, Depends(get_principal)]
 
 
-def visible_datasets(services: Services, principal: Principal) -> list[tuple[Dataset, str]]:
-    """The datasets a caller may list, each with the caller's role on it.
+def visible_page(services: Services, principal: Principal, limit: int,
+                 after: tuple[datetime, str] | None) -> tuple[list[tuple[Dataset, str]], bool]:
+    """One page of the datasets a caller may list, each with the caller's role on it.
 
     The operator (and everyone with ``--public``) sees all; others see the
-    datasets their keys open and the public ones.
+    datasets their keys open and the public ones. Newest first; the bool says
+    whether more follow. The filter runs in the database, so a page costs its
+    own rows only, however many datasets the server holds.
     """
-    rows = services.stores.datasets.list_all()
     if principal.admin:
-        return [(d, "admin") for d in rows]
+        rows, more = services.stores.datasets.list_page(limit, after=after)
+        return [(d, "admin") for d in rows], more
     roles: dict[str, str] = {}
     for share in services.stores.shares.active_by_hash(list(principal.key_hashes)):
         if RANK[share.role] > RANK.get(roles.get(share.dataset_id, ""), 0):
             roles[share.dataset_id] = share.role
-    out = []
-    for d in rows:
-        role = roles.get(d.id) or ("public" if d.visibility == "public" else None)
-        if role is not None:
-            out.append((d, role))
-    return out
+    rows, more = services.stores.datasets.list_page(limit, after=after, ids=roles)
+    return [(d, roles.get(d.id) or "public") for d in rows], more

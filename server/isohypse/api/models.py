@@ -78,6 +78,8 @@ class UploadOut(DatasetOut):
 
 class DatasetList(BaseModel):
     datasets: list[DatasetOut]
+    next_cursor: str | None = Field(default=None, description=(
+        "Pass as `cursor` for the next page; null on the last page."))
 
 
 class Health(BaseModel):

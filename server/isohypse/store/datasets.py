@@ -8,10 +8,12 @@ lost its job (dataset deleted, job re-run after a restart) cannot write.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import asdict, dataclass
+from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Engine, delete, select, update
+from sqlalchemy import Engine, and_, delete, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from ..errors import NotFound
@@ -98,6 +100,31 @@ class DatasetRepository:
         with self._session() as s:
             rows = s.scalars(select(DatasetRow).order_by(DatasetRow.created_at.desc()))
             return [Dataset.from_row(r) for r in rows]
+
+    def list_page(self, limit: int, *, after: tuple[datetime, str] | None = None,
+                  ids: Collection[str] | None = None) -> tuple[list[Dataset], bool]:
+        """One page of datasets, newest first (ties by id), and whether more follow.
+
+        Parameters
+        ----------
+        limit : int
+            Most datasets on the page.
+        after : (created_at, id), optional
+            The last dataset of the previous page: this page starts after it
+            (keyset pagination: stable while datasets are added or deleted).
+        ids : collection of str, optional
+            Only these datasets and the public ones; None means all.
+        """
+        q = select(DatasetRow).order_by(DatasetRow.created_at.desc(), DatasetRow.id.desc())
+        if ids is not None:
+            q = q.where(or_(DatasetRow.id.in_(list(ids)), DatasetRow.visibility == "public"))
+        if after is not None:
+            at, last = after
+            q = q.where(or_(DatasetRow.created_at < at,
+                            and_(DatasetRow.created_at == at, DatasetRow.id < last)))
+        with self._session() as s:
+            rows = [Dataset.from_row(r) for r in s.scalars(q.limit(limit + 1))]
+        return rows[:limit], len(rows) > limit
 
     # -- writing -------------------------------------------------------------
 
