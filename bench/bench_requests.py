@@ -56,15 +56,21 @@ def free_port() -> int:
 class Server:
     """``isohypse serve`` on a free port in its own data directory."""
 
+    #: ``server/`` of the code under test; None: the checkout's (set by ``--baseline``)
+    code: Path | None = None
+
     def __init__(self, data_dir: Path, env: dict[str, str] | None = None) -> None:
         self.data_dir = data_dir
+        env = dict(env or {})
+        if Server.code is not None:
+            env["PYTHONPATH"] = str(Server.code)
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.proc = subprocess.Popen(
             [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
              "--data-dir", str(data_dir), "--no-demo", "--public", "--workers", "1"],
             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            env={**os.environ, **(env or {})}, start_new_session=True,
+            env={**os.environ, **env}, start_new_session=True,
         )
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -145,9 +151,13 @@ def file_part(content: bytes, filename: str = "t.obj") -> bytes:
 OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n"
 
 
+def code_label() -> str:
+    return "before" if Server.code is not None else "after"
+
+
 def row(case: str, status: str, message: str, seconds: float, extra: str) -> str:
     message = message.replace("|", "/").replace("\n", " ")[:90]
-    return f"| {case} | {status} | {message} | {seconds:.2f} | {extra} |"
+    return f"| {case} | {code_label()} | {status} | {message} | {seconds:.2f} | {extra} |"
 
 
 def case_fields(tmp: Path, n: int) -> str:
@@ -326,7 +336,8 @@ def case_list(tmp: Path, n: int, seconds: int) -> list[str]:
             lat.sort()
             p50 = statistics.median(lat) if lat else float("nan")
             p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else float("nan")
-            rows.append(f"| {label} | {n} | {len(first.content) / 1024:.0f} | {res['rps']:.0f} | "
+            rows.append(f"| {label} | {code_label()} | {n} | {len(first.content) / 1024:.0f} | "
+                        f"{res['rps']:.0f} | "
                         f"{res['p99'] * 1000:.0f} | {res['timeouts']} | {res['errors']} | "
                         f"{p50 * 1000:.0f} / {p99 * 1000:.0f} |")
     finally:
@@ -343,31 +354,41 @@ def main() -> None:
                     help="seconds to wait for the stalled uploads' answers")
     ap.add_argument("--datasets", type=int, default=120)
     ap.add_argument("--seconds", type=int, default=10)
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a 'server' folder of the code before (git archive main server | "
+                         "tar -x -C DIR; pass DIR/server): each case runs on it first")
     args = ap.parse_args()
-    cases = set(args.cases.split(","))
+    cases = [c for c in ("fields", "header", "headers", "stall", "disk")
+             if c in args.cases.split(",")]
+    codes = [args.baseline.resolve(), None] if args.baseline else [None]
     with tempfile.TemporaryDirectory(prefix="bench-requests-") as d:
-        tmp = Path(d)
         rows: list[str] = []
-        if "fields" in cases:
-            rows.append(case_fields(tmp, args.fields))
-        if "header" in cases:
-            rows.append(case_header(tmp, big=True))
-        if "headers" in cases:
-            rows.append(case_header(tmp, big=False))
-        if "stall" in cases:
-            rows.append(case_stall(tmp, args.stalls, args.stall_wait))
-        if "disk" in cases:
-            rows.append(case_disk(tmp))
+        lists: list[str] = []
+        for case in cases:
+            for code in codes:
+                Server.code = code
+                tmp = Path(d) / f"{case}-{code_label()}"
+                if case == "fields":
+                    rows.append(case_fields(tmp, args.fields))
+                elif case in ("header", "headers"):
+                    rows.append(case_header(tmp, big=case == "header"))
+                elif case == "stall":
+                    rows.append(case_stall(tmp, args.stalls, args.stall_wait))
+                elif case == "disk":
+                    rows.append(case_disk(tmp))
         if rows:
-            print("| case | answer | message | seconds | server cost / left behind |")
-            print("|---|---|---|---|---|")
+            print("| case | code | answer | message | seconds | server cost / left behind |")
+            print("|---|---|---|---|---|---|")
             print("\n".join(rows), flush=True)
-        if "list" in cases:
+        if "list" in args.cases.split(","):
+            for code in codes:
+                Server.code = code
+                lists += case_list(Path(d) / f"list-{code_label()}", args.datasets, args.seconds)
             print()
-            print("| GET /api/datasets | datasets | KB per answer | req/s | p99 ms | timeouts | "
-                  "non-2xx/3xx | /api/health p50 / p99 ms meanwhile |")
-            print("|---|---|---|---|---|---|---|---|")
-            print("\n".join(case_list(tmp, args.datasets, args.seconds)))
+            print("| GET /api/datasets | code | datasets | KB per answer | req/s | p99 ms | "
+                  "timeouts | non-2xx/3xx | /api/health p50 / p99 ms meanwhile |")
+            print("|---|---|---|---|---|---|---|---|---|")
+            print("\n".join(lists))
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ Levels:
 ``create``
     anyone may upload; the upload answer carries the owner key.
 ``list``
-    anyone; the route lists only what :func:`visible_page` allows.
+    anyone; the route lists only what :func:`listing_roles` allows.
 ``view`` / ``edit`` / ``owner``
     a route of one dataset (path parameter ``dataset_id``): the caller's best
     role on that dataset must be at least this. No role at all is 404, the
@@ -37,7 +37,6 @@ import re
 import time
 import unicodedata
 from dataclasses import dataclass, field
-from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
@@ -262,21 +261,23 @@ async def get_principal(request: Request) -> Principal:
 PrincipalDep = Annotated[Principal, Depends(get_principal)]
 
 
-def visible_page(services: Services, principal: Principal, limit: int,
-                 after: tuple[datetime, str] | None) -> tuple[list[tuple[Dataset, str]], bool]:
-    """One page of the datasets a caller may list, each with the caller's role on it.
+def listing_roles(services: Services, principal: Principal) -> dict[str, str] | None:
+    """The caller's role on each dataset its keys open; None for the operator (all).
 
-    The operator (and everyone with ``--public``) sees all; others see the
-    datasets their keys open and the public ones. Newest first; the bool says
-    whether more follow. The filter runs in the database, so a page costs its
-    own rows only, however many datasets the server holds.
+    A caller lists these datasets and the public ones: see :func:`listed_role`.
+    With ``--public`` everyone is the operator.
     """
     if principal.admin:
-        rows, more = services.stores.datasets.list_page(limit, after=after)
-        return [(d, "admin") for d in rows], more
+        return None
     roles: dict[str, str] = {}
     for share in services.stores.shares.active_by_hash(list(principal.key_hashes)):
         if RANK[share.role] > RANK.get(roles.get(share.dataset_id, ""), 0):
             roles[share.dataset_id] = share.role
-    rows, more = services.stores.datasets.list_page(limit, after=after, ids=roles)
-    return [(d, roles.get(d.id) or "public") for d in rows], more
+    return roles
+
+
+def listed_role(roles: dict[str, str] | None, dataset_id: str) -> str:
+    """The role shown beside a listed dataset, for ``roles`` of :func:`listing_roles`."""
+    if roles is None:
+        return "admin"
+    return roles.get(dataset_id) or "public"

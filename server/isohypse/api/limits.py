@@ -33,6 +33,9 @@ from ..errors import (
 )
 from .errors import error_response
 
+#: Seconds a refused connection's further bytes are read and dropped before it closes.
+LINGER_S = 1.0
+
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
 Receive = Callable[[], Awaitable[Message]]
@@ -139,6 +142,7 @@ def bounded_http_protocol(max_header_bytes: int, max_headers: int,
             self._head_count = 0
             self._refusal: IsohypseError | None = None
             self._head_timer: asyncio.TimerHandle | None = None
+            self._discarding = False
 
         def _arm_head_timer(self) -> None:
             self._disarm_head_timer()
@@ -151,13 +155,19 @@ def bounded_http_protocol(max_header_bytes: int, max_headers: int,
 
         def _head_timed_out(self) -> None:
             self._head_timer = None
-            if self._in_head and not self.transport.is_closing():
+            if self._in_head and not self._discarding and not self.transport.is_closing():
                 self._refuse(RequestTimeout(
                     f"the request headers did not arrive within {header_timeout_s:g} s"))
 
         def _refuse(self, exc: IsohypseError) -> None:
             self.transport.write(raw_error(exc))
-            self.transport.close()
+            # A lingering close: closing with unread data would reset the connection
+            # and the client might lose the answer; so stop sending, drop what still
+            # comes for a moment, then close.
+            self._discarding = True
+            if self.transport.can_write_eof():
+                self.transport.write_eof()
+            self.loop.call_later(LINGER_S, self.transport.close)
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
@@ -168,12 +178,14 @@ def bounded_http_protocol(max_header_bytes: int, max_headers: int,
             super().connection_lost(exc)
 
         def data_received(self, data: bytes) -> None:
+            if self._discarding:
+                return
             if self._in_head:
                 self._head_bytes += len(data)
             super().data_received(data)
             # a header block still incomplete past the limit: refuse before holding more
             if (self._in_head and self._head_bytes > max_header_bytes + 8192
-                    and not self.transport.is_closing()):
+                    and not self._discarding and not self.transport.is_closing()):
                 self._refuse(self._too_large())
 
         def _too_large(self) -> HeadersTooLarge:

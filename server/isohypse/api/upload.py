@@ -8,10 +8,10 @@ through a :class:`~isohypse.store.files.UploadWriter` in blocks of about
 and the upload stops with 413 as soon as it passes the limit.
 
 What a hostile body can make the server hold is bounded here too: at most
-:data:`MAX_PARTS` parts, :data:`FIELD_LIMIT` bytes per text field and
-:data:`PART_HEADER_LIMIT` bytes of part headers (python-multipart itself
-bounds none of them: two million tiny fields grew the server by 475 MB and
-kept the event loop busy for tens of seconds). Past a limit nothing more is
+:data:`MAX_PARTS` parts and :data:`FIELD_LIMIT` bytes per text field
+(python-multipart bounds neither: two million tiny fields grew the server by
+475 MB and kept the event loop busy for tens of seconds; it does bound each
+part's headers, to 8 lines of about 4 KiB). Past a limit nothing more is
 parsed; the rest of the body is read and dropped (up to :data:`DRAIN_BYTES`)
 so the client sees the answer. An upload is refused with 507 when the data
 directory's disk would keep less than the configured margin free, also when
@@ -38,8 +38,6 @@ from .limits import check_free_space, is_disk_full
 FIELD_LIMIT = 4096  # bytes of a text field (name, sea_level)
 #: Parts of one upload: file, name, sea_level, elevation_up, with room to spare.
 MAX_PARTS = 16
-#: Bytes of one part's header lines (Content-Disposition, Content-Type, ...).
-PART_HEADER_LIMIT = 8192
 FLUSH_BYTES = 1 << 20
 #: How often (bytes written) free space is looked at again while a file streams.
 SPACE_CHECK_BYTES = 64 << 20
@@ -109,14 +107,13 @@ class _Receiver:
         self.pending = bytearray()
         self.received = 0
         self.parts = 0
-        self.header_bytes = 0
         self.error: Exception | None = None
 
     def callbacks(self) -> dict[str, Any]:
         return {
             "on_part_begin": self.on_part_begin,
-            "on_header_field": self.on_header_bytes(self.header_field),
-            "on_header_value": self.on_header_bytes(self.header_value),
+            "on_header_field": lambda d, s, e: self.header_field.extend(d[s:e]),
+            "on_header_value": lambda d, s, e: self.header_value.extend(d[s:e]),
             "on_header_end": self.on_header_end,
             "on_headers_finished": self.on_headers_finished,
             "on_part_data": self.on_part_data,
@@ -132,16 +129,6 @@ class _Receiver:
         if self.parts > MAX_PARTS:
             self.stop(LimitExceeded(f"more than {MAX_PARTS} parts in the form"))
         self.part = _Part()
-        self.header_bytes = 0
-
-    def on_header_bytes(self, into: bytearray) -> Any:
-        def collect(data: bytes, start: int, end: int) -> None:
-            self.header_bytes += end - start
-            if self.header_bytes > PART_HEADER_LIMIT:
-                self.stop(LimitExceeded(
-                    f"form part headers larger than {PART_HEADER_LIMIT // 1024} KiB"))
-            into.extend(data[start:end])
-        return collect
 
     def on_header_end(self) -> None:
         key = self.header_field.decode("latin-1").strip().lower()

@@ -101,6 +101,18 @@ class DatasetRepository:
             rows = s.scalars(select(DatasetRow).order_by(DatasetRow.created_at.desc()))
             return [Dataset.from_row(r) for r in rows]
 
+    @staticmethod
+    def _page_query(q: Any, after: tuple[datetime, str] | None,
+                    ids: Collection[str] | None) -> Any:
+        q = q.order_by(DatasetRow.created_at.desc(), DatasetRow.id.desc())
+        if ids is not None:
+            q = q.where(or_(DatasetRow.id.in_(list(ids)), DatasetRow.visibility == "public"))
+        if after is not None:
+            at, last = after
+            q = q.where(or_(DatasetRow.created_at < at,
+                            and_(DatasetRow.created_at == at, DatasetRow.id < last)))
+        return q
+
     def list_page(self, limit: int, *, after: tuple[datetime, str] | None = None,
                   ids: Collection[str] | None = None) -> tuple[list[Dataset], bool]:
         """One page of datasets, newest first (ties by id), and whether more follow.
@@ -115,15 +127,21 @@ class DatasetRepository:
         ids : collection of str, optional
             Only these datasets and the public ones; None means all.
         """
-        q = select(DatasetRow).order_by(DatasetRow.created_at.desc(), DatasetRow.id.desc())
-        if ids is not None:
-            q = q.where(or_(DatasetRow.id.in_(list(ids)), DatasetRow.visibility == "public"))
-        if after is not None:
-            at, last = after
-            q = q.where(or_(DatasetRow.created_at < at,
-                            and_(DatasetRow.created_at == at, DatasetRow.id < last)))
+        q = self._page_query(select(DatasetRow), after, ids).limit(limit + 1)
         with self._session() as s:
-            rows = [Dataset.from_row(r) for r in s.scalars(q.limit(limit + 1))]
+            rows = [Dataset.from_row(r) for r in s.scalars(q)]
+        return rows[:limit], len(rows) > limit
+
+    def page_versions(self, limit: int, *, after: tuple[datetime, str] | None = None,
+                      ids: Collection[str] | None = None) -> tuple[list[tuple[str, str]], bool]:
+        """``(id, updated_at)`` of the datasets :meth:`list_page` would answer, and its bool.
+
+        Every write of a dataset row sets ``updated_at``, so these say whether
+        a page changed at a fraction of the cost of reading it.
+        """
+        q = self._page_query(select(DatasetRow.id, DatasetRow.updated_at), after, ids)
+        with self._session() as s:
+            rows = [(i, str(u)) for i, u in s.execute(q.limit(limit + 1))]
         return rows[:limit], len(rows) > limit
 
     # -- writing -------------------------------------------------------------

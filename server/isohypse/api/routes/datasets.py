@@ -3,27 +3,18 @@
 from __future__ import annotations
 
 import asyncio
-import base64
-import hashlib
-from datetime import datetime
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 
-from ...errors import InvalidParameter
-from ...store import Dataset
-from ...store.files import ID_RE
-from ...store.rows import parse_time
-from ..access import Principal, PrincipalDep, forget_access, requires, visible_page
-from ..deps import Services, ServicesDep
+from ..access import PrincipalDep, forget_access, requires
+from ..deps import ServicesDep
+from ..listing import LISTING_SLOTS, MAX_PAGE, PAGE, listing_page
 from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
 
 router = APIRouter(tags=["datasets"])
-
-#: Datasets per listing page by default, and at most.
-PAGE, MAX_PAGE = 100, 500
 
 
 @router.post(
@@ -54,47 +45,6 @@ async def upload_dataset(request: Request, services: ServicesDep) -> JSONRespons
                         headers={"Location": f"/api/datasets/{ds.id}", "Cache-Control": "no-store"})
 
 
-def _cursor(ds: Dataset) -> str:
-    return base64.urlsafe_b64encode(f"{ds.created_at}|{ds.id}".encode()).decode().rstrip("=")
-
-
-def _after(cursor: str | None) -> tuple[datetime, str] | None:
-    """The (created_at, id) a cursor of :func:`_cursor` names; InvalidParameter if none."""
-    if cursor is None:
-        return None
-    try:
-        text = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
-        at, ds_id = text.split("|")
-    except ValueError:  # binascii.Error and UnicodeDecodeError are ValueErrors
-        raise InvalidParameter("cursor: not a cursor this listing gave") from None
-    when = parse_time(at)
-    if when is None or not ID_RE.match(ds_id):
-        raise InvalidParameter("cursor: not a cursor this listing gave")
-    return when, ds_id
-
-
-def _listing(services: Services, principal: Principal, limit: int,
-             cursor: str | None) -> tuple[bytes, str]:
-    """One page of the listing as JSON bytes, and its strong ETag.
-
-    All of it (query, roles, models, encoding, hash) runs here, in a worker
-    thread, so that many listings do not hold up the event loop (tiles, event
-    streams) while they are built.
-    """
-    rows, more = visible_page(services, principal, limit, _after(cursor))
-    page = DatasetList(datasets=[DatasetOut.of(d, role) for d, role in rows],
-                       next_cursor=_cursor(rows[-1][0]) if more and rows else None)
-    body = page.model_dump_json().encode()
-    return body, '"' + hashlib.sha256(body).hexdigest()[:32] + '"'
-
-
-def _matches(if_none_match: str | None, etag: str) -> bool:
-    if not if_none_match:
-        return False
-    tags = [t.strip().removeprefix("W/") for t in if_none_match.split(",")]
-    return "*" in tags or etag in tags
-
-
 @router.get("/api/datasets", response_model=DatasetList, openapi_extra=requires("list"),
             responses={304: {"description": "Unchanged since the ETag in If-None-Match"}})
 async def list_datasets(
@@ -109,11 +59,16 @@ async def list_datasets(
     The answer carries an ETag; ``If-None-Match`` with it answers 304 while
     nothing on the page changed.
     """
-    body, etag = await asyncio.to_thread(_listing, services, principal, limit, cursor)
+    slots = services.extensions.get("listing-slots")
+    if slots is None:
+        slots = services.extensions["listing-slots"] = asyncio.Semaphore(LISTING_SLOTS)
+    async with slots:
+        body, etag = await asyncio.to_thread(listing_page, services, principal, limit, cursor,
+                                             request.headers.get("if-none-match"))
     # the page depends on the caller's keys: shared caches must not reuse it
     headers = {"ETag": etag, "Cache-Control": "private, no-cache",
                "Vary": "Authorization, X-Isohypse-Key"}
-    if _matches(request.headers.get("if-none-match"), etag):
+    if body is None:
         return Response(status_code=304, headers=headers)
     return Response(body, media_type="application/json", headers=headers)
 
