@@ -69,11 +69,31 @@ export function keyHeaders(ring: KeyRing, id: string): Record<string, string> {
 
 const dsUrl = (id: string) => `/api/datasets/${encodeURIComponent(id)}`;
 
+/** Datasets per listing page the start page asks for, and the most pages it reads. */
+export const LIST_PAGE = 100;
+export const LIST_MAX_PAGES = 50;
+
+/**
+ * Every dataset the ring's keys open, newest first: the listing is paginated
+ * (`?limit=&cursor=`, `next_cursor` null on the last page), so follow it, up
+ * to LIST_MAX_PAGES pages.
+ */
 export async function listDatasets(ring: KeyRing): Promise<Dataset[]> {
-  const res = await fetch("/api/datasets", { headers: { Accept: "application/json", ...ring.listHeaders() } });
-  if (!res.ok) throw await failure(res);
-  const body = (await res.json()) as { datasets: Dataset[] };
-  return body.datasets;
+  const all: Dataset[] = [];
+  let cursor: string | null = null;
+  for (let page = 0; page < LIST_MAX_PAGES; page++) {
+    const query = new URLSearchParams({ limit: String(LIST_PAGE) });
+    if (cursor) query.set("cursor", cursor);
+    const res = await fetch(`/api/datasets?${query.toString()}`, {
+      headers: { Accept: "application/json", ...ring.listHeaders() },
+    });
+    if (!res.ok) throw await failure(res);
+    const body = (await res.json()) as { datasets: Dataset[]; next_cursor?: string | null };
+    all.push(...body.datasets);
+    cursor = body.next_cursor ?? null;
+    if (!cursor) break;
+  }
+  return all;
 }
 
 export async function deleteDataset(ring: KeyRing, id: string): Promise<void> {
