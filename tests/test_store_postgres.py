@@ -132,3 +132,44 @@ def test_app_runs_on_postgres(tmp_path: Path, postgres_url: str) -> None:
 
     run_with_client(settings, check)
     assert not (settings.data_dir / "isohypse.db").exists(), "SQLite must not be used"
+
+
+def test_list_page_walks_keyset_cursors_on_both_databases(repo: DatasetRepository) -> None:
+    from sqlalchemy import update
+
+    from isohypse.api.listing import decode_cursor, encode_cursor
+    from isohypse.store.models import DatasetRow
+
+    ids = [_id(n) for n in range(10, 17)]
+    for i in ids:
+        repo.create(i, name=i, filename="x.ply", size_bytes=1,
+                    visibility="public" if i in (_id(11), _id(15)) else "private")
+    with repo.engine.begin() as conn:  # a tie in created_at: the id decides, on both sides
+        same = conn.execute(update(DatasetRow).where(DatasetRow.id == _id(13))
+                            .values(created_at=DatasetRow.created_at))
+        assert same.rowcount == 1
+        row = conn.execute(DatasetRow.__table__.select().where(DatasetRow.id == _id(13))).first()
+        assert row is not None
+        conn.execute(update(DatasetRow).where(DatasetRow.id == _id(14))
+                     .values(created_at=row.created_at))
+
+    def walk(ids_filter: list[str] | None) -> list[str]:
+        seen: list[str] = []
+        after = None
+        while True:
+            page, more = repo.list_page(2, after=after, ids=ids_filter)
+            versions, more_v = repo.page_versions(2, after=after, ids=ids_filter)
+            assert [v[0] for v in versions] == [d.id for d in page] and more_v == more
+            seen += [d.id for d in page]
+            if not more:
+                return seen
+            after = decode_cursor(encode_cursor(page[-1]))
+
+    everything = walk(None)
+    assert sorted(everything) == sorted(ids) and len(set(everything)) == len(ids)
+    newest_first = sorted((d for d in repo.list_all() if d.id in ids),
+                          key=lambda d: (d.created_at or "", d.id), reverse=True)
+    assert everything == [d.id for d in newest_first]
+    assert everything.index(_id(14)) < everything.index(_id(13))  # the tie: higher id first
+    # a caller's keys open 12 and 16; the public ones (11, 15) come along
+    assert walk([_id(12), _id(16)]) == [i for i in everything if i in {_id(11), _id(12), _id(15), _id(16)}]
