@@ -147,6 +147,13 @@ def test_too_many_headers_are_refused_431(srv: ServerProcess) -> None:
     assert secs < 10
 
 
+def test_a_malformed_request_is_400_in_the_one_line_json(srv: ServerProcess) -> None:
+    status, headers, body, secs = exchange(srv.port, b"GARBAGE \x01\r\n\r\n")
+    assert status == 400
+    assert one_line(body) == {"detail": "invalid HTTP request", "error": "IsohypseError"}
+    assert headers["connection"] == "close" and secs < 10
+
+
 def test_ordinary_headers_still_pass(srv: ServerProcess) -> None:
     headers = {f"X-Extra-{i}": "v" * 100 for i in range(30)}
     assert httpx.get(f"{srv.base}/api/health", headers=headers).status_code == 200

@@ -27,7 +27,6 @@ from typing import Any
 from ..errors import (
     HeadersTooLarge,
     InsufficientStorage,
-    InvalidParameter,
     IsohypseError,
     RequestTimeout,
 )
@@ -194,7 +193,8 @@ def bounded_http_protocol(max_header_bytes: int, max_headers: int,
 
         def send_400_response(self, msg: str) -> None:
             refusal, self._refusal = self._refusal, None
-            self._refuse(refusal or InvalidParameter("invalid HTTP request"))
+            # not a request at all: 400 (the base type), in the same one-line JSON
+            self._refuse(refusal or IsohypseError("invalid HTTP request"))
 
         def on_message_begin(self) -> None:
             super().on_message_begin()
