@@ -253,8 +253,8 @@ async def receive_upload(request: Request, stores: Stores, limit: int, *,
     Raises
     ------
     LimitExceeded
-        The body is larger than ``limit`` bytes, or has too many parts or
-        too large part headers (answered 413).
+        The body is larger than ``limit`` bytes, or has more than
+        :data:`MAX_PARTS` parts (answered 413).
     InsufficientStorage
         The disk keeps less than ``min_free`` free, or fills up (answered 507).
     InvalidParameter, InputError
