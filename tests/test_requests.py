@@ -21,12 +21,15 @@ from typing import Any
 
 import httpx
 import pytest
+from sqlalchemy import update
 
 from conftest import free_port
 from isohypse.api.listing import PageCache, decode_cursor, etag_matches
 from isohypse.api.upload import FIELD_LIMIT, MAX_PARTS
 from isohypse.errors import InvalidParameter
 from isohypse.store import open_stores
+from isohypse.store.models import DatasetRow
+from isohypse.store.rows import utc_now
 from service_support import ServerProcess, run_with_client, server, test_settings
 
 OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n"
@@ -325,11 +328,15 @@ def test_a_disk_that_fills_during_the_upload_is_507_and_leaves_nothing(tmp_path:
 
 
 def seed(settings: Any, n: int, visibility: str = "public") -> list[str]:
+    """``n`` ready datasets (none queued: the job runner leaves them as they are)."""
     stores = open_stores(settings, run_migrations=True)
     ids = [f"{i:032x}" for i in range(n)]
     for i in ids:
         stores.datasets.create(i, name=f"ds {i[-3:]}", filename="x.obj", size_bytes=10,
                                visibility=visibility)
+        claimed = stores.datasets.claim_next()
+        assert claimed is not None and claimed.id == i
+        stores.datasets.mark_ready(i, claimed.attempt, {"triangles": 1})
     stores.close()
     return ids
 
@@ -371,7 +378,7 @@ def test_listing_pages_walk_every_dataset_once(tmp_path: Path) -> None:
 
 def test_listing_answers_304_to_its_etag_until_something_changes(tmp_path: Path) -> None:
     settings = test_settings(tmp_path)
-    seed(settings, 3)
+    ids = seed(settings, 3)
 
     async def check(client: httpx.AsyncClient, app: Any) -> None:
         first = await client.get("/api/datasets")
@@ -385,21 +392,23 @@ def test_listing_answers_304_to_its_etag_until_something_changes(tmp_path: Path)
         weak = await client.get("/api/datasets", headers={"If-None-Match": f'"x", W/{etag}'})
         assert weak.status_code == 304
 
-        # progress of a build changes the page: full answer, new ETag
+        # a change of a listed row (as a build's progress makes) gives a full answer
         repo = app.state.services.stores.datasets
-        claimed = await asyncio.to_thread(repo.claim_next)
-        assert claimed is not None
+        target = ids[1]
+        with repo.engine.begin() as conn:
+            conn.execute(update(DatasetRow).where(DatasetRow.id == target)
+                         .values(name="renamed", updated_at=utc_now()))
         changed = await client.get("/api/datasets", headers={"If-None-Match": etag})
         assert changed.status_code == 200 and changed.headers["etag"] != etag
-        statuses = {d["id"]: d["status"] for d in changed.json()["datasets"]}
-        assert statuses[claimed.id] == "building"
+        names = {d["id"]: d["name"] for d in changed.json()["datasets"]}
+        assert names[target] == "renamed"
 
         # so does a deletion
         etag2 = changed.headers["etag"]
-        await asyncio.to_thread(repo.delete, claimed.id)
+        await asyncio.to_thread(repo.delete, target)
         gone = await client.get("/api/datasets", headers={"If-None-Match": etag2})
         assert gone.status_code == 200
-        assert claimed.id not in {d["id"] for d in gone.json()["datasets"]}
+        assert target not in {d["id"] for d in gone.json()["datasets"]}
 
     run_with_client(settings, check)
 
