@@ -191,7 +191,9 @@ def test_stalled_uploads_time_out_and_leave_nothing(srv: ServerProcess) -> None:
             s = socket.create_connection(("127.0.0.1", srv.port))
             s.sendall(multipart_head(srv.port, 2147483648) + sent)
             socks.append(s)
-        time.sleep(0.5)
+        deadline = time.monotonic() + 10
+        while len(list(srv.data_dir.rglob(".partial-*"))) < 20 and time.monotonic() < deadline:
+            time.sleep(0.1)
         assert len(list(srv.data_dir.rglob(".partial-*"))) == 20  # they are streaming
         for s in socks:
             status, headers, body = answer(s)
