@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Annotated
 
-from fastapi import APIRouter, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 
-from ..access import PrincipalDep, forget_access, requires, visible_datasets
+from ..access import PrincipalDep, forget_access, requires
 from ..deps import ServicesDep
+from ..listing import LISTING_SLOTS, MAX_PAGE, PAGE, listing_page
 from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
 
@@ -20,15 +22,19 @@ router = APIRouter(tags=["datasets"])
     status_code=202,
     response_model=UploadOut,
     openapi_extra={**UPLOAD_OPENAPI, **requires("create")},
-    responses={413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB"},
-               422: {"description": "No file, empty file or malformed fields"}},
+    responses={408: {"description": "The body stopped arriving (ISOHYPSE_REQUEST_TIMEOUT_S)"},
+               413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB, or too many parts"},
+               422: {"description": "No file, empty file or malformed fields"},
+               507: {"description": "Less free disk space than ISOHYPSE_MIN_FREE_DISK_MB"}},
 )
 async def upload_dataset(request: Request, services: ServicesDep) -> JSONResponse:
     """Upload one surface (form field ``file``); it is queued for conversion.
 
     The answer carries the owner key, this once.
     """
-    ds = await receive_upload(request, services.stores, services.settings.max_upload_bytes)
+    settings = services.settings
+    ds = await receive_upload(request, services.stores, settings.max_upload_bytes,
+                              disk=settings.data_dir, min_free=settings.min_free_disk_bytes)
     _share, key = await asyncio.to_thread(
         services.stores.shares.create, ds.id, role="owner", label="owner")
     services.jobs.wake()
@@ -39,11 +45,32 @@ async def upload_dataset(request: Request, services: ServicesDep) -> JSONRespons
                         headers={"Location": f"/api/datasets/{ds.id}", "Cache-Control": "no-store"})
 
 
-@router.get("/api/datasets", response_model=DatasetList, openapi_extra=requires("list"))
-async def list_datasets(services: ServicesDep, principal: PrincipalDep) -> DatasetList:
-    """The datasets the caller's keys open (all of them for the operator), newest first."""
-    rows = await asyncio.to_thread(visible_datasets, services, principal)
-    return DatasetList(datasets=[DatasetOut.of(d, role) for d, role in rows])
+@router.get("/api/datasets", response_model=DatasetList, openapi_extra=requires("list"),
+            responses={304: {"description": "Unchanged since the ETag in If-None-Match"}})
+async def list_datasets(
+    request: Request, services: ServicesDep, principal: PrincipalDep,
+    limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Most datasets per page.")] = PAGE,
+    cursor: Annotated[str | None, Query(max_length=200, description=(
+        "`next_cursor` of the previous page."))] = None,
+) -> Response:
+    """The datasets the caller's keys open (all of them for the operator), newest first.
+
+    Paginated: ``next_cursor`` (null on the last page) fetches the next page.
+    The answer carries an ETag; ``If-None-Match`` with it answers 304 while
+    nothing on the page changed.
+    """
+    slots = services.extensions.get("listing-slots")
+    if slots is None:
+        slots = services.extensions["listing-slots"] = asyncio.Semaphore(LISTING_SLOTS)
+    async with slots:
+        body, etag = await asyncio.to_thread(listing_page, services, principal, limit, cursor,
+                                             request.headers.get("if-none-match"))
+    # the page depends on the caller's keys: shared caches must not reuse it
+    headers = {"ETag": etag, "Cache-Control": "private, no-cache",
+               "Vary": "Authorization, X-Isohypse-Key"}
+    if body is None:
+        return Response(status_code=304, headers=headers)
+    return Response(body, media_type="application/json", headers=headers)
 
 
 @router.get("/api/datasets/{dataset_id}", response_model=DatasetOut,
