@@ -48,6 +48,7 @@ def test_settings(tmp: Path, **kw: Any) -> Settings:
     kw.setdefault("demo", False)
     kw.setdefault("public", True)
     kw.setdefault("workers", 1)
+    kw.setdefault("allowed_hosts", "testserver,localhost,127.0.0.1")  # httpx's ASGI base URL
     kw.setdefault("web_dir", make_web_dir(tmp) if not (tmp / "web").exists() else tmp / "web")
     return load_settings(data_dir=tmp / "data", **kw)
 

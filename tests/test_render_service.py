@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from conftest import REPO
-from isohypse.errors import InvalidParameter, LimitExceeded, NotFound
+from isohypse.errors import InvalidParameter, NotFound, Unavailable
 from isohypse.render.cache import PngCache
 from isohypse.render.pool import RenderPool
 from isohypse.render.service import RenderService
@@ -106,9 +106,10 @@ def test_queue_limit_is_refused_not_crashed() -> None:
     with RenderPool(Slow, workers=1, max_queue=2) as pool:
         futs = [pool.submit(0)]
         futs_more = []
-        with pytest.raises(LimitExceeded):
+        with pytest.raises(Unavailable) as refused:
             for k in range(10):
                 futs_more.append(pool.submit(k))
+        assert refused.value.retry_after
         gate.set()
         assert futs[0].result(10) == 0
 

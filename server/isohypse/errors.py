@@ -57,3 +57,20 @@ class DatabaseUnavailable(IsohypseError):
     Raised at start (and by the command-line tools that open the stores) with
     one line naming the database, password hidden, and what to do.
     """
+
+
+class Unavailable(IsohypseError):
+    """The service cannot do this now, through no fault of the request (render queue
+    full, no OpenGL on the machine); ``retry_after`` is the seconds worth waiting,
+    ``None`` when waiting will not help.
+    """
+
+    def __init__(self, message: str = "", *, retry_after: int | None = None) -> None:
+        super().__init__(message)
+        self.retry_after = retry_after
+
+
+class UnknownHost(IsohypseError):
+    """The request names a host this server does not serve (``--allowed-hosts``):
+    what DNS rebinding looks like from here.
+    """

@@ -51,6 +51,13 @@ class Settings(BaseSettings):
     trusted_user_header : str or None
         Name of a header set by a single sign-on proxy in front of the
         service; when set, authors' names are taken from it (and only from it).
+    allowed_hosts : str or None
+        Comma-separated host names served (``*``: any); ``None``: the listen
+        host plus ``localhost``, ``127.0.0.1`` and ``::1``. Others get 400
+        (DNS rebinding).
+    allowed_origins : str or None
+        Comma-separated origins (``https://maps.example.org``) that may send
+        state-changing requests besides the server's own (``*``: any).
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -66,13 +73,15 @@ class Settings(BaseSettings):
     admin_token: str | None = Field(default=None, repr=False)
     public: bool = False
     trusted_user_header: str | None = None
+    allowed_hosts: str | None = None
+    allowed_origins: str | None = None
 
     @field_validator("data_dir", "web_dir")
     @classmethod
     def _absolute(cls, value: Path) -> Path:
         return value.expanduser().resolve()
 
-    @field_validator("database_url", "trusted_user_header")
+    @field_validator("database_url", "trusted_user_header", "allowed_hosts", "allowed_origins")
     @classmethod
     def _empty_is_default(cls, value: str | None) -> str | None:
         return value or None
@@ -85,6 +94,19 @@ class Settings(BaseSettings):
         if len(value) < 16:
             raise ValueError("the operator token must have at least 16 characters")
         return value
+
+    @property
+    def host_names(self) -> list[str]:
+        """The host names served: ``allowed_hosts``, else the listen host and loopback."""
+        if self.allowed_hosts is None:
+            loopback = ["localhost", "127.0.0.1", "::1"]
+            return ([] if self.host in ("0.0.0.0", "::", "") else [self.host]) + loopback
+        return [h.strip() for h in self.allowed_hosts.split(",") if h.strip()]
+
+    @property
+    def origins(self) -> list[str]:
+        """Extra origins allowed to change things (``allowed_origins`` split)."""
+        return [o.strip() for o in (self.allowed_origins or "").split(",") if o.strip()]
 
     @property
     def max_upload_bytes(self) -> int:

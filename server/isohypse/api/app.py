@@ -25,6 +25,7 @@ from . import errors
 from .access import authorize
 from .content import ContentCache
 from .deps import Services
+from .guard import Guard
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
 from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
 
@@ -82,6 +83,8 @@ def create_app(settings: Settings) -> FastAPI:
         lifespan=lifespan,
     )
     errors.install(app)
+    app.add_middleware(Guard, allowed_hosts=settings.host_names,  # type: ignore[arg-type]
+                       allowed_origins=settings.origins)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(authorize)])
     return app

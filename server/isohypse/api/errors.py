@@ -3,12 +3,20 @@
 A route raises an :class:`~isohypse.errors.IsohypseError`; the handler
 installed by :func:`install` answers with the status of the nearest class in
 the exception's MRO and a JSON body ``{"detail": message, "error": type}``.
+The same one-line body answers what FastAPI and Starlette raise themselves
+(request validation, unknown routes, wrong methods) and, through
+:func:`internal_error`, whatever a bug lets through: a client never sees
+FastAPI's error list, a plain-text page or a traceback.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..errors import (
     Conflict,
@@ -19,6 +27,8 @@ from ..errors import (
     IsohypseError,
     LimitExceeded,
     NotFound,
+    Unavailable,
+    UnknownHost,
     UnsupportedFormat,
 )
 
@@ -31,8 +41,19 @@ STATUS: dict[type[IsohypseError], int] = {
     Forbidden: 403,
     Conflict: 409,
     DatabaseUnavailable: 503,
+    Unavailable: 503,
+    UnknownHost: 400,
     IsohypseError: 400,
 }
+
+#: ``error`` of the answers to Starlette's own HTTP exceptions, by status: the
+#: names of the types that would answer the same status when raised by a route.
+HTTP_ERROR_NAMES = {
+    400: "IsohypseError", 403: "Forbidden", 404: "NotFound", 405: "MethodNotAllowed",
+    409: "Conflict", 413: "LimitExceeded", 415: "UnsupportedFormat", 422: "InvalidParameter",
+    503: "Unavailable",
+}
+_MAX_DETAIL = 300
 
 
 def status_for(exc: IsohypseError) -> int:
@@ -43,15 +64,47 @@ def status_for(exc: IsohypseError) -> int:
     return 400
 
 
+def one_line(text: str) -> str:
+    """``text`` on one line, bounded: what every answer's ``detail`` is."""
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= _MAX_DETAIL else flat[: _MAX_DETAIL - 3] + "..."
+
+
+def _json(detail: str, error: str, status: int, headers: dict[str, str] | None = None,
+          **extra: Any) -> JSONResponse:
+    return JSONResponse({"detail": one_line(detail) or error, "error": error, **extra},
+                        status_code=status, headers={"Cache-Control": "no-store", **(headers or {})})
+
+
 def error_response(exc: IsohypseError) -> JSONResponse:
-    body: dict[str, object] = {"detail": str(exc) or type(exc).__name__, "error": type(exc).__name__}
+    extra: dict[str, Any] = {}
     if isinstance(exc, Conflict) and exc.current is not None:
-        body["current"] = exc.current
-    return JSONResponse(
-        body,
-        status_code=status_for(exc),
-        headers={"Cache-Control": "no-store"},
-    )
+        extra["current"] = exc.current
+    headers: dict[str, str] = {}
+    if isinstance(exc, Unavailable) and exc.retry_after is not None:
+        headers["Retry-After"] = str(exc.retry_after)
+    return _json(str(exc), type(exc).__name__, status_for(exc), headers, **extra)
+
+
+def validation_detail(exc: RequestValidationError) -> str:
+    """The first problem of a request as ``name: reason`` (``h: Input should be a valid integer...``)."""
+    problems = exc.errors()
+    if not problems:
+        return "malformed request"
+    first = problems[0]
+    # "query"/"path"/"header"/"body" say where; the name alone is what the caller typed.
+    loc = [str(p) for p in first.get("loc", ())]
+    where = ".".join(loc[1:] if loc and loc[0] in ("query", "path", "header", "cookie", "body") else loc)
+    msg = str(first.get("msg", "invalid")).removeprefix("Value error, ")
+    if first.get("type") == "json_invalid":
+        msg, where = "body is not valid JSON", ""
+    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+    return (f"{where}: {msg}" if where else msg) + more
+
+
+def internal_error() -> JSONResponse:
+    """The answer to a bug: one line, nothing of the server (the log has the details)."""
+    return _json("internal error; the server's log has the details", "InternalError", 500)
 
 
 async def _handle(_request: Request, exc: Exception) -> JSONResponse:
@@ -59,5 +112,24 @@ async def _handle(_request: Request, exc: Exception) -> JSONResponse:
     return error_response(exc)
 
 
+async def _handle_validation(_request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    return _json(validation_detail(exc), "InvalidParameter", 422)
+
+
+async def _handle_http(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    status = exc.status_code
+    if status == 404:
+        detail = f"no such route: {request.url.path}"
+    elif status == 405:
+        detail = f"{request.method} is not allowed on {request.url.path}"
+    else:
+        detail = str(exc.detail)
+    return _json(detail, HTTP_ERROR_NAMES.get(status, "HTTPError"), status, dict(exc.headers or {}))
+
+
 def install(app: FastAPI) -> None:
     app.add_exception_handler(IsohypseError, _handle)
+    app.add_exception_handler(RequestValidationError, _handle_validation)
+    app.add_exception_handler(StarletteHTTPException, _handle_http)

@@ -31,6 +31,12 @@ import click
 @click.option("--trusted-user-header", default=None,
               help="Header a single sign-on proxy sets to the user's name; authors are taken "
                    "from it [ISOHYPSE_TRUSTED_USER_HEADER, off].")
+@click.option("--allowed-hosts", default=None,
+              help="Comma-separated host names served, * for any (DNS rebinding) "
+                   "[ISOHYPSE_ALLOWED_HOSTS, the listen host plus localhost].")
+@click.option("--allowed-origins", default=None,
+              help="Comma-separated origins (https://maps.example.org) that may change things "
+                   "besides the server's own [ISOHYPSE_ALLOWED_ORIGINS, none].")
 def serve(
     host: str | None,
     port: int | None,
@@ -42,6 +48,8 @@ def serve(
     admin_token: str | None,
     public: bool,
     trusted_user_header: str | None,
+    allowed_hosts: str | None,
+    allowed_origins: str | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -60,6 +68,8 @@ def serve(
         admin_token=admin_token,
         public=True if public else None,
         trusted_user_header=trusted_user_header,
+        allowed_hosts=allowed_hosts,
+        allowed_origins=allowed_origins,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):

@@ -13,12 +13,18 @@ from typing import Any
 
 import moderngl
 
+from ..errors import Unavailable
+
 ES_VERSION = "#version 300 es"
 DESKTOP_VERSION = "#version 330"  # what a desktop core context compiles
 
 
-class RendererUnavailable(RuntimeError):
-    """No OpenGL 3.3 context can be made on this machine (a server fault, not the request's)."""
+class RendererUnavailable(Unavailable, RuntimeError):
+    """No OpenGL 3.3 context can be made on this machine (a server fault, not the request's).
+
+    An :class:`~isohypse.errors.Unavailable`: the API answers it 503 with the
+    one line, the CLI prints it with exit code 2.
+    """
 
 
 def create_context(device_index: int | None = None) -> moderngl.Context:

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any, Generic, Protocol, TypeVar
 
-from ..errors import IsohypseError, LimitExceeded
+from ..errors import IsohypseError, Unavailable
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +39,8 @@ class Worker(Protocol[J, R]):
 
 
 _STOP = object()
+#: Seconds a refused render is told to wait: about one small render per worker.
+RETRY_AFTER_S = 2
 
 
 class RenderPool(Generic[JJ, RR]):
@@ -52,7 +54,8 @@ class RenderPool(Generic[JJ, RR]):
     workers : int
         Number of threads (and GL contexts).
     max_queue : int
-        Jobs waiting beyond this are refused with :class:`LimitExceeded`.
+        Jobs waiting beyond this are refused with :class:`~isohypse.errors.Unavailable`
+        (503 with ``Retry-After``: the request is fine, the server is busy).
     """
 
     def __init__(
@@ -86,7 +89,8 @@ class RenderPool(Generic[JJ, RR]):
             try:
                 self._queue.put_nowait((job, fut))
             except queue.Full:
-                raise LimitExceeded("too many renders queued; try again shortly") from None
+                raise Unavailable("too many renders queued; try again shortly",
+                                  retry_after=RETRY_AFTER_S) from None
         return fut
 
     def run(self, job: JJ, timeout: float | None = None) -> RR:
@@ -115,6 +119,9 @@ class RenderPool(Generic[JJ, RR]):
         startup_error: BaseException | None = None
         try:
             worker = self._factory()
+        except IsohypseError as exc:  # a known cause (no EGL): one line says it all
+            startup_error = exc
+            log.error("render worker failed to start: %s", exc)
         except BaseException as exc:  # reported to each job rather than lost
             startup_error = exc
             log.exception("render worker failed to start")

@@ -108,7 +108,7 @@ class RenderService:
     tile_bytes : int
         Memory budget of decoded tiles shared by the workers.
     max_queue : int
-        Requests waiting beyond this are refused (:class:`LimitExceeded`).
+        Requests waiting beyond this are refused (:class:`~isohypse.errors.Unavailable`).
     """
 
     def __init__(self, workers: int = 2, tile_bytes: int = 1 << 30, max_queue: int = 64,

@@ -3,7 +3,8 @@
 ``view`` is the viewer's URL-hash encoding (``docs/view-state.md``) or the
 id of a saved view, drawn with its marks (``render/views.py``); without it
 the default map view frames the whole surface. Width and height are at
-most 4096 (else 422); a malformed view is 422 with the reason. PNGs are cached
+most 4096 (else 422); a malformed view is 422 with the reason; a full render
+queue is 503 with ``Retry-After``, a machine without EGL 503 saying so. PNGs are cached
 on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
 every parameter, so a repeated request is a file read. The render pool is
 created on first use and attached to the app's services (closed at shutdown).
@@ -52,7 +53,7 @@ def render_service(services: Services) -> RenderService:
                304: {"description": "Not modified"},
                404: {"description": "No such dataset or saved view"},
                409: {"description": "Dataset not ready"},
-               413: {"description": "Too many renders queued"},
+               503: {"description": "Too many renders queued (Retry-After), or no OpenGL on the server"},
                422: {"description": "Size over 4096 or malformed view state (reason in detail)"}},
     openapi_extra=requires("view"),
 )

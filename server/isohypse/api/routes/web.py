@@ -22,7 +22,9 @@ async def _page(services: Services, request: Request, name: str) -> Response:
     try:
         entry = await services.content.local_file(root, name)
     except NotFound:
-        raise NotFound(f"the web app is not built ({root / name} missing): run npm run build") from None
+        # Not the path: an answer never tells a client where the server keeps its files.
+        raise NotFound(f"the web app is not built ({name} missing): run npm run build, "
+                       "or set ISOHYPSE_WEB_DIR") from None
     return respond(request, entry, REVALIDATE)
 
 
