@@ -203,7 +203,7 @@ def test_request_validation_is_one_line(tmp_path: Path) -> None:
                             ("v1;s:-1e308", "s: -1e308 is out of range"),
                             ("v1;x:2000", "x: 2000 is out of range")]:
             t0 = time.monotonic()
-            detail = one_line(await client.get(url, params={"view": view}), 422, "InvalidParameter")
+            detail = one_line(await client.get(url, params={"view": view}), 422, "ViewStateError")
             assert time.monotonic() - t0 < 10
             assert detail.startswith(words), detail
 

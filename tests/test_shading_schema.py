@@ -56,11 +56,20 @@ def test_enum_codes_are_distinct_and_uniform_codes_found() -> None:
         schema.uniform_code("fading.mode", "cubic")
 
 
+def test_every_number_is_bounded_on_both_sides() -> None:
+    # A finite but extreme value (t:-1e308,...) must be refused by the decoder,
+    # not overflow the encoder's rounding or a float32 uniform.
+    for path, s in schema.parameters().items():
+        if s["type"] == "number" and "wrap" not in s:
+            assert ("gt" in s or "ge" in s) and "le" in s, path
+            assert isinstance(s["le"], (int, float)) and abs(s["le"]) <= 1e9, path
+
+
 def test_ranges_are_stated_as_the_reasons_state_them() -> None:
     assert schema.range_text(schema.spec("exaggeration")) == "> 0, <= 1000"
     assert schema.range_text(schema.spec("view.tilt")) == "0..90"
-    assert schema.range_text(schema.spec("density.maxPx")) == ">= minPx"
-    assert schema.range_text(schema.spec("seaLevel")) is None
+    assert schema.range_text(schema.spec("density.maxPx")) == "minPx..1000000"
+    assert schema.range_text(schema.spec("seaLevel")) == "-1000000000..1000000000"
     with pytest.raises(KeyError, match="no parameter"):
         schema.spec("no.such")
 

@@ -53,7 +53,7 @@ p2 = copy.deepcopy(dp)
 p2.update(field="temp °C/1 ä", seaLevel=-0.000001, pivot=None)
 p2["lut"] = {"preset": "gray", "stepped": True, "colors": None}
 p2["fading"] = {"mode": "paper", "v0": 1e-7, "k": 0}
-p2["mapping"] = {"kind": "histogram", "power": 2.5, "scale": 1e21}
+p2["mapping"] = {"kind": "histogram", "power": 2.5, "scale": 1e9}  # the largest scale a link carries
 v2 = {"projection": "map", "target": [-0.0004, 1e-9, 123456789.1234], "distance": 0.5, "heading": -90, "tilt": 0}
 cases.append(case("escaping, tiny and huge numbers, negative heading", v2, p2))
 p3 = copy.deepcopy(dp)
@@ -86,6 +86,8 @@ invalid_inputs = [
     ("v1;f:%ZZ", "bad escape"), ("v1;f:%FF", "not UTF-8"), ("v1;f:a b", "space in name"), ("v1;;p:m", "empty entry"),
     ("v1;p", "no colon"), ("v1;:m", "empty key"), ("v1;x:0", "exaggeration 0"), ("v1;a:0,100,0.5", "light elevation over 90"),
     ("v1;x:2000", "exaggeration over 1000"), ("v1;b:w", "unknown base word"), ("v1;1:1,v,a,ff0000,a", "visible tier interval"),
+    ("v1;t:-1e308,1e308,0", "finite but extreme target"), ("v1;d:1e300", "extreme distance"),
+    ("v1;s:-1e308", "extreme sea level"), ("v1;m:l,1,1e21", "scale 1e21"), ("v1;1:1,1e300,a,ff0000,a", "extreme interval"),
     ("v1;t:NaN,0,0", "NaN"), ("v1;s:Infinity", "Infinity"), ("v1;toString:1", "prototype key"), ("v1;" + "s:1;" * 1000, "too long"),
 ]
 invalid = []
@@ -108,6 +110,7 @@ validate_patches = [
     ("opacity over 1", {"opacity": 1.5}),
     ("twenty colours needed", {"lut": {"colors": ["#000000"]}}),
     ("a string for a number", {"seaLevel": "2"}),
+    ("sea level past the link's range", {"seaLevel": 1e308}),
 ]
 validate = []
 for name, patch in validate_patches:

@@ -37,8 +37,8 @@ describe("the schema", () => {
   it("states ranges as the reasons do", () => {
     expect(rangeText(spec("exaggeration"))).toBe("> 0, <= 1000");
     expect(rangeText(spec("view.tilt"))).toBe("0..90");
-    expect(rangeText(spec("density.maxPx"))).toBe(">= minPx");
-    expect(rangeText(spec("seaLevel"))).toBeNull();
+    expect(rangeText(spec("density.maxPx"))).toBe("minPx..1000000");
+    expect(rangeText(spec("seaLevel"))).toBe("-1000000000..1000000000");
   });
   it("fails loudly for a path it lacks", () => {
     expect(() => spec("no.such")).toThrow(/no parameter/);

@@ -308,7 +308,7 @@ def _describe(path: str) -> str:
     else:
         text = range_text(s) or "number"
         if s.get("size"):
-            text = f"{s['size']} numbers"
+            text = f"{s['size']} numbers" + (f", each {range_text(s)}" if range_text(s) else "")
     words = [f"`{w}` {'automatic' if v is None else v}" for w, v in (s.get("special") or {}).items()]
     unit = f" ({s['unit']})" if s.get("unit") and s["unit"] != "data" else ""
     return f"{s['doc']}{unit}: " + " or ".join([text, *words])

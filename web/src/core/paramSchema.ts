@@ -121,8 +121,13 @@ function shortName(path: string): string {
   return path.slice(path.lastIndexOf(".") + 1);
 }
 
+/** A number in a reason as Python's twin writes it (`1e308`, not `1e+308`). */
+function shown(x: number): string {
+  return String(x).replace("e+", "e");
+}
+
 function boundText(b: Bound): string {
-  return typeof b === "number" ? String(b) : shortName(b.ref);
+  return typeof b === "number" ? shown(b) : shortName(b.ref);
 }
 
 /** The range of a number as reasons state it: `0..1`, `> 0, <= 1000`, `>= minPx`; null if unbounded. */
@@ -204,7 +209,7 @@ export function problem(path: string, value: unknown, state: Addressed, registri
       if (!Array.isArray(xs) || xs.length !== (s.size ?? 1)) return `${what}: expected ${s.size ?? 1} numbers`;
       for (const x of xs) {
         if (typeof x !== "number" || !Number.isFinite(x)) return `${what}: '${String(x)}' is not a finite number`;
-        if (!inRange(s, x, state, tier)) return `${what}: ${x} is out of range (${rangeText(s) ?? ""})`;
+        if (!inRange(s, x, state, tier)) return `${what}: ${shown(x)} is out of range (${rangeText(s) ?? ""})`;
       }
       return null;
     }
