@@ -193,7 +193,7 @@ def test_request_validation_is_one_line(tmp_path: Path) -> None:
         assert detail.startswith("h: Input should be a valid integer"), detail
         detail = one_line(await client.get(url, params={"h": "abc", "w": "x"}), 422, "InvalidParameter")
         assert "(and 1 more)" in detail
-        assert "no such route: /api/nope" == one_line(await client.get("/api/nope"), 404, "NotFound")
+        assert one_line(await client.get("/api/nope"), 404, "NotFound") == "no such route: /api/nope"
         r = await client.put("/api/health")
         assert "PUT is not allowed" in one_line(r, 405, "MethodNotAllowed")
         assert "GET" in r.headers["allow"]
