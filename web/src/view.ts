@@ -20,6 +20,7 @@ import { CollabSession } from "./collab/session";
 import { annotationsApi, type AnnotationsApi } from "./collab/automation";
 import { flyToView } from "./collab/fly";
 import { CollabPanel } from "./ui/collab";
+import { inert } from "./core/inert";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -249,8 +250,8 @@ function main(): void {
       : "This dataset is private (or does not exist): open it with its share link.";
   };
   viewer.load(url, { headers, statusMessage }).then((meta) => {
-    $("#title").textContent = meta.name ?? "Isohypse";
-    document.title = `${meta.name ?? "dataset"} · Isohypse`;
+    $("#title").textContent = inert(meta.name ?? "Isohypse");
+    document.title = `${inert(meta.name ?? "dataset")} · Isohypse`;
     pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
     legend = new Legend($("#legend"), meta);
     panel = new Panel($("#panel") as HTMLFormElement, {

@@ -1,5 +1,8 @@
 // DOM building for the collaboration panel. Text from people goes in as text
-// nodes only (append of a string), never through innerHTML.
+// nodes only (append of a string), never through innerHTML, and inert (bidi
+// overrides and control characters shown as their codes: core/inert.ts).
+
+import { inert } from "../core/inert";
 
 type Attrs = Record<string, string | boolean | undefined>;
 
@@ -8,9 +11,11 @@ export function h<K extends keyof HTMLElementTagNameMap>(tag: K, attrs: Attrs = 
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) {
     if (v === false || v === undefined) continue;
-    e.setAttribute(k, v === true ? "" : v);
+    // The Content-Security-Policy refuses style attributes; the CSSOM is allowed.
+    if (k === "style" && typeof v === "string") e.style.cssText = v;
+    else e.setAttribute(k, v === true ? "" : k === "title" ? inert(v) : v);
   }
-  for (const k of kids) if (k !== null) e.append(k);
+  for (const k of kids) if (k !== null) e.append(typeof k === "string" ? inert(k) : k);
   return e;
 }
 

@@ -2,6 +2,7 @@
 // public demo), kept live through server-sent events. Thumbnails come with
 // the key header, as blobs: an <img src> cannot send headers.
 import type { KeyRing } from "../collab/keys";
+import { inert } from "../core/inert";
 import { type Dataset, type Role, deleteDataset, fetchThumbnail, followDataset } from "./api";
 import { TERMINAL, canDelete, canShare, formatBytes, mergeDataset, statusText, summaryText } from "./format";
 
@@ -28,7 +29,7 @@ function el<K extends keyof HTMLElementTagNameMap>(
 ): HTMLElementTagNameMap[K] {
   const node = document.createElement(tag);
   node.className = className;
-  if (text !== undefined) node.textContent = text;
+  if (text !== undefined) node.textContent = inert(text);
   return node;
 }
 
@@ -174,7 +175,7 @@ export class DatasetList {
         const del = el("button", "delete", "Delete");
         del.type = "button";
         del.onclick = async () => {
-          if (!confirm(`Delete ${d.name}?`)) return;
+          if (!confirm(`Delete ${inert(d.name)}?`)) return;
           del.disabled = true;
           try {
             await deleteDataset(this.ring, d.id);

@@ -3,6 +3,7 @@
 // their state, revoke one (after a confirmation). Labels are people's text:
 // set as text only.
 import type { KeyRing } from "../collab/keys";
+import { inert } from "../core/inert";
 import { type Dataset, type Share, createShare, listShares, revokeShare } from "./api";
 import { EXPIRY_CHOICES, absoluteLink, formatWhen, shareState } from "./format";
 
@@ -11,7 +12,7 @@ const ROLE_TEXT: Record<Share["role"], string> = { view: "view only", edit: "vie
 function el<K extends keyof HTMLElementTagNameMap>(tag: K, className: string, text?: string): HTMLElementTagNameMap[K] {
   const node = document.createElement(tag);
   if (className) node.className = className;
-  if (text !== undefined) node.textContent = text;
+  if (text !== undefined) node.textContent = inert(text);
   return node;
 }
 
@@ -51,7 +52,7 @@ export class ShareDialog {
 
   open(d: Dataset): void {
     this.dataset = d;
-    (this.doc.getElementById("share-name") as HTMLElement).textContent = d.name;
+    (this.doc.getElementById("share-name") as HTMLElement).textContent = inert(d.name);
     this.form.reset();
     this.fresh.hidden = true;
     this.freshLink.value = "";
@@ -100,7 +101,7 @@ export class ShareDialog {
         const revoke = el("button", "revoke", "Revoke");
         revoke.type = "button";
         revoke.onclick = async () => {
-          if (!confirm(`Revoke the link "${s.label}"? Whoever holds it loses access at once.`)) return;
+          if (!confirm(`Revoke the link "${inert(s.label)}"? Whoever holds it loses access at once.`)) return;
           revoke.disabled = true;
           try {
             await revokeShare(this.ring, this.dataset!.id, s.id);

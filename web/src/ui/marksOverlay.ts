@@ -14,6 +14,7 @@ import {
   type ScreenMark, type Vertex,
 } from "../core/marks";
 import { FOV_DEG } from "../core/params";
+import { inert } from "../core/inert";
 
 const S = MARK_STYLE;
 /** Screen pixels per densified piece of a line in 3D. */
@@ -376,7 +377,7 @@ export class MarksOverlay {
     for (const i of order) {
       if (looked >= MAX_LABEL_CANDIDATES) break;
       const om = this.marks[i];
-      const title = (om.mark.title ?? "").trim();
+      const title = inert((om.mark.title ?? "").trim());
       if (!title) continue;
       looked++;
       const a = ctxState.anchor(om);
@@ -390,7 +391,7 @@ export class MarksOverlay {
     ctx.strokeStyle = S.haloColour;
     ctx.fillStyle = S.labelColour;
     for (const p of placed) {
-      const title = (this.marks[p.index].mark.title ?? "").trim();
+      const title = inert((this.marks[p.index].mark.title ?? "").trim());
       const x = p.rect.x0 + S.labelPaddingPx, y = (p.rect.y0 + p.rect.y1) / 2;
       ctx.strokeText(title, x, y);
       ctx.fillText(title, x, y);
