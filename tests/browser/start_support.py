@@ -29,6 +29,9 @@ class Page:
         self.problems: list[str] = []
         self.page.on("pageerror", lambda e: self.problems.append(f"pageerror: {e}"))
         self.page.on("dialog", self._dialog)
+        # What the Content-Security-Policy refused (the page must need nothing it forbids).
+        self.page.on("console", lambda m: self.problems.append(f"console: {m.text}")
+                     if "Content Security Policy" in m.text else None)
 
     def _dialog(self, d: Any) -> None:
         if d.type == "confirm":

@@ -15,6 +15,8 @@ from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
+from isohypse.api.guard import SECURITY_HEADERS
+
 mimetypes.add_type("model/gltf-binary", ".glb")
 mimetypes.add_type("application/json", ".json")
 mimetypes.add_type("text/javascript", ".js")
@@ -44,6 +46,10 @@ class _Handler(SimpleHTTPRequestHandler):
     def end_headers(self) -> None:
         # Tests rebuild tilesets under the same names: never let the browser reuse one.
         self.send_header("Cache-Control", "no-store")
+        # The service's Content-Security-Policy and friends, so that every viewer
+        # test also proves the pages work under them (a violation is a console error).
+        for name, value in SECURITY_HEADERS:
+            self.send_header(name.decode(), value.decode())
         super().end_headers()
 
     def log_message(self, format: str, *args) -> None:  # noqa: A002 - stdlib signature
