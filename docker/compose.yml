@@ -28,6 +28,8 @@ services:
       ISOHYPSE_DATA_DIR: /data
       ISOHYPSE_WORKERS: "2"
       ISOHYPSE_MAX_UPLOAD_MB: "4096"
+      # The names people type to reach it (README, "Before exposing the port"):
+      # ISOHYPSE_ALLOWED_HOSTS: maps.example.org
     ports:
       - "127.0.0.1:8000:8000"
     volumes:
