@@ -156,6 +156,10 @@ def test_security_headers_on_every_answer(srv: ServerProcess) -> None:
         csp = h["content-security-policy"]
         assert "frame-ancestors 'none'" in csp and "default-src 'self'" in csp, path
         assert "'unsafe-inline'" not in csp and "'unsafe-eval'" not in csp, csp
+    # the API browser loads Swagger UI from its CDN with an inline script, and only it
+    docs = httpx.get(f"{srv.base}/docs").headers["content-security-policy"]
+    assert "https://cdn.jsdelivr.net" in docs and "frame-ancestors 'none'" in docs
+    assert "cdn.jsdelivr.net" not in httpx.get(f"{srv.base}/").headers["content-security-policy"]
     # also on the refusals of the guard itself
     r = httpx.get(f"{srv.base}/api/health", headers={"Host": "evil.example"})
     assert r.headers["x-frame-options"] == "DENY"

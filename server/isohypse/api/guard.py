@@ -16,7 +16,8 @@ answers and event streams pass through untouched):
 - **Headers**: a Content-Security-Policy that fits the app (module scripts and
   styles of its own origin; WebAssembly for the meshopt decoder; workers and
   images from ``blob:``; no framing), ``X-Content-Type-Options: nosniff``,
-  ``X-Frame-Options: DENY`` for older browsers, ``Referrer-Policy``.
+  ``X-Frame-Options: DENY`` for older browsers, ``Referrer-Policy``; the API
+  browser at ``/docs`` gets a policy of its own (:data:`DOCS_CSP`).
 - **Failures**: an exception no handler took becomes the one-line 500 of
   :func:`~isohypse.api.errors.internal_error` (logged once, with its
   traceback, for the operator); a client that goes away mid-request (an
@@ -58,12 +59,30 @@ CSP = "; ".join([
     "form-action 'self'",
     "frame-ancestors 'none'",
 ])
-SECURITY_HEADERS: list[tuple[bytes, bytes]] = [
-    (b"content-security-policy", CSP.encode()),
+_OTHER_HEADERS: list[tuple[bytes, bytes]] = [
     (b"x-content-type-options", b"nosniff"),
     (b"x-frame-options", b"DENY"),
     (b"referrer-policy", b"no-referrer"),
 ]
+SECURITY_HEADERS = [(b"content-security-policy", CSP.encode()), *_OTHER_HEADERS]
+#: FastAPI's API browser (``/docs``, ``/redoc``) is an inline script loading
+#: Swagger UI or ReDoc from a CDN; it shows no user data, so it gets what it
+#: needs there and nothing more (still no framing, no foreign connections).
+_CDN = "https://cdn.jsdelivr.net"
+DOCS_CSP = "; ".join([
+    "default-src 'self'",
+    f"script-src 'self' 'unsafe-inline' {_CDN}",
+    f"style-src 'self' 'unsafe-inline' {_CDN} https://fonts.googleapis.com",
+    "font-src 'self' https://fonts.gstatic.com",
+    "img-src 'self' data: https://fastapi.tiangolo.com https://cdn.redoc.ly",
+    "worker-src 'self' blob:",
+    "connect-src 'self'",
+    "object-src 'none'",
+    "base-uri 'none'",
+    "frame-ancestors 'none'",
+])
+DOCS_HEADERS = [(b"content-security-policy", DOCS_CSP.encode()), *_OTHER_HEADERS]
+DOCS_PATHS = frozenset({"/docs", "/docs/oauth2-redirect", "/redoc"})
 
 
 def host_name(host: str) -> str:
@@ -134,6 +153,7 @@ class Guard:
             await self.app(scope, receive, send)
             return
         started = False
+        extra = DOCS_HEADERS if scope.get("path") in DOCS_PATHS else SECURITY_HEADERS
 
         async def send_with_headers(message: Message) -> None:
             nonlocal started
@@ -141,7 +161,7 @@ class Guard:
                 started = True
                 have = {k.lower() for k, _ in message.get("headers", [])}
                 message["headers"] = [*message.get("headers", []),
-                                      *(h for h in SECURITY_HEADERS if h[0] not in have)]
+                                      *(h for h in extra if h[0] not in have)]
             await send(message)
 
         try:
