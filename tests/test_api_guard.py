@@ -252,34 +252,40 @@ def test_a_full_render_queue_is_503_with_retry_after(tmp_path: Path, monkeypatch
 
     settings = test_settings(tmp_path)
     ds = ready_dataset(settings)
-    gate = threading.Event()
+    gate, started = threading.Event(), threading.Event()
     real_run = render_service._Worker.run
 
     def slow_run(self: Any, job: Any) -> bytes:
+        started.set()
         gate.wait(30)
         return real_run(self, job)
 
     monkeypatch.setattr(render_service._Worker, "run", slow_run)
+
+    async def until(cond: Any) -> None:
+        deadline = time.monotonic() + 20
+        while not cond():
+            assert time.monotonic() < deadline
+            await asyncio.sleep(0.02)
 
     async def check(client: httpx.AsyncClient, app: Any) -> None:
         svc = render_service.RenderService(workers=1, max_queue=1)
         app.state.services.extensions["render"] = svc
         app.state.services.closers.append(svc.close)
         url = f"/api/datasets/{ds}/thumbnail.png"
-        pending = [asyncio.ensure_future(client.get(url, params={"w": 40 + i, "h": 30}))
-                   for i in range(4)]
-        done: list[httpx.Response] = []
-        deadline = time.monotonic() + 20
-        while len(done) < 2 and time.monotonic() < deadline:  # one rendering, one queued, two refused
-            await asyncio.sleep(0.05)
-            done = [p.result() for p in pending if p.done()]
-        assert len(done) == 2, "two of four renders should be refused at once"
-        for r in done:
+        # one render on the worker, one waiting: the queue is full
+        rendering = asyncio.ensure_future(client.get(url, params={"w": 40, "h": 30}))
+        await until(started.is_set)
+        waiting = asyncio.ensure_future(client.get(url, params={"w": 41, "h": 30}))
+        await until(lambda: svc.pool._queue.qsize() == 1)
+        t0 = time.monotonic()
+        refused = await asyncio.gather(*[client.get(url, params={"w": 42 + i, "h": 30}) for i in range(2)])
+        assert time.monotonic() - t0 < 10  # at once, not after the renders ahead
+        for r in refused:
             assert "too many renders queued" in one_line(r, 503, "Unavailable")
             assert int(r.headers["retry-after"]) >= 1
         gate.set()
-        rest = await asyncio.gather(*[p for p in pending if not p.done()])
-        assert [r.status_code for r in rest] == [200, 200]
+        assert [r.status_code for r in await asyncio.gather(rendering, waiting)] == [200, 200]
 
     run_with_client(settings, check)
 
