@@ -166,6 +166,7 @@ def test_security_headers_on_every_answer(srv: ServerProcess) -> None:
 
 
 def test_an_aborted_upload_is_one_log_line(srv: ServerProcess) -> None:
+    before = uploads_left(srv.data_dir)
     body = (b'--b\r\nContent-Disposition: form-data; name="file"; filename="a.asc"\r\n\r\n'
             + b"1 " * 5000)
     with socket.create_connection(("127.0.0.1", srv.port)) as s:
@@ -179,6 +180,7 @@ def test_an_aborted_upload_is_one_log_line(srv: ServerProcess) -> None:
     log = srv.output()
     assert "client went away during POST '/api/datasets'" in log, log
     assert "Traceback" not in log and "ClientDisconnect" not in log, log
+    assert uploads_left(srv.data_dir) == before  # no .partial left behind
     assert httpx.get(f"{srv.base}/api/health").status_code == 200
 
 
@@ -316,3 +318,24 @@ def test_no_egl_is_a_clear_503(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         run_with_client(settings, check)
     assert not [r for r in caplog.records if r.exc_info], "a missing EGL is one line, not a traceback"
     assert any("no EGL OpenGL context" in r.getMessage() for r in caplog.records)
+
+
+def test_cli_render_without_egl_is_one_line_exit_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    import moderngl
+
+    from isohypse.cli import main
+    from test_render_fixtures import build_tileset, hill
+
+    folder = build_tileset(hill(17), tmp_path / "tileset")
+
+    def no_egl(**_kw: Any) -> None:
+        raise Exception("eglGetDisplay failed")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
+    with pytest.raises(SystemExit) as exc:
+        main(["render", str(folder), "-o", str(tmp_path / "x.png"), "--size", "32x32"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2, err
+    assert "no EGL OpenGL context" in err and "Traceback" not in err
+    assert not (tmp_path / "x.png").exists()
