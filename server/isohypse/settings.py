@@ -60,6 +60,13 @@ class Settings(BaseSettings):
     min_free_disk_mb : int
         Uploads are refused (507) while the data directory's disk would keep
         less than this many MiB free.
+    allowed_hosts : str or None
+        Comma-separated host names served (``*``: any); ``None``: the listen
+        host plus ``localhost``, ``127.0.0.1`` and ``::1``. Others get 400
+        (DNS rebinding).
+    allowed_origins : str or None
+        Comma-separated origins (``https://maps.example.org``) that may send
+        state-changing requests besides the server's own (``*``: any).
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -79,13 +86,15 @@ class Settings(BaseSettings):
     max_header_kb: int = Field(default=64, ge=1, le=1024)
     max_headers: int = Field(default=100, ge=8, le=10_000)
     min_free_disk_mb: int = Field(default=1024, ge=0)
+    allowed_hosts: str | None = None
+    allowed_origins: str | None = None
 
     @field_validator("data_dir", "web_dir")
     @classmethod
     def _absolute(cls, value: Path) -> Path:
         return value.expanduser().resolve()
 
-    @field_validator("database_url", "trusted_user_header")
+    @field_validator("database_url", "trusted_user_header", "allowed_hosts", "allowed_origins")
     @classmethod
     def _empty_is_default(cls, value: str | None) -> str | None:
         return value or None
@@ -98,6 +107,19 @@ class Settings(BaseSettings):
         if len(value) < 16:
             raise ValueError("the operator token must have at least 16 characters")
         return value
+
+    @property
+    def host_names(self) -> list[str]:
+        """The host names served: ``allowed_hosts``, else the listen host and loopback."""
+        if self.allowed_hosts is None:
+            loopback = ["localhost", "127.0.0.1", "::1"]
+            return ([] if self.host in ("0.0.0.0", "::", "") else [self.host]) + loopback
+        return [h.strip() for h in self.allowed_hosts.split(",") if h.strip()]
+
+    @property
+    def origins(self) -> list[str]:
+        """Extra origins allowed to change things (``allowed_origins`` split)."""
+        return [o.strip() for o in (self.allowed_origins or "").split(",") if o.strip()]
 
     @property
     def max_upload_bytes(self) -> int:

@@ -41,6 +41,12 @@ import click
 @click.option("--min-free-disk-mb", type=int, default=None,
               help="Refuse uploads (507) while the data directory's disk would keep less "
                    "free [ISOHYPSE_MIN_FREE_DISK_MB, 1024].")
+@click.option("--allowed-hosts", default=None,
+              help="Comma-separated host names served, * for any (DNS rebinding) "
+                   "[ISOHYPSE_ALLOWED_HOSTS, the listen host plus localhost].")
+@click.option("--allowed-origins", default=None,
+              help="Comma-separated origins (https://maps.example.org) that may change things "
+                   "besides the server's own [ISOHYPSE_ALLOWED_ORIGINS, none].")
 def serve(
     host: str | None,
     port: int | None,
@@ -56,6 +62,8 @@ def serve(
     max_header_kb: int | None,
     max_headers: int | None,
     min_free_disk_mb: int | None,
+    allowed_hosts: str | None,
+    allowed_origins: str | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -78,6 +86,8 @@ def serve(
         max_header_kb=max_header_kb,
         max_headers=max_headers,
         min_free_disk_mb=min_free_disk_mb,
+        allowed_hosts=allowed_hosts,
+        allowed_origins=allowed_origins,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):
