@@ -27,6 +27,10 @@ class LimitExceeded(IsohypseError):
     """A request or file goes past a configured limit (size, count, memory)."""
 
 
+class InsufficientStorage(IsohypseError):
+    """The data directory's disk has less free space than the configured margin."""
+
+
 class NotFound(IsohypseError):
     """A dataset, tile or other named thing does not exist."""
 

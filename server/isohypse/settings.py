@@ -51,6 +51,10 @@ class Settings(BaseSettings):
     trusted_user_header : str or None
         Name of a header set by a single sign-on proxy in front of the
         service; when set, authors' names are taken from it (and only from it).
+    thumbnail_cache_mb : int
+        Bytes (MiB) all cached thumbnails may take together; the least
+        recently used go first, and the cache never writes into the last
+        256 MiB (5 % of a small disk) of free space. 0 caches nothing.
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -66,6 +70,7 @@ class Settings(BaseSettings):
     admin_token: str | None = Field(default=None, repr=False)
     public: bool = False
     trusted_user_header: str | None = None
+    thumbnail_cache_mb: int = Field(default=1024, ge=0)
 
     @field_validator("data_dir", "web_dir")
     @classmethod

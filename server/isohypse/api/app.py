@@ -51,6 +51,11 @@ def create_app(settings: Settings) -> FastAPI:
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         stores = await asyncio.to_thread(open_stores, settings, run_migrations=True)
+        # Before any upload or build of ours: what is there was left by a killed process.
+        swept = await asyncio.to_thread(stores.files.sweep)
+        if swept.entries:
+            log.info("removed %d scratch entries (%.1f MiB) left by interrupted uploads or builds",
+                     swept.entries, swept.bytes / (1 << 20))
         jobs = JobRunner(settings, stores)
         services = Services(settings=settings, stores=stores, jobs=jobs,
                             content=ContentCache(stores))

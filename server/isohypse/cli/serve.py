@@ -31,6 +31,9 @@ import click
 @click.option("--trusted-user-header", default=None,
               help="Header a single sign-on proxy sets to the user's name; authors are taken "
                    "from it [ISOHYPSE_TRUSTED_USER_HEADER, off].")
+@click.option("--thumbnail-cache-mb", type=int, default=None,
+              help="MiB all cached thumbnails may take, least recently used out first; 0: none "
+                   "[ISOHYPSE_THUMBNAIL_CACHE_MB, 1024].")
 def serve(
     host: str | None,
     port: int | None,
@@ -42,6 +45,7 @@ def serve(
     admin_token: str | None,
     public: bool,
     trusted_user_header: str | None,
+    thumbnail_cache_mb: int | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -60,6 +64,7 @@ def serve(
         admin_token=admin_token,
         public=True if public else None,
         trusted_user_header=trusted_user_header,
+        thumbnail_cache_mb=thumbnail_cache_mb,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):

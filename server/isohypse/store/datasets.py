@@ -12,11 +12,16 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from sqlalchemy import Engine, delete, select, update
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-from ..errors import NotFound
+from ..errors import InsufficientStorage, NotFound
 from .models import DatasetRow, ServiceStateRow
 from .rows import iso_or_none, rowcount, utc_now
+
+#: SQLite's SQLITE_FULL and PostgreSQL's disk_full (SQLSTATE 53100).
+_SQLITE_FULL = 13
+_PG_DISK_FULL = "53100"
 
 QUEUED, BUILDING, READY, FAILED = "queued", "building", "ready", "failed"
 STATUSES = (QUEUED, BUILDING, READY, FAILED)
@@ -69,6 +74,13 @@ class Dataset:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def is_disk_full(exc: OperationalError) -> bool:
+    """Whether a database error says its disk is full (SQLite or PostgreSQL)."""
+    orig = exc.orig
+    return (getattr(orig, "sqlite_errorcode", None) == _SQLITE_FULL
+            or getattr(orig, "sqlstate", None) == _PG_DISK_FULL)
 
 
 class DatasetRepository:
@@ -234,8 +246,23 @@ class DatasetRepository:
         return requeued, failed
 
     def delete(self, dataset_id: str) -> bool:
-        with self._session() as s, s.begin():
-            return bool(rowcount(s.execute(delete(DatasetRow).where(DatasetRow.id == dataset_id))))
+        """Delete the row (its marks, keys and views cascade); False when there was none.
+
+        Raises
+        ------
+        InsufficientStorage
+            The database has no room to record the delete (SQLite's journal or
+            PostgreSQL's WAL on a full disk).
+        """
+        try:
+            with self._session() as s, s.begin():
+                return bool(rowcount(s.execute(delete(DatasetRow).where(DatasetRow.id == dataset_id))))
+        except OperationalError as exc:
+            if not is_disk_full(exc):
+                raise
+            raise InsufficientStorage(
+                "the disk is full: the dataset's files were removed, but the database has no room "
+                "to record the delete; free some space and delete it again") from None
 
     # -- service facts -------------------------------------------------------
 

@@ -9,8 +9,15 @@ implementation keeps everything under the data directory::
     DATA_DIR/uploads/<id>/<filename>       the uploaded source file
     DATA_DIR/tilesets/<id>/tileset/...     the published tileset
     DATA_DIR/tilesets/<id>/...             build scratch (build()'s temporary sibling)
-    DATA_DIR/cache/<id>/...                derived files (thumbnails)
+    DATA_DIR/cache/<id>/...                derived files (thumbnails), bounded by their owner
     DATA_DIR/numba/                        compiled pipeline kernels (the job workers')
+    DATA_DIR/tmp/                          scratch of the server itself (the demo files)
+
+Whatever a process killed mid-way leaves behind is scratch by its name: an
+upload being received is ``uploads/<id>/.partial-<filename>``, a build writes
+``tilesets/<id>/.tileset.tmp-<hex>`` beside the tileset it replaces, a cache
+entry is written as ``.tmp-*`` before its rename. :meth:`LocalFileStore.sweep`
+removes all of it (and ``tmp/``) when the server starts.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import contextlib
 import os
 import re
 import shutil
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -27,6 +35,9 @@ from ..errors import InvalidParameter, NotFound
 
 ID_RE = re.compile(r"^[0-9a-f]{32}$")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
+#: Names of scratch: an upload not yet committed, a build's or a cache write's temporary.
+#: All start with a dot, which no committed upload (:func:`safe_filename`) or tileset does.
+_SCRATCH = re.compile(r"^\.(partial-|tmp-|.*\.tmp-)")
 
 
 def check_id(dataset_id: str) -> str:
@@ -67,6 +78,17 @@ class FileInfo:
     mtime_ns: int
 
 
+@dataclass(frozen=True)
+class Swept:
+    """What :meth:`FileStore.sweep` removed: entries (files or folders) and their bytes."""
+
+    entries: int = 0
+    bytes: int = 0
+
+    def __add__(self, other: Swept) -> Swept:
+        return Swept(self.entries + other.entries, self.bytes + other.bytes)
+
+
 class UploadWriter(Protocol):
     """A file being uploaded; becomes visible only on :meth:`commit`."""
 
@@ -105,10 +127,27 @@ class FileStore(Protocol):
         ...
 
     def cache_dir(self, dataset_id: str) -> Path:
-        """A local folder for derived files (thumbnails); created on demand."""
+        """A local folder for derived files (thumbnails); whoever writes there creates it.
+
+        It is not created here: reading a cache must work on a full disk.
+        """
         ...
 
-    def delete(self, dataset_id: str) -> None: ...
+    def cache_root(self) -> Path:
+        """The local folder holding every dataset's :meth:`cache_dir` (one bound covers them all)."""
+        ...
+
+    def delete(self, dataset_id: str) -> None:
+        """Remove every file of ``dataset_id``; writes nothing, so it works on a full disk."""
+        ...
+
+    def sweep(self) -> Swept:
+        """Remove the scratch of interrupted uploads, builds and cache writes.
+
+        Call at start, before this server receives an upload or starts a
+        build: everything of that kind still there belongs to a process that died.
+        """
+        ...
 
 
 class _LocalUpload:
@@ -203,10 +242,84 @@ class LocalFileStore:
         return path if (path / "tileset.json").is_file() else None
 
     def cache_dir(self, dataset_id: str) -> Path:
-        path = self._dir("cache", dataset_id)
-        path.mkdir(parents=True, exist_ok=True)
-        return path
+        return self._dir("cache", dataset_id)
+
+    def cache_root(self) -> Path:
+        return self.root / "cache"
 
     def delete(self, dataset_id: str) -> None:
-        for kind in ("uploads", "tilesets", "cache"):
+        # Unlinking needs no free space; the tiles go first, they are the bulk.
+        for kind in ("tilesets", "cache", "uploads"):
             shutil.rmtree(self._dir(kind, dataset_id), ignore_errors=True)
+
+    def sweep(self) -> Swept:
+        """Remove ``.partial-*`` uploads, ``*.tmp-*`` build and cache scratch, and ``tmp/``.
+
+        Only the places scratch is written are looked at (the top of each
+        upload and tileset folder, the cache tree), not the tiles. Symbolic
+        links are removed as links, never followed, so nothing outside the
+        data directory is touched. Upload and scratch folders left empty go
+        too; a published tileset, a committed upload and the numba kernels stay.
+        """
+        swept = Swept()
+        for kind in ("uploads", "tilesets"):
+            for folder in _subdirs(self.root / kind):
+                for entry in _entries(folder):
+                    if _SCRATCH.search(entry.name):
+                        swept += _remove(entry)
+                with contextlib.suppress(OSError):
+                    folder.rmdir()  # only when now empty: the upload never committed
+        for dirpath, dirs, names in os.walk(self.root / "cache"):
+            for name in [*dirs, *names]:
+                if _SCRATCH.search(name):
+                    swept += _remove(Path(dirpath) / name)
+            dirs[:] = [d for d in dirs if not _SCRATCH.search(d)]
+        for entry in _entries(self.root / "tmp"):
+            swept += _remove(entry)
+        return swept
+
+
+def _entries(folder: Path) -> list[Path]:
+    try:
+        return [Path(e.path) for e in os.scandir(folder)]
+    except OSError:  # missing, or not a folder
+        return []
+
+
+def _subdirs(folder: Path) -> list[Path]:
+    """The real folders (not links to folders) directly in ``folder``."""
+    found = []
+    for p in _entries(folder):
+        with contextlib.suppress(OSError):
+            if stat.S_ISDIR(p.lstat().st_mode):
+                found.append(p)
+    return found
+
+
+def _size(path: Path) -> int:
+    """Bytes of the file or of every file in the folder ``path`` (links not followed)."""
+    try:
+        st = path.lstat()
+    except OSError:
+        return 0
+    if not stat.S_ISDIR(st.st_mode):
+        return st.st_size
+    total = 0
+    for dirpath, _dirs, names in os.walk(path):
+        for name in names:
+            with contextlib.suppress(OSError):
+                total += os.lstat(os.path.join(dirpath, name)).st_size
+    return total
+
+
+def _remove(path: Path) -> Swept:
+    """Delete a file, link or folder tree; what it held, or nothing when it could not go."""
+    nbytes = _size(path)
+    try:
+        if stat.S_ISDIR(path.lstat().st_mode):
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    except OSError:
+        return Swept()
+    return Swept(1, nbytes)

@@ -61,14 +61,19 @@ async def get_dataset(dataset_id: str, services: ServicesDep,
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204,
                responses={404: {"description": "No such dataset"},
-                          403: {"description": "Not the owner"}},
+                          403: {"description": "Not the owner"},
+                          507: {"description": "Files removed, but no room left to record the delete"}},
                openapi_extra=requires("owner"))
 async def delete_dataset(dataset_id: str, services: ServicesDep) -> Response:
-    """Delete a dataset, its upload, tiles, keys and marks; a running build is stopped."""
-    repo = services.stores.datasets
-    await asyncio.to_thread(repo.delete, dataset_id)
-    forget_access(services)
+    """Delete a dataset, its upload, tiles, keys and marks; a running build is stopped.
+
+    Works on a full disk, which is when it is needed: the build is stopped
+    (it writes) and the files removed (that needs no space) before the
+    database is written, whose journal needs room.
+    """
     await services.jobs.cancel(dataset_id)
     services.content.forget(dataset_id)
     await asyncio.to_thread(services.stores.files.delete, dataset_id)
+    await asyncio.to_thread(services.stores.datasets.delete, dataset_id)
+    forget_access(services)
     return Response(status_code=204)

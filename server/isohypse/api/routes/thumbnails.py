@@ -5,8 +5,10 @@ id of a saved view, drawn with its marks (``render/views.py``); without it
 the default map view frames the whole surface. Width and height are at
 most 4096 (else 422); a malformed view is 422 with the reason. PNGs are cached
 on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
-every parameter, so a repeated request is a file read. The render pool is
-created on first use and attached to the app's services (closed at shutdown).
+every parameter, so a repeated request is a file read; all datasets' caches
+share one bound (``--thumbnail-cache-mb``, least recently used out first,
+never into the disk's last free space). The render pool and that bound are
+created on first use and attached to the app's services (the pool closed at shutdown).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import TYPE_CHECKING
 from fastapi import APIRouter, Query, Request, Response
 
 from ...errors import Conflict, NotFound
-from ...render.cache import PngCache
+from ...render.cache import CacheBudget, PngCache
 from ...render.views import resolve_view
 from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
@@ -29,6 +31,7 @@ if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
 router = APIRouter(tags=["thumbnails"])
 
 _EXTENSION = "render"
+_CACHE_EXTENSION = "thumbnail-cache"
 
 
 def render_service(services: Services) -> RenderService:
@@ -43,6 +46,17 @@ def render_service(services: Services) -> RenderService:
         services.closers.append(svc.close)
     assert isinstance(svc, RenderService)
     return svc
+
+
+def thumbnail_cache(services: Services, dataset_id: str) -> PngCache:
+    """The PNG cache of ``dataset_id`` under the app's one budget (made on first use)."""
+    budget = services.extensions.get(_CACHE_EXTENSION)
+    if budget is None:
+        budget = CacheBudget(services.stores.files.cache_root(),
+                             services.settings.thumbnail_cache_mb << 20)
+        services.extensions[_CACHE_EXTENSION] = budget
+    assert isinstance(budget, CacheBudget)
+    return PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails", budget)
 
 
 @router.get(
@@ -74,7 +88,7 @@ async def thumbnail(
     state, marks = await asyncio.to_thread(resolve_view, services.stores.annotations, dataset_id, view)
     svc = render_service(services)
     job = await asyncio.to_thread(svc.job, folder, w, h, state, marks=marks)
-    cache = PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails")
+    cache = thumbnail_cache(services, dataset_id)
     key = svc.key(job, dataset_id)
     etag = f'"{key[:32]}"'
     shared = "public" if principal.role == "public" else "private"
