@@ -28,6 +28,7 @@ import shutil
 import stat
 import tempfile
 import threading
+import time
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -119,9 +120,16 @@ class CacheBudget:
                     if stat.S_ISREG(st.st_mode):
                         found.append((st.st_mtime_ns, path, st.st_size))
         found.sort()
-        pending = self._bytes - sum(self._lru.values()) if self._lru is not None else 0
-        self._lru = OrderedDict((path, size) for _t, path, size in found)
-        self._bytes = sum(self._lru.values()) + max(0, pending)
+        old = self._lru or OrderedDict()
+        pending = self._bytes - sum(old.values())
+        on_disk = {path: size for _t, path, size in found}
+        # Files this index has not seen (an earlier run's, another process's)
+        # come first, oldest first by mtime; then this index's own order, which
+        # is finer than the file system's timestamps.
+        lru = OrderedDict((path, size) for _t, path, size in found if path not in old)
+        lru.update((path, on_disk[path]) for path in old if path in on_disk)
+        self._lru = lru
+        self._bytes = sum(lru.values()) + max(0, pending)
 
     def touch(self, path: Path) -> None:
         """``path`` was read: it becomes the most recently used."""
@@ -129,8 +137,9 @@ class CacheBudget:
             lru = self._ensure()
             if str(path) in lru:
                 lru.move_to_end(str(path))
+        now = time.time_ns()  # explicit: "now" of utime() is the coarse kernel clock
         with contextlib.suppress(OSError):
-            os.utime(path)
+            os.utime(path, ns=(now, now))
 
     def admit(self, nbytes: int) -> bool:
         """Reserve room for a new picture of ``nbytes``, evicting old ones; False: do not store it.
