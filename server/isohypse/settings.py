@@ -36,6 +36,10 @@ class Settings(BaseSettings):
         ``postgresql+psycopg://user:pass@host/db`` uses PostgreSQL.
     max_upload_mb : int
         Largest accepted upload in MiB; larger requests are answered 413.
+    thumbnail_cache_mb : int
+        Bytes (MiB) all cached thumbnails may take together; the least
+        recently used go first, and the cache never writes into the last
+        256 MiB (5 % of a small disk) of free space. 0 caches nothing.
     workers : int
         Number of conversion worker processes.
     demo : bool
@@ -51,10 +55,6 @@ class Settings(BaseSettings):
     trusted_user_header : str or None
         Name of a header set by a single sign-on proxy in front of the
         service; when set, authors' names are taken from it (and only from it).
-    thumbnail_cache_mb : int
-        Bytes (MiB) all cached thumbnails may take together; the least
-        recently used go first, and the cache never writes into the last
-        256 MiB (5 % of a small disk) of free space. 0 caches nothing.
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -64,13 +64,13 @@ class Settings(BaseSettings):
     data_dir: Path = Path("data")
     database_url: str | None = None
     max_upload_mb: int = Field(default=2048, ge=1)
+    thumbnail_cache_mb: int = Field(default=1024, ge=0)
     workers: int = Field(default=1, ge=1, le=64)
     demo: bool = True
     web_dir: Path = DEFAULT_WEB_DIR
     admin_token: str | None = Field(default=None, repr=False)
     public: bool = False
     trusted_user_header: str | None = None
-    thumbnail_cache_mb: int = Field(default=1024, ge=0)
 
     @field_validator("data_dir", "web_dir")
     @classmethod

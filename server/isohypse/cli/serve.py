@@ -17,6 +17,9 @@ import click
                    "[ISOHYPSE_DATABASE_URL, SQLite in the data dir].")
 @click.option("--max-upload-mb", type=int, default=None,
               help="Largest upload in MiB [ISOHYPSE_MAX_UPLOAD_MB, 2048].")
+@click.option("--thumbnail-cache-mb", type=int, default=None,
+              help="MiB all cached thumbnails may take, least recently used out first; 0: none "
+                   "[ISOHYPSE_THUMBNAIL_CACHE_MB, 1024].")
 @click.option("--workers", type=int, default=None,
               help="Conversion worker processes [ISOHYPSE_WORKERS, 1].")
 @click.option("--no-demo", "no_demo", is_flag=True, default=False,
@@ -31,21 +34,18 @@ import click
 @click.option("--trusted-user-header", default=None,
               help="Header a single sign-on proxy sets to the user's name; authors are taken "
                    "from it [ISOHYPSE_TRUSTED_USER_HEADER, off].")
-@click.option("--thumbnail-cache-mb", type=int, default=None,
-              help="MiB all cached thumbnails may take, least recently used out first; 0: none "
-                   "[ISOHYPSE_THUMBNAIL_CACHE_MB, 1024].")
 def serve(
     host: str | None,
     port: int | None,
     data_dir: Path | None,
     database_url: str | None,
     max_upload_mb: int | None,
+    thumbnail_cache_mb: int | None,
     workers: int | None,
     no_demo: bool,
     admin_token: str | None,
     public: bool,
     trusted_user_header: str | None,
-    thumbnail_cache_mb: int | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -59,12 +59,12 @@ def serve(
         data_dir=data_dir,
         database_url=database_url,
         max_upload_mb=max_upload_mb,
+        thumbnail_cache_mb=thumbnail_cache_mb,
         workers=workers,
         demo=False if no_demo else None,
         admin_token=admin_token,
         public=True if public else None,
         trusted_user_header=trusted_user_header,
-        thumbnail_cache_mb=thumbnail_cache_mb,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):

@@ -5,10 +5,12 @@ id of a saved view, drawn with its marks (``render/views.py``); without it
 the default map view frames the whole surface. Width and height are at
 most 4096 (else 422); a malformed view is 422 with the reason. PNGs are cached
 on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
-every parameter, so a repeated request is a file read; all datasets' caches
-share one bound (``--thumbnail-cache-mb``, least recently used out first,
-never into the disk's last free space). The render pool and that bound are
-created on first use and attached to the app's services (the pool closed at shutdown).
+every parameter, so a repeated request is a file read. The render pool is
+created on first use and attached to the app's services (closed at shutdown).
+
+All datasets' caches share one bound (``--thumbnail-cache-mb``, least
+recently used out first, never into the disk's last free space), made on
+first use like the pool.
 """
 
 from __future__ import annotations
