@@ -90,6 +90,14 @@ class Server:
             time.sleep(0.2)
         raise SystemExit("server did not start")
 
+    def peak_rss(self) -> int:
+        """The server process's peak resident memory (bytes; VmHWM)."""
+        with contextlib.suppress(OSError):
+            for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+        return 0
+
     def kill(self) -> None:
         os.killpg(self.proc.pid, signal.SIGKILL)
         self.proc.wait(10)
@@ -193,6 +201,7 @@ def case_thumbnails(work: Path, views: int, size: int, cache_mb: int | None) -> 
                 if (i + 1) % max(1, views // 10) == 0 or i + 1 == views:
                     b, f = tree_bytes(data / "cache")
                     rows.append((i + 1, b, f))
+        peak = srv.peak_rss()
     print(f"\n### Thumbnail cache: {views} views of {size}x{size}, "
           f"{'flags ' + ' '.join(extra) if extra else 'server defaults'}\n")
     print("| views asked | cache bytes | cache files |\n|---:|---:|---:|")
@@ -200,7 +209,7 @@ def case_thumbnails(work: Path, views: int, size: int, cache_mb: int | None) -> 
         print(f"| {n} | {mib(b)} | {f} |")
     print(f"\nmedian miss {statistics.median(miss) * 1000:.0f} ms, "
           f"median repeat {statistics.median(hit) * 1000:.0f} ms, "
-          f"{mib(rows[-1][1] / views)} per view asked")
+          f"{mib(rows[-1][1] / views)} per view asked, server peak RSS {mib(peak)}")
 
 
 # -- 2. scratch after kills -----------------------------------------------------
@@ -247,12 +256,14 @@ def case_scratch(work: Path) -> None:
         started = time.perf_counter() - t
         status = wait_for(srv.base, ds, lambda b: b["status"] in ("ready", "failed"), 60)["status"]
         left, nbytes = scratch_left(data)
+        said = [ln for ln in srv.log.read_text(errors="replace").splitlines() if "scratch entries" in ln]
     print("\n### Scratch left by kill -9, after a clean restart\n")
     print("| event | scratch entries just before the kill |\n|---|---|")
     for name, entries in events:
         print(f"| {name} | {', '.join(e.split('/')[-1] for e in entries) or 'none'} |")
     print(f"\nafter the restart (up in {started:.1f} s; the twice-killed build is {status}): "
           f"{len(left)} entries, {mib(nbytes)}: {', '.join(left) or 'none'}")
+    print(f"\nthe server's log: {' / '.join(said) or 'nothing about scratch'}")
 
 
 # -- 3. full disk -------------------------------------------------------------
@@ -298,11 +309,14 @@ def case_full(work: Path, tmpfs_mb: int, size: int) -> None:
                 rows.append((what, resp.status_code, line, dt, shutil.disk_usage(mnt).free))
             left = sorted(str(p.relative_to(data)) for sub in ("uploads", "tilesets", "cache")
                           for p in (data / sub).glob(f"{ds}*"))
+            peak = srv.peak_rss()
+            traceback = "Traceback" in srv.log.read_text(errors="replace")
         print(f"\n### Full disk: data directory on a {tmpfs_mb} MiB tmpfs, {free0} bytes free\n")
         print("| request | status | answer | time | free after |\n|---|---:|---|---:|---:|")
         for what, st, line, dt, free in rows:
             print(f"| {what} | {st} | `{line}` | {dt * 1000:.0f} ms | {mib(free)} |")
-        print(f"\nfiles of the dataset left: {', '.join(left) or 'none'}")
+        print(f"\nfiles of the dataset left: {', '.join(left) or 'none'}; server peak RSS {mib(peak)}; "
+              f"traceback in the server's log: {'yes' if traceback else 'no'}")
     finally:
         subprocess.run(["umount", "-l", str(mnt)], check=False)
 
