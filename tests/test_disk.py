@@ -396,3 +396,20 @@ def test_a_thumbnail_on_a_full_disk_is_drawn_uncached(tmp_path: Path, monkeypatc
         assert pngs_under(settings.data_dir / "cache") == (0, [])
 
     run_with_client(settings, check)
+
+
+def test_disk_full_is_told_apart_on_sqlite_and_postgresql() -> None:
+    from sqlalchemy.exc import OperationalError
+
+    from isohypse.store.datasets import is_disk_full
+
+    class PgDiskFull(Exception):
+        sqlstate = "53100"  # what psycopg's errors.DiskFull carries
+
+    class PgCannotConnect(Exception):
+        sqlstate = "08006"
+
+    assert is_disk_full(OperationalError("DELETE", {}, disk_full_error()))
+    assert is_disk_full(OperationalError("DELETE", {}, PgDiskFull()))
+    assert not is_disk_full(OperationalError("DELETE", {}, sqlite3.OperationalError("database is locked")))
+    assert not is_disk_full(OperationalError("DELETE", {}, PgCannotConnect()))
