@@ -20,6 +20,9 @@ one markdown table (for BENCHMARKS.md, "Disk"):
    thumbnail, the rest of the disk filled; then a thumbnail of a new view
    and ``DELETE`` of the dataset: status, the answer's first line, time, and
    the free space before and after.
+4. ``build``: a 600 x 600 grid uploaded to a 40 MiB tmpfs with room for the
+   upload and 1 MiB more: the build's status and reason, whether the log
+   has a traceback, the scratch it left.
 
 Without ``--thumbnail-cache-mb`` support (a server before the cache was
 bounded) the flag is simply not passed; the figures show what that server does.
@@ -321,9 +324,41 @@ def case_full(work: Path, tmpfs_mb: int, size: int) -> None:
         subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
+def case_build_full(work: Path, tmpfs_mb: int) -> None:
+    """A build that runs out of disk: its status, reason, the log, what it left."""
+    mnt = work / "tmpfs-build"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={tmpfs_mb}m", "tmpfs", str(mnt)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"\n### Build on a full disk: skipped (cannot mount a tmpfs: {r.stderr.strip()})")
+        return
+    try:
+        grid = write_grid(work / "build.asc", 600, seed=3)
+        data = mnt / "data"
+        with serving(data) as srv:
+            time.sleep(8.0)  # the worker loads (or compiles) its kernels into the data directory first
+            keep = grid.stat().st_size + (1 << 20)  # room for the upload, not for its tiles
+            with open(data / "filler.bin", "wb", buffering=0) as fh:
+                fh.write(b"\0" * max(0, shutil.disk_usage(mnt).free - keep))
+            t = time.perf_counter()
+            ds = upload(srv.base, grid)
+            body = wait_for(srv.base, ds, lambda b: b["status"] in ("ready", "failed"), 300)
+            took = time.perf_counter() - t
+            log_text = srv.log.read_text(errors="replace")
+            scratch, nbytes = scratch_left(data)
+        print(f"\n### Build on a full disk: {grid.stat().st_size >> 10} KiB grid (600 x 600), "
+              f"1 MiB free beside it on a {tmpfs_mb} MiB tmpfs\n")
+        print(f"status `{body['status']}` after {took:.1f} s, error: `{body['error']}`")
+        print(f"\ntraceback in the server's log: {'yes' if 'Traceback' in log_text else 'no'}; "
+              f"scratch left: {len(scratch)} entries, {mib(nbytes)}")
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--case", choices=("thumbnails", "scratch", "full", "all"), default="all")
+    ap.add_argument("--case", choices=("thumbnails", "scratch", "full", "build", "all"), default="all")
     ap.add_argument("--views", type=int, default=40)
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--cache-mb", type=int, default=None)
@@ -337,6 +372,8 @@ def main() -> None:
             case_scratch(work)
         if args.case in ("full", "all"):
             case_full(work, args.tmpfs_mb, min(args.size, 512))
+        if args.case in ("build", "all"):
+            case_build_full(work, 40)
     finally:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -12,6 +12,7 @@
   full disk: on a real one (a tmpfs of a few MiB, where the test may mount
   one) and with the database's disk-full error simulated at its write call
   (everywhere). If even then the database has no room, 507 with one line.
+* A build that fills the disk fails with one line saying so, no traceback.
 """
 
 from __future__ import annotations
@@ -413,3 +414,44 @@ def test_disk_full_is_told_apart_on_sqlite_and_postgresql() -> None:
     assert is_disk_full(OperationalError("DELETE", {}, PgDiskFull()))
     assert not is_disk_full(OperationalError("DELETE", {}, sqlite3.OperationalError("database is locked")))
     assert not is_disk_full(OperationalError("DELETE", {}, PgCannotConnect()))
+
+
+@pytest.mark.parametrize("where", ["tiles", "progress"])
+def test_a_build_that_fills_the_disk_fails_with_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        caplog: pytest.LogCaptureFixture, where: str) -> None:
+    """The disk fills while tiles are written (ENOSPC) or the database records progress (SQLITE_FULL)."""
+    import isohypse.build
+    from isohypse.jobs import DISK_FULL_REASON, run_job
+    from isohypse.store import open_stores
+
+    settings = test_settings(tmp_path)
+    stores = open_stores(settings, run_migrations=True)
+    try:
+        ds_id = "12" * 16
+        writer = stores.files.open_upload(ds_id, "hill.asc")
+        writer.write(b"ncols 2\n")
+        writer.commit()
+        stores.datasets.create(ds_id, name="hill", filename="hill.asc", size_bytes=8)
+        ds = stores.datasets.claim_next()
+        assert ds is not None
+    finally:
+        stores.close()
+    from sqlalchemy.exc import OperationalError
+
+    def full_build(_source: Path, out: Path, *, progress: Any, **_kw: Any) -> None:
+        if where == "progress":
+            raise OperationalError("UPDATE datasets", {}, disk_full_error())
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(isohypse.build, "build", full_build)
+    with caplog.at_level(logging.INFO, "isohypse.jobs"):
+        assert run_job(settings, ds_id, ds.attempt) == "failed"
+    assert [r.getMessage() for r in caplog.records] == [f"build of {ds_id} failed: the disk is full"]
+    assert not any(r.exc_info for r in caplog.records)
+    stores = open_stores(settings)
+    try:
+        row = stores.datasets.require(ds_id)
+    finally:
+        stores.close()
+    assert (row.status, row.error) == ("failed", DISK_FULL_REASON)
+    assert (settings.data_dir / "uploads" / ds_id / "hill.asc").is_file(), "the upload stays (DELETE removes it)"

@@ -44,6 +44,7 @@ from typing import Any
 from .errors import IsohypseError
 from .settings import Settings
 from .store import Stores, open_stores
+from .store.datasets import is_disk_full
 
 log = logging.getLogger("isohypse.jobs")
 
@@ -53,6 +54,11 @@ MAX_ATTEMPTS = 2
 POLL_S = 2.0
 #: Progress is written at most this often (seconds) unless the stage changes.
 PROGRESS_EVERY_S = 0.2
+
+
+#: The failure reason of a build that ran out of disk space.
+DISK_FULL_REASON = ("the server's disk is full: the build needs more space than is free; "
+                    "delete datasets, then upload again")
 
 
 class _Cancelled(Exception):
@@ -140,6 +146,10 @@ def run_job(settings: Settings, dataset_id: str, attempt: int, parent_pid: int |
             repo.mark_failed(dataset_id, attempt, "out of memory while building")
             return "failed"
         except Exception as exc:  # a bug: keep the traceback in the log, a line in the row
+            if is_disk_full(exc):  # not a bug: build() removed its scratch, which freed room to say so
+                log.warning("build of %s failed: the disk is full", dataset_id)
+                repo.mark_failed(dataset_id, attempt, DISK_FULL_REASON)
+                return "failed"
             log.exception("build of %s failed", dataset_id)
             repo.mark_failed(dataset_id, attempt, f"internal error: {type(exc).__name__}: {exc}")
             return "failed"

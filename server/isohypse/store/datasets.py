@@ -8,6 +8,7 @@ lost its job (dataset deleted, job re-run after a restart) cannot write.
 
 from __future__ import annotations
 
+import errno
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -76,11 +77,16 @@ class Dataset:
         return asdict(self)
 
 
-def is_disk_full(exc: OperationalError) -> bool:
-    """Whether a database error says its disk is full (SQLite or PostgreSQL)."""
-    orig = exc.orig
-    return (getattr(orig, "sqlite_errorcode", None) == _SQLITE_FULL
-            or getattr(orig, "sqlstate", None) == _PG_DISK_FULL)
+def is_disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` says the disk is full: a write's ``OSError`` (or the
+    quota's), or the database's own error (SQLite or PostgreSQL)."""
+    if isinstance(exc, OSError):
+        return exc.errno in (errno.ENOSPC, errno.EDQUOT)
+    if isinstance(exc, OperationalError):
+        orig = exc.orig
+        return (getattr(orig, "sqlite_errorcode", None) == _SQLITE_FULL
+                or getattr(orig, "sqlstate", None) == _PG_DISK_FULL)
+    return False
 
 
 class DatasetRepository:
