@@ -343,7 +343,9 @@ def disk_full_error() -> sqlite3.OperationalError:
     raise AssertionError("SQLite took 100 kB in two pages")
 
 
-def test_delete_writes_the_database_last(tmp_path: Path) -> None:
+@pytest.mark.parametrize("full_for", [1, 2])
+def test_delete_writes_the_database_last(tmp_path: Path, full_for: int) -> None:
+    """The database is full for the first ``full_for`` writes of the delete."""
     settings = test_settings(tmp_path)
     ds = ready_dataset(settings)
     folders = [settings.data_dir / kind / ds for kind in ("uploads", "tilesets", "cache")]
@@ -359,14 +361,21 @@ def test_delete_writes_the_database_last(tmp_path: Path) -> None:
         def on_execute(_conn: Any, _cursor: Any, statement: str, *_rest: Any) -> None:
             if statement.lstrip().upper().startswith("DELETE FROM DATASETS"):
                 seen.append([f.exists() for f in folders])
-                raise full
+                if len(seen) <= full_for:
+                    raise full
 
         event.listen(engine, "before_cursor_execute", on_execute)
         t = time.monotonic()
         r = await client.delete(f"/api/datasets/{ds}")
         assert time.monotonic() - t < 10
         event.remove(engine, "before_cursor_execute", on_execute)
-        assert seen == [[False, False, False]], "the database was written before the files were gone"
+        # tiles and pictures went before the first write; the upload only when that failed
+        assert seen == [[True, False, False], [False, False, False]], seen
+        assert not any(f.exists() for f in folders)
+        if full_for == 1:
+            assert r.status_code == 204, r.text
+            assert (await client.get(f"/api/datasets/{ds}")).status_code == 404
+            return
         assert r.status_code == 507, r.text
         body = r.json()
         assert body["error"] == "InsufficientStorage" and "\n" not in body["detail"]

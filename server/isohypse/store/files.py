@@ -137,8 +137,11 @@ class FileStore(Protocol):
         """The local folder holding every dataset's :meth:`cache_dir` (one bound covers them all)."""
         ...
 
-    def delete(self, dataset_id: str) -> None:
-        """Remove every file of ``dataset_id``; writes nothing, so it works on a full disk."""
+    def delete(self, dataset_id: str, *, upload: bool = True) -> None:
+        """Remove every file of ``dataset_id`` (but the uploaded file if not ``upload``).
+
+        Writes nothing, so it works on a full disk.
+        """
         ...
 
     def sweep(self) -> Swept:
@@ -247,9 +250,9 @@ class LocalFileStore:
     def cache_root(self) -> Path:
         return self.root / "cache"
 
-    def delete(self, dataset_id: str) -> None:
-        # Unlinking needs no free space; the tiles go first, they are the bulk.
-        for kind in ("tilesets", "cache", "uploads"):
+    def delete(self, dataset_id: str, *, upload: bool = True) -> None:
+        # Unlinking needs no free space.
+        for kind in ("tilesets", "cache", *(("uploads",) if upload else ())):
             shutil.rmtree(self._dir(kind, dataset_id), ignore_errors=True)
 
     def sweep(self) -> Swept:

@@ -7,6 +7,7 @@ import asyncio
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
+from ...errors import InsufficientStorage
 from ..access import PrincipalDep, forget_access, requires, visible_datasets
 from ..deps import ServicesDep
 from ..models import DatasetList, DatasetOut, UploadOut
@@ -69,11 +70,19 @@ async def delete_dataset(dataset_id: str, services: ServicesDep) -> Response:
 
     Works on a full disk, which is when it is needed: the build is stopped
     (it writes) and the files removed (that needs no space) before the
-    database is written, whose journal needs room.
+    database is written, whose journal needs room. The upload goes last,
+    after the row, unless the database needs its room too: a dataset in the
+    database keeps a file while it can (the start-up checks look for one).
     """
+    files, rows = services.stores.files, services.stores.datasets
     await services.jobs.cancel(dataset_id)
     services.content.forget(dataset_id)
-    await asyncio.to_thread(services.stores.files.delete, dataset_id)
-    await asyncio.to_thread(services.stores.datasets.delete, dataset_id)
+    await asyncio.to_thread(files.delete, dataset_id, upload=False)
+    try:
+        await asyncio.to_thread(rows.delete, dataset_id)
+    except InsufficientStorage:
+        await asyncio.to_thread(files.delete, dataset_id)
+        await asyncio.to_thread(rows.delete, dataset_id)  # 507 when even that was not enough
+    await asyncio.to_thread(files.delete, dataset_id)
     forget_access(services)
     return Response(status_code=204)
