@@ -148,7 +148,9 @@ class FileStore(Protocol):
         """Remove the scratch of interrupted uploads, builds and cache writes.
 
         Call at start, before this server receives an upload or starts a
-        build: everything of that kind still there belongs to a process that died.
+        build: everything of that kind still there belongs to a process that
+        died (one server per data directory, as the job runner's recovery of
+        interrupted builds assumes too).
         """
         ...
 
