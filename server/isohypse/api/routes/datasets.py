@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 
+from ...errors import InsufficientStorage
 from ..access import PrincipalDep, forget_access, requires
 from ..deps import ServicesDep
 from ..listing import LISTING_SLOTS, MAX_PAGE, PAGE, listing_page
@@ -88,14 +89,27 @@ async def get_dataset(dataset_id: str, services: ServicesDep,
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204,
                responses={404: {"description": "No such dataset"},
-                          403: {"description": "Not the owner"}},
+                          403: {"description": "Not the owner"},
+                          507: {"description": "Files removed, but no room left to record the delete"}},
                openapi_extra=requires("owner"))
 async def delete_dataset(dataset_id: str, services: ServicesDep) -> Response:
-    """Delete a dataset, its upload, tiles, keys and marks; a running build is stopped."""
-    repo = services.stores.datasets
-    await asyncio.to_thread(repo.delete, dataset_id)
-    forget_access(services)
+    """Delete a dataset, its upload, tiles, keys and marks; a running build is stopped.
+
+    Works on a full disk, which is when it is needed: the build is stopped
+    (it writes) and the files removed (that needs no space) before the
+    database is written, whose journal needs room. The upload goes last,
+    after the row, unless the database needs its room too: a dataset in the
+    database keeps a file while it can (the start-up checks look for one).
+    """
+    files, rows = services.stores.files, services.stores.datasets
     await services.jobs.cancel(dataset_id)
     services.content.forget(dataset_id)
-    await asyncio.to_thread(services.stores.files.delete, dataset_id)
+    await asyncio.to_thread(files.delete, dataset_id, upload=False)
+    try:
+        await asyncio.to_thread(rows.delete, dataset_id)
+    except InsufficientStorage:
+        await asyncio.to_thread(files.delete, dataset_id)
+        await asyncio.to_thread(rows.delete, dataset_id)  # 507 when even that was not enough
+    await asyncio.to_thread(files.delete, dataset_id)
+    forget_access(services)
     return Response(status_code=204)

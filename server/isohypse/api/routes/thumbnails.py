@@ -8,6 +8,10 @@ queue is 503 with ``Retry-After``, a machine without EGL 503 saying so. PNGs are
 on disk per dataset (``cache/<id>/thumbnails``) under a key of the build and
 every parameter, so a repeated request is a file read. The render pool is
 created on first use and attached to the app's services (closed at shutdown).
+
+All datasets' caches share one bound (``--thumbnail-cache-mb``, least
+recently used out first, never into the disk's last free space), made on
+first use like the pool.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from typing import TYPE_CHECKING
 from fastapi import APIRouter, Query, Request, Response
 
 from ...errors import Conflict, NotFound
-from ...render.cache import PngCache
+from ...render.cache import CacheBudget, PngCache
 from ...render.views import resolve_view
 from ..access import PrincipalDep, requires
 from ..deps import Services, ServicesDep
@@ -30,6 +34,7 @@ if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
 router = APIRouter(tags=["thumbnails"])
 
 _EXTENSION = "render"
+_CACHE_EXTENSION = "thumbnail-cache"
 
 
 def render_service(services: Services) -> RenderService:
@@ -44,6 +49,17 @@ def render_service(services: Services) -> RenderService:
         services.closers.append(svc.close)
     assert isinstance(svc, RenderService)
     return svc
+
+
+def thumbnail_cache(services: Services, dataset_id: str) -> PngCache:
+    """The PNG cache of ``dataset_id`` under the app's one budget (made on first use)."""
+    budget = services.extensions.get(_CACHE_EXTENSION)
+    if budget is None:
+        budget = CacheBudget(services.stores.files.cache_root(),
+                             services.settings.thumbnail_cache_mb << 20)
+        services.extensions[_CACHE_EXTENSION] = budget
+    assert isinstance(budget, CacheBudget)
+    return PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails", budget)
 
 
 @router.get(
@@ -75,7 +91,7 @@ async def thumbnail(
     state, marks = await asyncio.to_thread(resolve_view, services.stores.annotations, dataset_id, view)
     svc = render_service(services)
     job = await asyncio.to_thread(svc.job, folder, w, h, state, marks=marks)
-    cache = PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails")
+    cache = thumbnail_cache(services, dataset_id)
     key = svc.key(job, dataset_id)
     etag = f'"{key[:32]}"'
     shared = "public" if principal.role == "public" else "private"
