@@ -228,7 +228,7 @@ def stall_upload(base: str) -> socket.socket:
     host, port = base.removeprefix("http://").split(":")
     s = socket.create_connection((host, int(port)))
     head = (b'--bb\r\nContent-Disposition: form-data; name="file"; filename="big.asc"\r\n\r\n')
-    s.sendall(b"POST /api/datasets HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=bb\r\n"
+    s.sendall(f"POST /api/datasets HTTP/1.1\r\nHost: {host}:{port}\r\n".encode() + b"Content-Type: multipart/form-data; boundary=bb\r\n"
               + f"Content-Length: {len(head) + (64 << 20)}\r\n\r\n".encode() + head + b"1 " * (1 << 20))
     return s
 
@@ -293,7 +293,8 @@ def fill(folder: Path) -> None:
 def test_delete_frees_a_full_disk(tmp_path: Path) -> None:
     with small_tmpfs(tmp_path / "mnt", 24) as mnt:
         data = mnt / "data"
-        srv = ServerProcess(data, free_port(), extra=["--no-demo"])
+        # no upload margin: the whole 24 MiB disk is the point
+        srv = ServerProcess(data, free_port(), extra=["--no-demo", "--min-free-disk-mb", "0"])
         try:
             grid = write_asc(tmp_path / "hill.asc", np.add.outer(np.arange(120.0), np.arange(120.0)).tolist(),
                              500000, 4000000, 10)

@@ -55,8 +55,11 @@ def thumbnail_cache(services: Services, dataset_id: str) -> PngCache:
     """The PNG cache of ``dataset_id`` under the app's one budget (made on first use)."""
     budget = services.extensions.get(_CACHE_EXTENSION)
     if budget is None:
+        # The same free-space margin as uploads (507): a picture is never
+        # cached into the space an upload would be refused for.
         budget = CacheBudget(services.stores.files.cache_root(),
-                             services.settings.thumbnail_cache_mb << 20)
+                             services.settings.thumbnail_cache_mb << 20,
+                             keep_free=services.settings.min_free_disk_mb << 20)
         services.extensions[_CACHE_EXTENSION] = budget
     assert isinstance(budget, CacheBudget)
     return PngCache(services.stores.files.cache_dir(dataset_id) / "thumbnails", budget)
