@@ -46,6 +46,20 @@ real_sample = _TESTS_CONFTEST.real_sample
 terrain_module = _TESTS_CONFTEST.terrain_module
 
 
+def add_css(page, css: str) -> None:
+    """Add a style sheet to the page through the CSSOM (a constructed sheet).
+
+    The service's Content-Security-Policy (``style-src 'self'``) refuses
+    inline ``<style>`` elements, which ``page.add_style_tag`` makes; the
+    CSSOM is allowed, as it is to the app itself.
+    """
+    page.evaluate(
+        "css => { const s = new CSSStyleSheet(); s.replaceSync(css);"
+        " document.adoptedStyleSheets = [...document.adoptedStyleSheets, s]; }",
+        css,
+    )
+
+
 def chromium_args() -> list[str]:
     """CHROMIUM_ARGS of tests/conftest.py."""
     return list(_TESTS_CONFTEST.CHROMIUM_ARGS)

@@ -17,7 +17,7 @@ import pytest
 import picture_metrics as pm
 from lines_support import COLOURS, ORIGIN, SURFACES, WHITE, contours_px, own_levels
 
-from .conftest import OUTPUT, save_png
+from .conftest import OUTPUT, add_css, save_png
 
 pytestmark = pytest.mark.browser
 
@@ -37,7 +37,7 @@ def basin(tileset) -> str:
 def contours_only(viewer: Any) -> None:
     viewer.set_params({"opacity": 0, "tiers": [{"color": c} for c in COLOURS]})
     # the map furniture sits over the canvas: not part of the picture
-    viewer.page.add_style_tag(content="#view > :not(canvas#map) { visibility: hidden !important; }")
+    add_css(viewer.page, "#view > :not(canvas#map) { visibility: hidden !important; }")
 
 
 def page_scene(viewer: Any, tiles_root: Any, dataset: str, img: np.ndarray) -> Any:
@@ -82,7 +82,7 @@ def test_a_flat_on_a_level_is_not_painted_in_the_browser(viewer, basin) -> None:
     viewer.open(f"/view/{basin}")
     viewer.set_params({"opacity": 0, "density": {"enabled": False},
                        "tiers": [{"color": "#000000"}] + [{"enabled": False}] * 4})
-    viewer.page.add_style_tag(content="#view > :not(canvas#map) { visibility: hidden !important; }")
+    add_css(viewer.page, "#view > :not(canvas#map) { visibility: hidden !important; }")
     for projection, tilt in (("map", 0), ("3d", 55)):
         viewer.set_view({"projection": projection, "tilt": tilt})
         img = viewer.canvas_image()

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from .conftest import OUTPUT, save_png, terrain_surface
+from .conftest import OUTPUT, add_css, save_png, terrain_surface
 from .marks_support import frames, pick
 
 pytestmark = pytest.mark.browser
@@ -119,8 +119,7 @@ def test_server_marks_match_the_browser(case: str, request, viewer, tiles_root) 
     setup = CASES[case]
     if setup is not None:
         setup(viewer)
-    viewer.page.add_style_tag(
-        content="#view > :not(canvas#map):not(canvas.marks-overlay) { visibility: hidden !important; }")
+    add_css(viewer.page, "#view > :not(canvas#map):not(canvas.marks-overlay) { visibility: hidden !important; }")
     records = marks_of(viewer, case)
     frames(viewer)
     browser_without = viewer.canvas_image()

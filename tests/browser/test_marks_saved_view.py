@@ -31,7 +31,7 @@ import pytest
 from conftest import free_port
 from service_support import ServerProcess, write_asc
 
-from .conftest import OUTPUT, VIEWPORT, save_png
+from .conftest import OUTPUT, VIEWPORT, add_css, save_png
 from .test_marks_parity import (
     MAX_MEAN,
     MIN_IOU,
@@ -108,7 +108,7 @@ def _open(page: Any, url: str) -> np.ndarray:
     page.wait_for_function("() => window.isohypse && window.isohypse.annotations")
     page.evaluate("() => window.isohypse.annotations.ready")
     page.evaluate("() => window.isohypse.ready")
-    page.add_style_tag(content=HIDE_FURNITURE)
+    add_css(page, HIDE_FURNITURE)
     frames(_Viewer(page), 6)
     png = page.locator("canvas#map").screenshot()
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))

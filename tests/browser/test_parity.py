@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from .conftest import OUTPUT, icosahedron_surface, real_sample, save_png, terrain_surface
+from .conftest import OUTPUT, add_css, icosahedron_surface, real_sample, save_png, terrain_surface
 
 pytestmark = pytest.mark.browser
 
@@ -130,7 +130,7 @@ def test_server_matches_browser(case: str, request, viewer, tiles_root, server_r
     if setup is not None:
         setup(viewer)
     # the map furniture (north arrow, scale bar, read-off) sits over the canvas: not part of the picture
-    viewer.page.add_style_tag(content="#view > :not(canvas#map) { visibility: hidden !important; }")
+    add_css(viewer.page, "#view > :not(canvas#map) { visibility: hidden !important; }")
     browser = viewer.canvas_image()
     view = viewer.js("() => window.isohypse.getView()")
     params = viewer.js("() => window.isohypse.getParams()")
