@@ -13,6 +13,7 @@ only face arrays and small results cross the process boundary.
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import multiprocessing
 import os
@@ -129,6 +130,30 @@ def _init_shared(shared: dict[str, Any]) -> None:
     _SHARED["scratch"] = np.zeros(len(shared["q"]), dtype=np.int64)
 
 
+def _init_pool_child(shared: dict[str, Any], parent_pid: int) -> None:
+    _pool_child(parent_pid)
+    _init_shared(shared)
+
+
+def _pool_child(parent_pid: int) -> None:
+    """In a forked pool worker: die with the parent, and end at once on SIGTERM.
+
+    The parent turns SIGTERM into an exception to clean up (``isohypse
+    build``); a forked child inherits that handler, but a child has nothing
+    to clean, and the parent's shutdown must not wait on it. A parent that
+    dies without shutting the pool down takes the children with it.
+    """
+    import ctypes
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent shuts the pool down
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:  # it died before the request took effect
+        os._exit(1)
+
+
 def _simplify_task(level: int, code: int, faces: np.ndarray, target: int) -> tuple[str, int, int, np.ndarray, float]:
     """Simplify one node from its children's faces."""
     t0 = time.process_time()
@@ -194,7 +219,8 @@ class _Runner:
         self.inflight: set[Future[Any]] = set()
         if workers > 1:
             ctx = multiprocessing.get_context("fork")
-            self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_shared, initargs=(shared,))
+            self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_pool_child,
+                                            initargs=(shared, os.getpid()))
         else:
             _init_shared(shared)
 

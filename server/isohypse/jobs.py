@@ -3,14 +3,23 @@
 The event loop never converts. :class:`JobRunner` keeps ``settings.workers``
 worker processes ready (spawned, so they share no threads or sockets with the
 server, and warmed by importing the pipeline and loading its compiled
-kernels while idle); each runs one job and exits,
-and a fresh one takes its place. The database is
+kernels while idle); a worker runs job after job while they stay small, and
+is replaced by a fresh one after a job that grew it (memory a build leaves
+with the allocator goes with the process). The database is
 the queue: the runner claims the oldest ``queued`` dataset and sends its
 ``(id, attempt)`` down a pipe to an idle worker. The worker opens its own
 database connection, calls :func:`isohypse.build.build`, writes progress into
 the dataset row as it goes and the result (``ready`` with the summary, or
 ``failed`` with the reason) at the end. Progress in the database is what the
 API and its event stream read, so they work the same with several servers.
+
+Budgets: each job runs under the worker's soft ``RLIMIT_AS`` (its
+``job_memory_mb`` on top of the idle worker) and ``RLIMIT_CPU``
+(``job_timeout_s``), set by the worker around the job
+(:func:`isohypse.limits.job_limits`); the runner also stops a job after twice
+its CPU budget in wall-clock time. An input whose cost its header tells
+(:func:`isohypse.readers.estimate`) is failed before it is read when over
+the budget. A job past a limit fails with that limit in its reason.
 
 Crashes and restarts:
 
@@ -42,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import IsohypseError
+from .limits import human_bytes, job_limits, refuse_over
 from .settings import Settings
 from .store import Stores, open_stores
 from .store.datasets import is_disk_full
@@ -54,6 +64,28 @@ MAX_ATTEMPTS = 2
 POLL_S = 2.0
 #: Progress is written at most this often (seconds) unless the stage changes.
 PROGRESS_EVERY_S = 0.2
+#: A worker whose peak resident memory grew by more than this during its
+#: jobs is replaced after the job; smaller jobs (and quick failures) reuse it.
+RECYCLE_GROWTH_BYTES = 256 << 20
+#: A worker serves at most this many jobs.
+RECYCLE_JOBS = 200
+
+
+def memory_reason(settings: Settings) -> str:
+    """The failure reason of a job that ran out of memory under its budget."""
+    return (f"out of memory: the build needs more than the job memory limit of "
+            f"{human_bytes(settings.job_memory_bytes)} (ISOHYPSE_JOB_MEMORY_MB)")
+
+
+def death_reason(settings: Settings, code: int | None) -> str:
+    """The failure reason of a job whose worker process died with ``code``."""
+    if code == -signal.SIGXCPU:
+        return (f"stopped: the build used more than the job time limit of "
+                f"{settings.job_timeout_s} s of CPU (ISOHYPSE_JOB_TIMEOUT_S)")
+    # Past RLIMIT_AS, C code that cannot allocate aborts or faults.
+    return (f"the worker process died while building (exit code {code}), most likely past "
+            f"the job memory limit of {human_bytes(settings.job_memory_bytes)} "
+            "(ISOHYPSE_JOB_MEMORY_MB)")
 
 
 #: The failure reason of a build that ran out of disk space.
@@ -118,9 +150,16 @@ def run_job(settings: Settings, dataset_id: str, attempt: int, parent_pid: int |
 
         try:
             from .build import build
+            from .readers import estimate
 
             source = files.source_path(dataset_id, ds.filename)
             out_dir = files.build_dir(dataset_id)
+            # Refused before a value is decoded: a header tells the cost.
+            try:
+                refuse_over(estimate(source), settings.job_memory_bytes,
+                            setting="ISOHYPSE_JOB_MEMORY_MB")
+            except IsohypseError as exc:
+                raise type(exc)(f"{ds.filename}: {exc}") from None
             progress(0.0, "reading")
             summary = build(
                 source,
@@ -143,7 +182,7 @@ def run_job(settings: Settings, dataset_id: str, attempt: int, parent_pid: int |
             repo.mark_failed(dataset_id, attempt, str(exc) or type(exc).__name__)
             return "failed"
         except MemoryError:
-            repo.mark_failed(dataset_id, attempt, "out of memory while building")
+            repo.mark_failed(dataset_id, attempt, memory_reason(settings))
             return "failed"
         except Exception as exc:  # a bug: keep the traceback in the log, a line in the row
             if is_disk_full(exc):  # not a bug: build() removed its scratch, which freed room to say so
@@ -178,18 +217,34 @@ def _worker_main(settings: Settings, conn: Connection, parent_pid: int) -> None:
         from .tiling import warm_up
 
         warm_up()
-    try:
-        msg = conn.recv()
-    except (EOFError, OSError):
-        return
-    if msg is None:
-        return
-    _, dataset_id, attempt = msg
-    status = run_job(settings, dataset_id, attempt, parent_pid)
-    # One job per process: whatever a build leaves behind (memory held by the
-    # allocator, state in C extensions) goes with the process. The runner has
-    # a fresh, warmed worker ready for the next job.
-    conn.send(("done", dataset_id, attempt, status))
+    idle_peak = _peak_rss()
+    for jobs in range(1, RECYCLE_JOBS + 1):
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        _, dataset_id, attempt = msg
+        # The kernel holds the job to its budget: past RLIMIT_AS an allocation
+        # fails, past RLIMIT_CPU SIGXCPU ends this process (the runner says why).
+        with job_limits(settings.job_memory_bytes, settings.job_timeout_s):
+            status = run_job(settings, dataset_id, attempt, parent_pid)
+        # A job that grew this process leaves memory with the allocator and
+        # state in C extensions: the process goes, a fresh warmed one comes.
+        # Small jobs (most failures) keep it, so a queue of them waits for
+        # no process start.
+        retire = _peak_rss() - idle_peak > RECYCLE_GROWTH_BYTES or jobs == RECYCLE_JOBS
+        conn.send(("done", dataset_id, attempt, status, retire))
+        if retire:
+            return
+
+
+def _peak_rss() -> int:
+    """Peak resident bytes of this process so far."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 # --------------------------------------------------------------------------
@@ -202,6 +257,9 @@ class _Worker:
     conn: Connection
     job: tuple[str, int] | None = None
     started: float = 0.0
+    job_started: float = 0.0
+    #: Why the runner killed it (the job's failure reason), if it did.
+    stopped_because: str | None = None
 
 
 class JobRunner:
@@ -325,7 +383,8 @@ class JobRunner:
             return
         if msg and msg[0] == "done":
             w.job = None
-            self._end(w, finished=True)  # the worker exits after one job
+            if len(msg) < 5 or msg[4]:
+                self._end(w, finished=True)  # the worker exits: a fresh one replaces it
         self._wake.set()
 
     def _on_death(self, w: _Worker) -> None:
@@ -335,11 +394,24 @@ class JobRunner:
         code = w.process.exitcode
         self._end(w)
         if job is not None and not self._stopping:
-            reason = (
-                f"the worker process died while building (exit code {code}); "
-                "the file may be too large for this machine's memory"
-            )
+            reason = w.stopped_because or death_reason(self.settings, code)
             self._background_call(self.stores.datasets.mark_failed, job[0], job[1], reason)
+
+    def _stop_overdue(self) -> None:
+        """Kill a worker whose job ran past twice its CPU budget in wall-clock time.
+
+        RLIMIT_CPU does not count a job that waits (on a disk, a lock); this
+        does. The pipe's end then fails the job with the reason.
+        """
+        wall = 2 * self.settings.job_timeout_s
+        now = time.monotonic()
+        for w in self._workers:
+            if w.job is not None and w.stopped_because is None and now - w.job_started > wall:
+                w.stopped_because = (f"stopped: the build took more than {wall} s "
+                                     "(twice the job time limit, ISOHYPSE_JOB_TIMEOUT_S)")
+                log.warning("job %s past %d s: stopping its worker", w.job[0], wall)
+                with contextlib.suppress(Exception):
+                    w.process.kill()
 
     def _background_call(self, fn: Any, *args: Any) -> None:
         task = asyncio.ensure_future(asyncio.to_thread(fn, *args))
@@ -357,10 +429,12 @@ class JobRunner:
                     if ds is None:
                         break
                     w.job = (ds.id, ds.attempt)
+                    w.job_started = time.monotonic()
                     try:
                         w.conn.send(("run", ds.id, ds.attempt))
                     except OSError:
                         self._on_death(w)
+                self._stop_overdue()
             except Exception:  # database away for a moment: keep the loop alive
                 log.exception("job dispatch failed; retrying")
             with contextlib.suppress(TimeoutError):

@@ -71,6 +71,16 @@ class Settings(BaseSettings):
     allowed_origins : str or None
         Comma-separated origins (``https://maps.example.org``) that may send
         state-changing requests besides the server's own (``*``: any).
+    job_memory_mb : int
+        Memory one conversion job may take (MiB), on top of its idle worker:
+        inputs estimated above it are refused at upload, and the worker's
+        address space is limited to it while the job runs.
+    job_timeout_s : int
+        CPU seconds one conversion job may use (the worker's ``RLIMIT_CPU``);
+        a job also stops after twice this in wall-clock time.
+    max_queued_per_client : int
+        Datasets one client (owner key or address) may have queued or
+        building at once; more uploads are answered 429.
     """
 
     model_config = SettingsConfigDict(env_prefix="ISOHYPSE_", extra="ignore")
@@ -93,6 +103,10 @@ class Settings(BaseSettings):
     min_free_disk_mb: int = Field(default=1024, ge=0)
     allowed_hosts: str | None = None
     allowed_origins: str | None = None
+    # 6 GiB a job: two workers stay well inside 24 GB beside the server.
+    job_memory_mb: int = Field(default=6144, ge=64)
+    job_timeout_s: int = Field(default=1800, ge=1)
+    max_queued_per_client: int = Field(default=8, ge=1)
 
     @field_validator("data_dir", "web_dir")
     @classmethod
@@ -133,6 +147,10 @@ class Settings(BaseSettings):
     @property
     def min_free_disk_bytes(self) -> int:
         return self.min_free_disk_mb * 1024 * 1024
+
+    @property
+    def job_memory_bytes(self) -> int:
+        return self.job_memory_mb * 1024 * 1024
 
     @property
     def resolved_database_url(self) -> str:

@@ -52,6 +52,10 @@ def main(argv: list[str] | None = None) -> None:
     except IsohypseError as exc:
         click.echo(f"isohypse: error: {exc}", err=True)
         sys.exit(2)
+    except MemoryError as exc:
+        # Past this machine's memory or a ulimit: one line, not a traceback.
+        click.echo(f"isohypse: error: {exc or 'out of memory'}", err=True)
+        sys.exit(2)
     except click.exceptions.Abort:
         click.echo("isohypse: aborted", err=True)
         sys.exit(130)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,15 @@ def _summary_lines(s: dict[str, Any]) -> list[str]:
         f"max leaf error      {s['max_leaf_error_m'] * 1000:.3f} mm vertical, {s['max_leaf_horizontal_error_m'] * 100:.2f} cm horizontal",
         f"seconds             {s['seconds']:.2f}",
     ]
+
+
+class Terminated(SystemExit):
+    """SIGTERM, raised in the main thread so the build cleans up as on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, _frame: Any) -> None:
+    # Exit status 128 + 15, as a shell reports a process ended by SIGTERM.
+    raise Terminated(128 + signum)
 
 
 @click.command("build")
@@ -44,9 +54,16 @@ def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bo
             bar.set_description_str(stage)
             bar.update(max(0, int(fraction * 1000) - bar.n))
 
+    # build() removes its temporary folder and shuts its pool down on any
+    # exception; SIGTERM (kill, timeout, systemd) becomes one, like SIGINT.
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+    except Terminated:
+        click.echo("isohypse: terminated; nothing was written", err=True)
+        raise
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if bar is not None:
             bar.close()
     click.echo(f"built {out}")

@@ -50,6 +50,13 @@ import click
 @click.option("--allowed-origins", default=None,
               help="Comma-separated origins (https://maps.example.org) that may change things "
                    "besides the server's own [ISOHYPSE_ALLOWED_ORIGINS, none].")
+@click.option("--job-memory-mb", type=int, default=None,
+              help="Memory one conversion job may take, MiB; larger inputs are refused "
+                   "[ISOHYPSE_JOB_MEMORY_MB, 6144].")
+@click.option("--job-timeout-s", type=int, default=None,
+              help="CPU seconds one conversion job may use [ISOHYPSE_JOB_TIMEOUT_S, 1800].")
+@click.option("--max-queued-per-client", type=int, default=None,
+              help="Uploads one client may have waiting or building [ISOHYPSE_MAX_QUEUED_PER_CLIENT, 8].")
 def serve(
     host: str | None,
     port: int | None,
@@ -68,6 +75,9 @@ def serve(
     min_free_disk_mb: int | None,
     allowed_hosts: str | None,
     allowed_origins: str | None,
+    job_memory_mb: int | None,
+    job_timeout_s: int | None,
+    max_queued_per_client: int | None,
 ) -> None:
     """Serve the start page, the viewer, the API and the tiles."""
     import logging
@@ -93,6 +103,9 @@ def serve(
         min_free_disk_mb=min_free_disk_mb,
         allowed_hosts=allowed_hosts,
         allowed_origins=allowed_origins,
+        job_memory_mb=job_memory_mb,
+        job_timeout_s=job_timeout_s,
+        max_queued_per_client=max_queued_per_client,
     )
     # Before the web stack loads: a database it cannot use is one line and exit 2.
     for line in check_stores(settings):

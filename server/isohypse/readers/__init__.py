@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, UnsupportedFormat
+from ..limits import Estimate
 from ..surface import Surface
 from .formats import BY_EXTENSION, BY_KEY, FORMATS
 
@@ -167,11 +168,45 @@ def read(
         msg = " ".join(str(exc).split())
         raise type(exc)(f"{p.name}: {msg}") from None
     except MemoryError:
-        raise InputError(f"{p.name}: too large to read in memory") from None
+        # Past the job's address-space limit (or the machine's): the caller
+        # says which limit; a reader's partial arrays are freed on the way up.
+        raise MemoryError(f"{p.name}: out of memory while reading") from None
     except OSError as exc:
         raise InputError(f"{p.name}: cannot read ({exc.strerror or type(exc).__name__})") from None
     assert isinstance(surface, Surface)
     return surface
+
+
+def estimate(path: str | os.PathLike[str]) -> Estimate | None:
+    """What building the file would cost, from its header alone (no value is decoded).
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    Estimate or None
+        None for formats whose cost a header does not tell (OBJ, glTF, USD,
+        XYZ, 2DM: bounded by their file size and the job's memory limit), or
+        a header the reader would refuse anyway (it says why when it reads).
+
+    Raises
+    ------
+    InputError, UnsupportedFormat
+        As :func:`detect`.
+    """
+    p = Path(path)
+    fmt = detect(p, check=False)
+    name = BY_KEY[fmt].estimate
+    if name is None:
+        return None
+    try:
+        result = _function(fmt, name)(p)
+    except (InputError, OSError, ValueError, MemoryError):
+        return None  # the read reports the problem in its own words
+    assert result is None or isinstance(result, Estimate)
+    return result
 
 
 def summarize(surface: Surface) -> dict[str, Any]:

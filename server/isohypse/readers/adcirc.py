@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, mesh_estimate
 from ..surface import Surface
 from ._base import (
     check_count,
@@ -112,6 +113,17 @@ def _boundaries(lines: list[bytes]) -> dict[str, Any]:
     except (ValueError, IndexError):
         out["boundaries"] = "unreadable"
     return out
+
+
+def estimate_adcirc(path: Path) -> Estimate | None:
+    """Cost of the ``NE NP`` counts on the second line (quads count twice)."""
+    with open(path, "rb") as fh:
+        lines = _split_lines(fh.read(4096))
+    head = lines[1].split() if len(lines) > 1 else []
+    if len(head) < 2 or not (head[0].isdigit() and head[1].isdigit()):
+        return None
+    # The text and its lines are held while the tables are parsed.
+    return mesh_estimate(int(head[1]), 2 * int(head[0]), extra_bytes=3 * file_size(path))
 
 
 def read_adcirc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

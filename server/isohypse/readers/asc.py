@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, grid_estimate
 from ..surface import Surface
 from ._base import check_count, default_name, file_size, finish, floats
 from .grid import axis, check_grid_size, floor_hint, grid_mesh
@@ -16,19 +17,8 @@ KEYS = {"ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "c
         "dx", "dy", "nodata_value", "xllcentre", "yllcentre"}  # fmt: skip
 
 
-def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
-    """Read an ESRI ASCII grid.
-
-    Returns
-    -------
-    Surface
-        Vertices at cell centres (``xllcorner`` + half a cell, or
-        ``xllcenter``), NODATA cells left out; ``crs`` local (a ``.prj``
-        beside the file is not read: no other file is opened).
-    """
-    size = file_size(path)
-    with open(path, "rb") as fh:
-        data = fh.read()
+def _header(data: bytes) -> tuple[dict[str, float], int]:
+    """The keyword header (lower-case keys) and the offset of the first value."""
     header: dict[str, float] = {}
     pos = 0
     while True:
@@ -45,6 +35,34 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
             pos = len(data)
             break
         pos = end + 1
+    return header, pos
+
+
+def estimate_asc(path: Path) -> Estimate | None:
+    """Cost of the grid its header declares (the values are not parsed)."""
+    with open(path, "rb") as fh:
+        header, _ = _header(fh.read(4096))
+    if "ncols" not in header or "nrows" not in header:
+        return None
+    rows, cols = int(header["nrows"]), int(header["ncols"])
+    # The text is held while its values are parsed into float64.
+    return grid_estimate(rows, cols, extra_bytes=file_size(path) + 8 * rows * cols)
+
+
+def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
+    """Read an ESRI ASCII grid.
+
+    Returns
+    -------
+    Surface
+        Vertices at cell centres (``xllcorner`` + half a cell, or
+        ``xllcenter``), NODATA cells left out; ``crs`` local (a ``.prj``
+        beside the file is not read: no other file is opened).
+    """
+    size = file_size(path)
+    with open(path, "rb") as fh:
+        data = fh.read()
+    header, pos = _header(data)
     for key in ("ncols", "nrows"):
         if key not in header:
             raise InputError(f"ASC header lacks {key}")

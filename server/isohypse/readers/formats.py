@@ -42,6 +42,9 @@ class Format:
     check : str, optional
         Function of the module run by ``detect`` to refuse, from the header
         alone, what the reader would refuse after decoding everything.
+    estimate : str, optional
+        Function of the module, ``estimate(path) -> isohypse.limits.Estimate``,
+        telling from the header alone what the build would cost.
     """
 
     key: str
@@ -52,6 +55,7 @@ class Format:
     header: Callable[[bytes], bool] | None = None
     signed: bool = False
     check: str | None = None
+    estimate: str | None = None
 
 
 def _start(head: bytes) -> bytes:
@@ -90,22 +94,29 @@ def _obj(head: bytes) -> bool:
 
 
 FORMATS: tuple[Format, ...] = (
-    Format("ply", "ply", "read_ply", (".ply",), (b"ply\n", b"ply\r\n"), signed=True),
+    Format("ply", "ply", "read_ply", (".ply",), (b"ply\n", b"ply\r\n"), signed=True,
+           estimate="estimate_ply"),
     Format("glb", "trimesh_io", "read_glb", (".glb",), (b"glTF",), signed=True),
     Format("geotiff", "geotiff", "read_geotiff", (".tif", ".tiff", ".gtiff"),
-           (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"), signed=True, check="check_geotiff"),
+           (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"), signed=True, check="check_geotiff",
+           estimate="estimate_geotiff"),
     Format("netcdf", "netcdf", "read_netcdf", (".nc", ".nc4", ".cdf", ".netcdf"),
-           (b"\x89HDF\r\n\x1a\n", b"CDF\x01", b"CDF\x02", b"CDF\x05"), signed=True),
+           (b"\x89HDF\r\n\x1a\n", b"CDF\x01", b"CDF\x02", b"CDF\x05"), signed=True,
+           estimate="estimate_netcdf"),
     Format("usd", "usd", "read_usd", (".usd", ".usda", ".usdc"), (b"PXR-USDC", b"#usda")),
     Format("usdz", "usd", "read_usd", (".usdz",), signed=True),  # a zip: see readers._zip_kind
-    Format("npy", "npy", "read_npy", (".npy",), (b"\x93NUMPY",), signed=True),
-    Format("npz", "npy", "read_npz", (".npz",), signed=True),  # a zip of .npy members
-    Format("stl", "stl", "read_stl", (".stl",), header=_stl_ascii),  # binary: by its size
-    Format("off", "off", "read_off", (".off",), header=_off),
-    Format("asc", "asc", "read_asc", (".asc",), header=_asc),
+    Format("npy", "npy", "read_npy", (".npy",), (b"\x93NUMPY",), signed=True,
+           estimate="estimate_npy"),
+    Format("npz", "npy", "read_npz", (".npz",), signed=True,  # a zip of .npy members
+           estimate="estimate_npz"),
+    Format("stl", "stl", "read_stl", (".stl",), header=_stl_ascii,  # binary: by its size
+           estimate="estimate_stl"),
+    Format("off", "off", "read_off", (".off",), header=_off, estimate="estimate_off"),
+    Format("asc", "asc", "read_asc", (".asc",), header=_asc, estimate="estimate_asc"),
     Format("2dm", "sms2dm", "read_2dm", (".2dm",), header=_sms2dm),
     Format("gltf", "trimesh_io", "read_gltf", (".gltf",), header=_gltf),
-    Format("adcirc", "adcirc", "read_adcirc", (".14", ".grd", ".gr3", ".ll"), header=_adcirc),
+    Format("adcirc", "adcirc", "read_adcirc", (".14", ".grd", ".gr3", ".ll"), header=_adcirc,
+           estimate="estimate_adcirc"),
     Format("obj", "trimesh_io", "read_obj", (".obj",), header=_obj),
     Format("xyz", "xyz", "read_xyz", (".xyz", ".csv", ".txt", ".pts", ".dat")),
 )  # fmt: skip

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, grid_estimate
 from ..surface import Surface
 from ._base import default_name, file_size, finish
 from .grid import check_grid_size, floor_hint, grid_mesh
@@ -96,6 +97,21 @@ def check_geotiff(path: Path) -> None:
         raise
     except Exception:  # unreadable: read_geotiff says why
         return
+
+
+def estimate_geotiff(path: Path) -> Estimate | None:
+    """Cost of the first page's grid from its tags (no tile or strip is decoded)."""
+    import tifffile
+
+    with _quiet(), tifffile.TiffFile(path) as tif:
+        page = tif.pages.first if tif.pages else None
+        if not isinstance(page, tifffile.TiffPage):
+            return None
+        rows, cols = int(page.imagelength), int(page.imagewidth)
+        # Other bands are decoded too, then dropped.
+        bands = max(1, int(page.samplesperpixel)) - 1
+        itemsize = np.dtype(page.dtype).itemsize if page.dtype is not None else 1
+    return grid_estimate(rows, cols, extra_bytes=bands * itemsize * rows * cols)
 
 
 @contextmanager

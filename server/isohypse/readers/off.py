@@ -8,9 +8,20 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, mesh_estimate
 from ..surface import Surface
-from ._base import check_count, default_name, finish, numbers, parse_int
+from ._base import check_count, default_name, file_size, finish, numbers, parse_int
 from .polygons import fan, polygons_to_triangles
+
+
+def estimate_off(path: Path) -> Estimate | None:
+    """Cost of the counts after the ``OFF`` magic (the text is held and split into lines)."""
+    with open(path, "rb") as fh:
+        head = re.sub(rb"#[^\n]*", b"", fh.read(4096))
+    m = re.match(rb"\s*[A-Z]*OFF\s+(\d+)\s+(\d+)", head, re.IGNORECASE)
+    if m is None:
+        return None
+    return mesh_estimate(int(m.group(1)), int(m.group(2)), extra_bytes=3 * file_size(path))
 
 
 def read_off(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

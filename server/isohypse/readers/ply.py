@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, mesh_estimate
 from ..surface import Surface
-from ._base import check_count, default_name, finish, floats, parse_int
+from ._base import check_count, default_name, file_size, finish, floats, parse_int
 from .polygons import fan, polygons_to_triangles
 
 PLY_TYPES = {
@@ -199,6 +200,15 @@ def _ascii_element(vals: np.ndarray, pos: int, el: _Element) -> tuple[dict[str, 
                 cols[p.name].append(vals[pos])
                 pos += 1
     return {p.name: (cols[p.name] if p.is_list else np.array(cols[p.name])) for p in el.props}, pos
+
+
+def estimate_ply(path: Path) -> Estimate | None:
+    """Cost of the vertex and face counts of the header."""
+    with open(path, "rb") as fh:
+        _, elements, _, _ = _ply_header(fh.read(MAX_HEADER + 64))
+    counts = {el.name: el.count for el in elements}
+    # The whole file is held while its records are parsed.
+    return mesh_estimate(counts.get("vertex", 0), counts.get("face", 0), extra_bytes=file_size(path))
 
 
 def read_ply(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, mesh_estimate
 from ..surface import Surface
 from ._base import default_name, file_size, finish, numbers
 
@@ -63,6 +64,21 @@ def _merge_vertices(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inverse = np.empty(order.size, dtype=np.int64)
     inverse[order] = remap[group]
     return c[first[rank]].astype(np.float64), inverse.reshape(-1, 3)
+
+
+def estimate_stl(path: Path) -> Estimate | None:
+    """Cost of a binary STL's facet count (an ASCII one is bounded by its size)."""
+    size = file_size(path)
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if len(head) < 84:
+        return None
+    n = struct.unpack_from("<I", head, 80)[0]
+    if 84 + 50 * n > size:
+        return None
+    # Three float64 corners per facet and their welding are held before the
+    # surface has about one vertex per two facets.
+    return mesh_estimate(n // 2 + 3, n, extra_bytes=size + n * 3 * 3 * 8 * 2)
 
 
 def read_stl(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import InputError
+from ...limits import Estimate, grid_estimate
 from ...surface import Surface
 from .._base import default_name, finish
 from ..grid import floor_hint, grid_mesh
@@ -68,6 +69,25 @@ def _read_layout(ds: Any, meta: dict[str, Any]) -> tuple[Layout, dict[str, Any] 
     std = text_attr(var, "standard_name").lower()
     is_depth = vname.lower() == "depth" or positive == "down" or std in DEPTH_STANDARD
     return layout, grid_mapping(ds, var), is_depth
+
+
+def estimate_netcdf(path: Path) -> Estimate | None:
+    """Cost of the height variable's grid from its dimensions (no value is read)."""
+    ds = _open(path)
+    try:
+        _, var = pick_height(ds)
+        if is_gmt_layout(ds, var):
+            nx, ny = (int(v) for v in np.ravel(ds.variables["dimension"][:])[:2])
+        else:
+            shape = [n for n in var.shape if n != 1]
+            if len(shape) < 2:
+                return None
+            ny, nx = int(shape[-2]), int(shape[-1])
+    except (KeyError, IndexError, ValueError, TypeError, RuntimeError):
+        return None
+    finally:
+        ds.close()
+    return grid_estimate(ny, nx)
 
 
 def read_netcdf(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:

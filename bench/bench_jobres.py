@@ -1,0 +1,151 @@
+"""Resources one upload may take: peak memory, time and outcome of hostile inputs,
+and the build's bytes per node.
+
+Each case runs ``isohypse build`` (or a plain ``build()`` call) in a fresh
+process under an address-space limit (``RLIMIT_AS``, default 4 GiB, so no
+case can take this machine) and prints one table row: exit code, the last
+line of stderr (the message a user sees), wall seconds, peak resident memory
+(``ru_maxrss`` of the child) and what was left beside the output folder.
+
+- ``tif4999``: a deflate GeoTIFF of 4999 x 4999 cells (within the 25 M node
+  limit) whose file is a few hundred KB;
+- ``tif2500``: the same at 2500 x 2500;
+- ``npz-unused``: an ``.npz`` with a small grid and an unused member of
+  1.6 GB of zeros (about 1.6 MB compressed);
+- ``bytes/node``: GeoTIFF grids of 1, 2 and 4 M nodes built in a fresh
+  process: (peak RSS - RSS of an idle process with the pipeline imported and
+  its kernels loaded) / nodes.
+
+    .venv/bin/python bench/bench_jobres.py [--limit-mb 4096] [--cases tif4999,tif2500,npz-unused,nodes]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+PY = sys.executable
+ISOHYPSE = str(Path(PY).with_name("isohypse"))
+
+
+def write_tif(path: Path, n: int) -> Path:
+    """An n x n float32 deflate GeoTIFF of a gentle ramp (compresses to almost nothing)."""
+    import tifffile
+
+    row = np.linspace(0.0, 100.0, n, dtype=np.float32)
+    data = np.broadcast_to(row, (n, n))
+    tifffile.imwrite(path, data, compression="zlib", tile=(256, 256),
+                     extratags=[(33550, 12, 3, (1.0, 1.0, 0.0)), (33922, 12, 6, (0, 0, 0, 0.0, float(n), 0))])
+    return path
+
+
+def write_npz_unused(path: Path, member_bytes: int = 1_600_000_000) -> Path:
+    """A 64 x 64 ``z`` grid plus an unused member of ``member_bytes`` zeros, deflated."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("z.npy", _npy_bytes(np.add.outer(np.arange(64.0), np.arange(64.0))))
+        header = _npy_header((member_bytes,), "|u1")
+        with zf.open("unused.npy", "w", force_zip64=True) as fh:
+            fh.write(header)
+            block = bytes(1 << 24)
+            left = member_bytes
+            while left > 0:
+                fh.write(block[: min(left, len(block))])
+                left -= len(block)
+    return path
+
+
+def _npy_header(shape: tuple[int, ...], descr: str) -> bytes:
+    text = repr({"descr": descr, "fortran_order": False, "shape": shape}).encode()
+    pad = 64 - (10 + len(text) + 1) % 64
+    text += b" " * pad + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text
+
+
+def _npy_bytes(a: np.ndarray) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, a)
+    return buf.getvalue()
+
+
+def run_limited(cmd: list[str], limit_mb: int, cwd: Path) -> tuple[int, str, float, int]:
+    """Run ``cmd`` under RLIMIT_AS through GNU time.
+
+    Returns
+    -------
+    (exit code, last line of stderr, wall seconds, peak RSS in bytes)
+    """
+    limit = limit_mb << 20
+
+    def pre() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(REPO / "bench" / "out" / "numba")}
+    t = time.perf_counter()
+    proc = subprocess.run(["/usr/bin/time", "-f", "PEAK %M", *cmd], cwd=cwd, capture_output=True,
+                          preexec_fn=pre, env=env)
+    seconds = time.perf_counter() - t
+    lines = [ln for ln in proc.stderr.decode("utf-8", "replace").splitlines() if ln.strip()]
+    peak = int(lines.pop().split()[1]) * 1024 if lines and lines[-1].startswith("PEAK") else -1
+    lines = [ln for ln in lines if not ln.startswith("Command ")]  # GNU time's own note
+    return proc.returncode, (lines[-1] if lines else ""), seconds, peak
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--limit-mb", type=int, default=4096)
+    ap.add_argument("--cases", default="tif4999,tif2500,npz-unused,nodes")
+    ap.add_argument("--nodes", default="1000,1400,2000")
+    args = ap.parse_args()
+    cases = args.cases.split(",")
+    with tempfile.TemporaryDirectory(prefix="bench-jobres-") as tmp_s:
+        tmp = Path(tmp_s)
+        print(f"limit: RLIMIT_AS {args.limit_mb} MiB per case")
+        print(f"{'case':<12} {'input':>10} {'exit':>5} {'seconds':>8} {'peak MiB':>9}  left behind / message")
+        for case in cases:
+            if case == "nodes":
+                continue
+            if case.startswith("tif"):
+                src = write_tif(tmp / f"{case}.tif", int(case[3:]))
+            elif case == "npz-unused":
+                src = write_npz_unused(tmp / "unused.npz")
+            else:
+                raise SystemExit(f"unknown case {case}")
+            out = tmp / f"out-{case}"
+            rc, last, seconds, peak = run_limited([ISOHYPSE, "build", str(src), "-o", str(out), "--workers", "1"],
+                                                  args.limit_mb, tmp)
+            left = [n for n in leftovers(tmp) if n.startswith(f".out-{case}")]
+            kb = src.stat().st_size / 1024
+            print(f"{case:<12} {kb:>8.0f}KB {rc:>5} {seconds:>8.1f} {peak / 2**20:>9.0f}  {left or '-'} | {last[:150]}")
+        if "nodes" in cases:
+            base_code = "import isohypse.build, isohypse.readers\nfrom isohypse.tiling import warm_up\nwarm_up()\n"
+            _, _, _, base = run_limited([PY, "-c", base_code], args.limit_mb, tmp)
+            print(f"\nbaseline (pipeline imported, kernels loaded): {base / 2**20:.0f} MiB")
+            print(f"{'grid':<12} {'nodes':>10} {'seconds':>8} {'peak MiB':>9} {'B/node':>7}")
+            for n in [int(s) for s in args.nodes.split(",")]:
+                src = write_tif(tmp / f"grid{n}.tif", n)
+                code = (base_code + f"from isohypse.build import build\nbuild({str(src)!r}, {str(tmp / f'g{n}')!r}, workers=1)\n")
+                rc, last, seconds, peak = run_limited([PY, "-c", code], args.limit_mb, tmp)
+                if rc != 0:
+                    print(f"{n}x{n:<7} failed: {last[:150]}")
+                    continue
+                print(f"{f'{n}x{n}':<12} {n * n:>10,} {seconds:>8.1f} {peak / 2**20:>9.0f} {(peak - base) / (n * n):>7.0f}")
+
+
+if __name__ == "__main__":
+    main()
