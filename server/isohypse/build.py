@@ -271,7 +271,9 @@ def _prepare(surface: Surface) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
         f = inverse.reshape(-1)[f]
         fields = {k: a[first] for k, a in fields.items()}
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    f = f[keep]
+    if not keep.all():  # a copy of every face only when some go
+        f = f[keep]
+    del keep
     if len(f) == 0:
         raise InputError("surface has no faces with three distinct vertices")
     used = np.zeros(len(v), dtype=bool)
@@ -353,8 +355,19 @@ def build(
     warm_up()  # numba kernels compiled or loaded once, before workers fork
     t = time.perf_counter()
     vertices, faces, fields = _prepare(surface)
+    # Memory: what the rest needs of the surface is taken now, and every
+    # array is dropped as soon as its last use is done (bench/bench_jobres.py
+    # measures the peak per node). A Surface read from a path goes here.
+    surface_name, surface_units, surface_crs = surface.name, surface.units, surface.crs
+    del surface
+    n_vertices, n_faces = len(vertices), len(faces)
+    zmin, zmax = float(vertices[:, 2].min()), float(vertices[:, 2].max())
+    lo = vertices.min(axis=0)
+    hi = vertices.max(axis=0)
+    elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
     q, decoded, source_local, vertical_dev, horizontal_dev = grid.quantise_all(vertices)
+    del vertices
     field_names = list(fields)
     fq, faff, fmeta = [], [], []
     for k in field_names:
@@ -366,7 +379,9 @@ def build(
     rep.finish("prepare")
 
     t = time.perf_counter()
-    part = partition(decoded, faces, opts.tile_triangles)
+    # Faces read here from a path are the build's own; a caller's Surface is not touched.
+    part = partition(decoded, faces, opts.tile_triangles, in_place=not isinstance(source, Surface))
+    del faces  # the partition holds them, reordered
     stages["partition"] = time.perf_counter() - t
     rep.finish("partition")
 
@@ -410,17 +425,16 @@ def build(
 
     try:
         t = time.perf_counter()
-        zmin, zmax = float(vertices[:, 2].min()), float(vertices[:, 2].max())
         leaf = [r for r in records if r.level == part.depth]
         leaf_bytes = sum(r.bytes for r in leaf)
         tile_bytes = sum(r.bytes for r in records)
         summary = BuildSummary(
-            vertices=len(vertices),
-            triangles=len(faces),
+            vertices=n_vertices,
+            triangles=n_faces,
             levels=part.depth + 1,
             tiles=len(records),
             bytes=0,
-            bytes_per_leaf_triangle=leaf_bytes / len(faces),
+            bytes_per_leaf_triangle=leaf_bytes / n_faces,
             max_leaf_error_m=float(vertical_dev.max()),
             seconds=0.0,
             elevation_min=zmin,
@@ -439,22 +453,20 @@ def build(
             stage_seconds=stages,
             worker_seconds=worker_s,
         )
-        lo = vertices.min(axis=0)
-        hi = vertices.max(axis=0)
         extras: dict[str, Any] = {
             "version": 1,
-            "name": name or surface.name,
-            "units": surface.units,
-            "crs": surface.crs,
+            "name": name or surface_name,
+            "units": surface_units,
+            "crs": surface_crs,
             "origin": [float(v) for v in grid.origin],
             "bounds": [[float(v) for v in lo], [float(v) for v in hi]],
             "elevation": {"min": zmin, "max": zmax},
             "seaLevel": float(sea_level) if sea_level is not None else 0.0,
             "baseInterval": base_interval(zmin, zmax),
-            "histogram": histogram(vertices[:, 2]),
+            "histogram": elevation_histogram,
             "fields": fmeta,
             "levels": part.depth + 1,
-            "leafTriangles": len(faces),
+            "leafTriangles": n_faces,
             "quantization": {"step": [float(s) for s in grid.step]},
         }
         top_error = max(zmax - zmin, float(errors[(0, 0)]))
@@ -463,12 +475,12 @@ def build(
         doc = tileset_dict(records, grid.origin, extras, top_error)
         ts_bytes = write_tileset(tmp / "tileset.json", doc)
         summary.bytes = tile_bytes + ts_bytes
-        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / len(faces)
+        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces
         stages["tileset"] = time.perf_counter() - t
         summary.seconds = time.perf_counter() - t_start
         extras["summary"] = summary.to_dict()
         summary.bytes = tile_bytes + write_tileset(tmp / "tileset.json", doc)
-        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / len(faces)
+        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces
         _publish(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

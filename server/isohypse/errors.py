@@ -39,6 +39,10 @@ class InsufficientStorage(IsohypseError):
     """The data directory's disk has less free space than the configured margin."""
 
 
+class QueueFull(LimitExceeded):
+    """One client already has as many conversion jobs waiting as it may."""
+
+
 class NotFound(IsohypseError):
     """A dataset, tile or other named thing does not exist."""
 

@@ -191,16 +191,20 @@ def _options(fields: dict[str, str]) -> dict[str, Any]:
     return options
 
 
-def _recognise(stores: Stores, dataset_id: str, filename: str) -> None:
-    """Refuse at once a file no reader takes (415) or that is not what its name says (422).
+def _recognise(stores: Stores, dataset_id: str, filename: str, job_memory: int | None) -> None:
+    """Refuse at once a file no reader takes (415), that is not what its name says
+    (422), or whose header says it needs more memory than a job may take (413).
 
-    Only the name and the first bytes are looked at; the full read happens in
+    Only the name and the headers are looked at; the full read happens in
     the build, whose errors fail the job with their message.
     """
-    from ..readers import detect
+    from ..limits import refuse_over
+    from ..readers import detect, estimate
 
+    path = stores.files.source_path(dataset_id, filename)
     try:
-        detect(stores.files.source_path(dataset_id, filename))
+        detect(path)
+        refuse_over(estimate(path), job_memory, setting="ISOHYPSE_JOB_MEMORY_MB")
     except IsohypseError as exc:
         raise type(exc)(f"{filename}: {exc}") from None
 
@@ -235,7 +239,8 @@ async def _stream_body(request: Request, parser: MultipartParser, rx: _Receiver,
 
 
 async def receive_upload(request: Request, stores: Stores, limit: int, *,
-                         disk: Path | None = None, min_free: int = 0) -> Dataset:
+                         disk: Path | None = None, min_free: int = 0,
+                         job_memory: int | None = None, client: str | None = None) -> Dataset:
     """Stream a ``multipart/form-data`` upload into a new queued dataset.
 
     Parameters
@@ -263,6 +268,9 @@ async def receive_upload(request: Request, stores: Stores, limit: int, *,
         No reader recognises the file by its name or content (answered 415).
     RequestTimeout
         The body stopped arriving (raised by :class:`~.limits.BodyTimeout`).
+
+    ``job_memory`` is the budget of the conversion job (larger estimates are
+    refused, 413); ``client`` is recorded in the options (queue fairness).
     """
     ctype, params = parse_options_header(request.headers.get("content-type", ""))
     boundary = params.get(b"boundary")
@@ -292,6 +300,8 @@ async def receive_upload(request: Request, stores: Stores, limit: int, *,
             if rx.writer.size == 0:
                 raise InputError("the uploaded file is empty")
             options = _options(rx.fields)
+            if client is not None:
+                options["client"] = client
             size = await asyncio.to_thread(rx.writer.commit)
         except OSError as exc:
             if is_disk_full(exc):
@@ -304,7 +314,7 @@ async def receive_upload(request: Request, stores: Stores, limit: int, *,
         raise
     assert rx.filename is not None
     try:
-        await asyncio.to_thread(_recognise, stores, dataset_id, rx.filename)
+        await asyncio.to_thread(_recognise, stores, dataset_id, rx.filename, job_memory)
     except BaseException:
         await asyncio.to_thread(stores.files.delete, dataset_id)
         raise

@@ -72,19 +72,22 @@ def grid_mesh(
     # order, make one triangle wound like the cell's pair.
     missing = [has[(i + 1) % 4] & has[(i + 2) % 4] & has[(i + 3) % 4] & ~has[i] for i in range(4)]
     n_three = [int(np.count_nonzero(m)) for m in missing]
-    a, b, c, d = (k[full] for k in corners)
     # Wind counter-clockwise seen from above: which way round a-b-c-d runs
     # depends on which way the axes run.
     dx = (xx[0, 1] - xx[0, 0], yy[0, 1] - yy[0, 0])
     dy = (xx[1, 0] - xx[0, 0], yy[1, 0] - yy[0, 0])
     with np.errstate(over="ignore", invalid="ignore"):
         flip = bool(dx[0] * dy[1] - dx[1] * dy[0] < 0)
+    a, b, c, d = corners
     if flip:
         b, d = d, b
-    n_full = 2 * a.size
+    n_full = 2 * int(np.count_nonzero(full))
     faces = np.empty((n_full + sum(n_three), 3), dtype=np.int64)
-    faces[0:n_full:2, 0], faces[0:n_full:2, 1], faces[0:n_full:2, 2] = a, b, c
-    faces[1:n_full:2, 0], faces[1:n_full:2, 1], faces[1:n_full:2, 2] = a, c, d
+    # One corner array at a time: the largest temporary is one index per cell.
+    faces[0:n_full:2, 0] = faces[1:n_full:2, 0] = a[full]
+    faces[0:n_full:2, 1] = b[full]
+    faces[0:n_full:2, 2] = faces[1:n_full:2, 1] = c[full]
+    faces[1:n_full:2, 2] = d[full]
     row = n_full
     for i in range(4):
         if not n_three[i]:

@@ -162,6 +162,12 @@ class DatasetRepository:
             rows = [(i, str(u)) for i, u in s.execute(q.limit(limit + 1))]
         return rows[:limit], len(rows) > limit
 
+    def count_waiting(self, client: str) -> int:
+        """Datasets of ``client`` (``options["client"]``) queued or building."""
+        with self._session() as s:
+            rows = s.scalars(select(DatasetRow.options).where(DatasetRow.status.in_((QUEUED, BUILDING))))
+            return sum(1 for options in rows if (options or {}).get("client") == client)
+
     # -- writing -------------------------------------------------------------
 
     def create(

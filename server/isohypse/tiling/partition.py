@@ -194,7 +194,8 @@ def _stable_order(keys: np.ndarray, top: int) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
-def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> Partition:
+def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int, *,
+              in_place: bool = False) -> Partition:
     """Sort faces into a quadtree by centroid.
 
     Parameters
@@ -204,6 +205,10 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> P
     faces : (m, 3) int64
     tile_triangles : int
         Target triangles per tile (see :class:`~isohypse.tiling.TilingOptions`).
+    in_place : bool
+        Reorder ``faces`` itself (C-contiguous int64) rather than a copy:
+        the build has no other use for it, and a second copy of every face
+        was its largest peak.
     """
     xy = vertices[:, :2]
     lo = xy.min(axis=0)
@@ -218,11 +223,21 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> P
     depth = choose_depth(fx, fy, tile_triangles)
     shift = MAX_DEPTH - depth
     code = morton(fx >> shift, fy >> shift)
+    del fx, fy
     order = _stable_order(code, 4**depth)
-    faces = faces[order]
+    if in_place and faces.dtype == np.int64 and faces.flags.c_contiguous:
+        for k in range(3):  # one column of temporaries at a time
+            faces[:, k] = faces[order, k]
+    else:
+        faces = faces[order]
     code = code[order]
+    del order
     vertex_code = np.full(len(vertices), -1, dtype=np.int64)
-    vertex_code[faces.ravel()] = np.repeat(code, 3)
+    # In blocks of faces, in order, so a shared vertex keeps the code of its
+    # last face as before, without a (3 m,) temporary.
+    step = 1 << 20
+    for lo in range(0, len(faces), step):
+        vertex_code[faces[lo : lo + step].ravel()] = np.repeat(code[lo : lo + step], 3)
     # Unused vertices (code -1) sort first and fall outside every node range.
     vertex_order = _stable_order(vertex_code + 1, 4**depth + 1)
     return Partition(depth, x0, y0, side, faces, code, vertex_code, vertex_order)

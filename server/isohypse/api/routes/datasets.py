@@ -11,6 +11,7 @@ from fastapi.responses import JSONResponse
 from ...errors import InsufficientStorage
 from ..access import PrincipalDep, forget_access, requires
 from ..deps import ServicesDep
+from ..fairness import check_queue_share, client_of
 from ..listing import LISTING_SLOTS, MAX_PAGE, PAGE, listing_page
 from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
@@ -24,18 +25,24 @@ router = APIRouter(tags=["datasets"])
     response_model=UploadOut,
     openapi_extra={**UPLOAD_OPENAPI, **requires("create")},
     responses={408: {"description": "The body stopped arriving (ISOHYPSE_REQUEST_TIMEOUT_S)"},
-               413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB, or too many parts"},
+               413: {"description": "Upload larger than ISOHYPSE_MAX_UPLOAD_MB, too many parts, "
+                          "or estimated to need more memory than ISOHYPSE_JOB_MEMORY_MB"},
                422: {"description": "No file, empty file or malformed fields"},
+               429: {"description": "ISOHYPSE_MAX_QUEUED_PER_CLIENT uploads already waiting"},
                507: {"description": "Less free disk space than ISOHYPSE_MIN_FREE_DISK_MB"}},
 )
-async def upload_dataset(request: Request, services: ServicesDep) -> JSONResponse:
+async def upload_dataset(request: Request, services: ServicesDep,
+                         principal: PrincipalDep) -> JSONResponse:
     """Upload one surface (form field ``file``); it is queued for conversion.
 
     The answer carries the owner key, this once.
     """
     settings = services.settings
+    client = client_of(request, principal)
+    await asyncio.to_thread(check_queue_share, services.stores, settings, principal, client)
     ds = await receive_upload(request, services.stores, settings.max_upload_bytes,
-                              disk=settings.data_dir, min_free=settings.min_free_disk_bytes)
+                              disk=settings.data_dir, min_free=settings.min_free_disk_bytes,
+                              job_memory=settings.job_memory_bytes, client=client)
     _share, key = await asyncio.to_thread(
         services.stores.shares.create, ds.id, role="owner", label="owner")
     services.jobs.wake()
