@@ -17,7 +17,7 @@ Budgets: each job runs under the worker's soft ``RLIMIT_AS`` (its
 ``job_memory_mb`` on top of the idle worker) and ``RLIMIT_CPU``
 (``job_timeout_s``), set by the worker around the job
 (:func:`isohypse.limits.job_limits`); the runner also stops a job after twice
-its CPU budget in wall-clock time. An input whose cost its header tells
+its CPU budget and a minute in wall-clock time. An input whose cost its header tells
 (:func:`isohypse.readers.estimate`) is failed before it is read when over
 the budget. A job past a limit fails with that limit in its reason.
 
@@ -327,6 +327,11 @@ class JobRunner:
         """Dataset id -> worker pid of the builds in progress in this server."""
         return {w.job[0]: w.process.pid or 0 for w in self._workers if w.job is not None}
 
+    @property
+    def worker_pids(self) -> list[int]:
+        """Process ids of the live workers (a reused worker keeps its id)."""
+        return [w.process.pid or 0 for w in self._workers if w.process.is_alive()]
+
     async def cancel(self, dataset_id: str) -> bool:
         """Kill the worker building ``dataset_id`` (its row is already gone)."""
         for w in self._workers:
@@ -398,17 +403,18 @@ class JobRunner:
             self._background_call(self.stores.datasets.mark_failed, job[0], job[1], reason)
 
     def _stop_overdue(self) -> None:
-        """Kill a worker whose job ran past twice its CPU budget in wall-clock time.
+        """Kill a worker whose job ran past twice its CPU budget (and a minute) of wall-clock time.
 
         RLIMIT_CPU does not count a job that waits (on a disk, a lock); this
         does. The pipe's end then fails the job with the reason.
         """
-        wall = 2 * self.settings.job_timeout_s
+        wall = 2 * self.settings.job_timeout_s + 60
         now = time.monotonic()
         for w in self._workers:
             if w.job is not None and w.stopped_because is None and now - w.job_started > wall:
-                w.stopped_because = (f"stopped: the build took more than {wall} s "
-                                     "(twice the job time limit, ISOHYPSE_JOB_TIMEOUT_S)")
+                w.stopped_because = (f"stopped: the build took more than {wall} s of wall-clock "
+                                     "time (twice the job time limit and a minute, "
+                                     "ISOHYPSE_JOB_TIMEOUT_S)")
                 log.warning("job %s past %d s: stopping its worker", w.job[0], wall)
                 with contextlib.suppress(Exception):
                     w.process.kill()

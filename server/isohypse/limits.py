@@ -32,8 +32,8 @@ BYTES_PER_NODE = 160
 
 
 def human_bytes(n: float) -> str:
-    """``9.3 GB``, ``640 MB``: decimal units, as a person reads a limit."""
-    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+    """``9.3 GiB``, ``640 MiB``: binary units, as the MiB settings count."""
+    for unit, size in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
         if n >= size:
             value = n / size
             return f"{value:.1f} {unit}" if value < 10 else f"{value:.0f} {unit}"
@@ -96,7 +96,7 @@ def refuse_over(estimate: Estimate | None, limit_bytes: int | None, *, setting: 
     Raises
     ------
     LimitExceeded
-        ``"4999 x 4999 grid needs about 4.0 GB to build, the limit is 2.1 GB"``.
+        ``"4999 x 4999 grid needs about 3.7 GiB to build, the limit is 2.0 GiB"``.
     """
     if estimate is None or limit_bytes is None or estimate.bytes <= limit_bytes:
         return

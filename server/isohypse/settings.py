@@ -77,7 +77,7 @@ class Settings(BaseSettings):
         address space is limited to it while the job runs.
     job_timeout_s : int
         CPU seconds one conversion job may use (the worker's ``RLIMIT_CPU``);
-        a job also stops after twice this in wall-clock time.
+        a job also stops after twice this and a minute of wall-clock time.
     max_queued_per_client : int
         Datasets one client (owner key or address) may have queued or
         building at once; more uploads are answered 429.
