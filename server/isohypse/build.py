@@ -117,6 +117,25 @@ class _Reporter:
         self.done += _WEIGHTS[name]
 
 
+class _Integers:
+    """The grid integers of every vertex, made per tile from the decoded positions.
+
+    Holding them for all vertices cost 24 bytes a vertex; a tile asks for
+    its own vertices' (``q[verts]``) and gets exactly what
+    :meth:`~isohypse.tiling.quantise.Grid.quantise_all` would have given.
+    """
+
+    def __init__(self, grid: Grid, decoded: np.ndarray) -> None:
+        self.grid = grid
+        self.decoded = decoded
+
+    def __len__(self) -> int:
+        return len(self.decoded)
+
+    def __getitem__(self, index: np.ndarray) -> np.ndarray:
+        return self.grid.integers(self.decoded[index])
+
+
 # --- worker side ---------------------------------------------------------------
 
 # Per-process read-only arrays, set once per worker (fork-inherited) or once
@@ -127,7 +146,7 @@ _SHARED: dict[str, Any] = {}
 def _init_shared(shared: dict[str, Any]) -> None:
     _SHARED.clear()
     _SHARED.update(shared)
-    _SHARED["scratch"] = np.zeros(len(shared["q"]), dtype=np.int64)
+    _SHARED["scratch"] = np.zeros(len(shared["decoded"]), dtype=np.int64)
 
 
 def _init_pool_child(shared: dict[str, Any], parent_pid: int) -> None:
@@ -154,10 +173,17 @@ def _pool_child(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _simplify_task(level: int, code: int, faces: np.ndarray, target: int) -> tuple[str, int, int, np.ndarray, float]:
-    """Simplify one node from its children's faces."""
+def _simplify_task(level: int, code: int, parts: list[np.ndarray], target: int) -> tuple[str, int, int, np.ndarray, float]:
+    """Simplify one node from its children's faces.
+
+    The children's faces are joined here, when the task runs, not when it is
+    queued: every node of a level is queued at once, and joined copies
+    waiting in the queue were a second copy of every face.
+    """
     t0 = time.process_time()
+    faces = np.concatenate(parts) if len(parts) > 1 else parts[0]
     out = simplify_node(_SHARED["decoded"], faces, target, _SHARED["scratch"])
+    del faces
     return "simplify", level, code, out, time.process_time() - t0
 
 
@@ -366,8 +392,9 @@ def build(
     hi = vertices.max(axis=0)
     elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
-    q, decoded, source_local, vertical_dev, horizontal_dev = grid.quantise_all(vertices)
+    decoded, source_local, vertical_dev, horizontal_dev = grid.decode_all(vertices)
     del vertices
+    q = _Integers(grid, decoded)
     field_names = list(fields)
     fq, faff, fmeta = [], [], []
     for k in field_names:
@@ -544,6 +571,9 @@ def _pyramid(
         if level > 0:
             for c in codes.tolist():
                 kids.setdefault((level - 1, c >> 2), []).append((level, c))
+    # Every node's faces and vertices are known: the per-face and per-vertex
+    # codes (24 bytes a node) are not needed again by this build.
+    part.face_code = part.vertex_code = np.empty(0, dtype=np.int64)
     n_tasks = len(kids) * 2 + len(kids) + len(tiles)
     records: list[TileRecord] = []
     stats: list[dict[str, Any]] = []
@@ -590,8 +620,9 @@ def _pyramid(
         ch = kids[key]
         if any(k not in tiles for k in ch):
             return
-        faces = np.concatenate([tiles[k] for k in ch]) if len(ch) > 1 else tiles[ch[0]]
-        runner.submit((0, -key[0]), _simplify_task, key[0], key[1], faces, max(1, len(faces) // 4))
+        parts = [tiles[k] for k in ch]
+        count = sum(len(p) for p in parts)
+        runner.submit((0, -key[0]), _simplify_task, key[0], key[1], parts, max(1, count // 4))
 
     for key, f in tiles.items():
         own[key] = float(vertical_dev[f].max())

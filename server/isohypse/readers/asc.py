@@ -82,6 +82,7 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     else:
         y0 = header.get("yllcenter", header.get("yllcentre", 0.0))
     values = floats(data[pos:], "ASC values")
+    del data  # the text: not held while the grid is made
     if values.size < rows * cols:
         raise InputError(f"ASC truncated: {values.size} values for {cols} x {rows} cells")
     z = values[: rows * cols].reshape(rows, cols)
@@ -97,5 +98,6 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     if hint:
         meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
+    del values, z, valid
     return finish(vertices, faces, name=name or default_name(path), fmt="asc", meta=meta,
                   maybe_geographic=dx < 1.0 and dy < 1.0)  # fmt: skip

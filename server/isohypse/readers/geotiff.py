@@ -466,6 +466,7 @@ def read_geotiff(path: Path, *, elevation_up: bool = False, name: str | None = N
         meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
     meta.update({"rows": rows, "cols": cols, "compression": raster.compression})
+    del raster, data, z, valid  # the grid's own arrays: not held through finish()
     return finish(
         vertices,
         faces,

@@ -32,6 +32,7 @@ def warm_up() -> None:
     v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
     partition(v, np.array([[0, 1, 2]]), 16)
     make_grid(v, 0.1, 0.001).quantise_all(v)
+    make_grid(v, 0.1, 0.001).decode_all(v)
 
 
 __all__ = ["TilingOptions", "warm_up"]

@@ -38,7 +38,13 @@ def morton(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
         v = (v | (v << 1)) & 0x55555555
         return v
 
-    return spread(ix) | (spread(iy) << 1)
+    # In blocks: the shifts' temporaries of all faces at once were the
+    # partition's largest peak.
+    out = np.empty(len(ix), dtype=np.int64)
+    step = 1 << 20
+    for lo in range(0, len(ix), step):
+        out[lo : lo + step] = spread(ix[lo : lo + step]) | (spread(iy[lo : lo + step]) << 1)
+    return out
 
 
 def unmorton(code: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +186,11 @@ def choose_depth(ix: np.ndarray, iy: np.ndarray, tile_triangles: int) -> int:
     while depth < MAX_DEPTH:
         shift = MAX_DEPTH - depth
         k = 1 << depth
-        fullest = np.bincount((ix >> shift).astype(np.int64) * k + (iy >> shift)).max()
+        cell = (ix >> shift).astype(np.int64)
+        cell *= k  # in place: one (m,) int64 temporary, not three
+        cell += iy >> shift
+        fullest = np.bincount(cell).max()
+        del cell
         if fullest <= 2 * tile_triangles:
             break
         depth += 1

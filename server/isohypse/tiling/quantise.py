@@ -48,6 +48,26 @@ class Grid:
         """(n, 3) int64 grid integers to (n, 3) float64 tileset-local positions (m)."""
         return q * self.step
 
+    def integers(self, local: np.ndarray) -> np.ndarray:
+        """Grid integers of decoded (tileset-local) positions: exactly ``q`` again.
+
+        ``local`` is ``q * step``; dividing by ``step`` is within an ulp of
+        ``q`` and rounding makes it exact (``|q| < 2**52``). The build keeps
+        only the decoded positions and takes each tile's integers from them.
+        """
+        return np.rint(local / self.step).astype(np.int64)
+
+    def decode_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """:meth:`quantise_all` without the integers (24 bytes a vertex the build need not hold).
+
+        Returns
+        -------
+        decoded, source_local : (n, 3) float64
+        vertical_dev : (n,) float64
+        horizontal_max : float
+        """
+        return _decode_all(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step)
+
     def quantise_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         """Everything the build needs from the grid, in one compiled pass.
 
@@ -193,3 +213,24 @@ def decode_tile(tq: TileQuantisation) -> np.ndarray:
         a = a / UINT16_SPAN
     g = tq.translation + tq.scale * a
     return np.column_stack([g[:, 0], -g[:, 2], g[:, 1]])
+
+
+@numba.njit(cache=True, nogil=True)
+def _decode_all(v: np.ndarray, origin: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled
+    # The rounding of _quantise_all, to the bit.
+    n = v.shape[0]
+    dec = np.empty((n, 3))
+    src = np.empty((n, 3))
+    vdev = np.empty(n)
+    hmax = 0.0
+    for i in range(n):
+        for k in range(3):
+            s = v[i, k] - origin[k]
+            qi = np.rint(s / step[k])
+            dec[i, k] = qi * step[k]
+            src[i, k] = s
+        vdev[i] = abs(dec[i, 2] - src[i, 2])
+        dx = dec[i, 0] - src[i, 0]
+        dy = dec[i, 1] - src[i, 1]
+        hmax = max(hmax, np.sqrt(dx * dx + dy * dy))
+    return dec, src, vdev, hmax
