@@ -329,3 +329,16 @@ def test_cli_build_cleans_up_on_sigterm(tmp_path: Path) -> None:
     while any(_alive(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(p) for p in workers), "pool workers outlived the build"
+
+
+def test_cli_build_refuses_an_input_over_its_memory_budget(tmp_path: Path) -> None:
+    src = ramp_tif(tmp_path / "grid.tif", 1000, 1000)
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "isohypse", "build", str(src), "-o", str(tmp_path / "out"),
+                        "--memory-mb", "100"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert time.perf_counter() - t < 30
+    assert r.returncode == 2
+    need = human_bytes(1000 * 1000 * BYTES_PER_NODE)
+    assert r.stderr.strip() == (f"isohypse: error: grid.tif: 1000 x 1000 grid needs about {need} "
+                                "to build, the limit is 100 MiB (--memory-mb)")
+    assert list(tmp_path.glob("*out*")) == []

@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     except MemoryError as exc:
         # Past this machine's memory or a ulimit: one line, not a traceback.
-        click.echo(f"isohypse: error: {exc or 'out of memory'}", err=True)
+        click.echo(f"isohypse: error: out of memory{f': {exc}' if str(exc) else ''}", err=True)
         sys.exit(2)
     except click.exceptions.Abort:
         click.echo("isohypse: aborted", err=True)

@@ -39,9 +39,26 @@ def _on_sigterm(signum: int, _frame: Any) -> None:
 @click.option("--sea-level", type=float, default=None, help="Sea level (m) recorded in the tileset.")
 @click.option("--elevation-up", is_flag=True, help="Read depth-positive formats' values as elevation as is.")
 @click.option("--workers", type=click.IntRange(1, 64), default=min(4, os.cpu_count() or 1), show_default=True, help="Processes for tile work.")
-def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int) -> None:
+@click.option("--memory-mb", type=click.IntRange(64), default=None,
+              help="Memory the build may take (MiB): an input whose header says it needs more is "
+                   "refused at once, and the process is limited to it (RLIMIT_AS) [no limit].")
+def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int,
+          memory_mb: int | None) -> None:
     """Build INPUT (a mesh, grid or raster) into a 3D Tiles tileset at OUT."""
+    import contextlib
+
     from ..build import build as run_build
+    from ..limits import job_limits, refuse_over
+
+    budget = memory_mb * 1024 * 1024 if memory_mb is not None else None
+    if budget is not None:
+        from ..errors import IsohypseError
+        from ..readers import estimate
+
+        try:
+            refuse_over(estimate(input_path), budget, setting="--memory-mb")
+        except IsohypseError as exc:
+            raise type(exc)(f"{input_path.name}: {exc}") from None
 
     bar = None
     if sys.stderr.isatty():
@@ -58,7 +75,8 @@ def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bo
     # exception; SIGTERM (kill, timeout, systemd) becomes one, like SIGINT.
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+        with job_limits(budget, None) if budget is not None else contextlib.nullcontext():
+            summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
     except Terminated:
         click.echo("isohypse: terminated; nothing was written", err=True)
         raise
