@@ -25,6 +25,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+#: Faces per block of the per-face arithmetic (elementwise, so the result is
+#: the same to the bit whatever the block).
+_BLOCK = 1 << 20
+
 
 def face_cross(
     positions: npt.NDArray[np.float64], faces: npt.NDArray[np.int64]
@@ -44,11 +48,20 @@ def face_cross(
         several times faster than row gathers and ``np.cross``).
     """
     x, y, z = (np.ascontiguousarray(positions[:, k]) for k in range(3))
-    i0, i1, i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
-    ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
-    bx, by, bz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
-    cx, cy, cz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
-    return by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+    m = len(faces)
+    out = (np.empty(m), np.empty(m), np.empty(m))
+    # In blocks of faces: the twelve per-face temporaries of a whole level
+    # at once were the build's largest peak (about 200 bytes a node).
+    for lo in range(0, m, _BLOCK):
+        f = faces[lo : lo + _BLOCK]
+        i0, i1, i2 = (np.ascontiguousarray(f[:, k]) for k in range(3))
+        ax, ay, az = x.take(i0), y.take(i0), z.take(i0)
+        bx, by, bz = x.take(i1) - ax, y.take(i1) - ay, z.take(i1) - az
+        cx, cy, cz = x.take(i2) - ax, y.take(i2) - ay, z.take(i2) - az
+        out[0][lo : lo + _BLOCK] = by * cz - bz * cy
+        out[1][lo : lo + _BLOCK] = bz * cx - bx * cz
+        out[2][lo : lo + _BLOCK] = bx * cy - by * cx
+    return out
 
 
 def smooth_normals(
@@ -127,13 +140,19 @@ def max_incident_slope(
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     out = np.zeros(len(p), dtype=np.float64)
     if f.size:
-        a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
-        fn = np.cross(b - a, c - a)
-        run = np.abs(fn[:, 2])  # twice the map area
-        rise = np.hypot(fn[:, 0], fn[:, 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(rise < MAX_SLOPE * run, rise / run, MAX_SLOPE)
-        s = np.where(rise > 0, s, 0.0)
+        run = np.empty(len(f))  # twice the map area
+        s = np.empty(len(f))
+        for lo in range(0, len(f), _BLOCK):  # per-face temporaries a block at a time
+            fb = f[lo : lo + _BLOCK]
+            a, b, c = p[fb[:, 0]], p[fb[:, 1]], p[fb[:, 2]]
+            fn = np.cross(b - a, c - a)
+            del a, b, c
+            r = np.abs(fn[:, 2])
+            rise = np.hypot(fn[:, 0], fn[:, 1])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sb = np.where(rise < MAX_SLOPE * r, rise / r, MAX_SLOPE)
+            run[lo : lo + _BLOCK] = r
+            s[lo : lo + _BLOCK] = np.where(rise > 0, sb, 0.0)
         largest = np.zeros(len(p), dtype=np.float64)
         for k in range(3):
             np.maximum.at(largest, f[:, k], run)
