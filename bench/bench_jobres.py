@@ -12,11 +12,15 @@ line of stderr (the message a user sees), wall seconds, peak resident memory
 - ``tif2500``: the same at 2500 x 2500;
 - ``npz-unused``: an ``.npz`` with a small grid and an unused member of
   1.6 GB of zeros (about 1.6 MB compressed);
-- ``bytes/node``: GeoTIFF grids of 1, 2 and 4 M nodes built in a fresh
+- ``bytes/node``: GeoTIFF grids of 1 and 4 M nodes built in a fresh
   process: (peak RSS - RSS of an idle process with the pipeline imported and
   its kernels loaded) / nodes.
 
     .venv/bin/python bench/bench_jobres.py [--limit-mb 4096] [--cases tif4999,tif2500,npz-unused,nodes]
+        [--nodes 1000,2000] [--cli-memory-mb 4096]
+
+``ISOHYPSE`` below is the ``isohypse`` beside this Python: run it with another
+checkout's ``.venv/bin/python`` to measure that checkout.
 """
 
 from __future__ import annotations
@@ -110,7 +114,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--limit-mb", type=int, default=4096)
     ap.add_argument("--cases", default="tif4999,tif2500,npz-unused,nodes")
-    ap.add_argument("--nodes", default="1000,1400,2000")
+    ap.add_argument("--nodes", default="1000,2000")
+    ap.add_argument("--cli-memory-mb", type=int, default=None,
+                    help="pass --memory-mb to isohypse build (checkouts that have it)")
     args = ap.parse_args()
     cases = args.cases.split(",")
     with tempfile.TemporaryDirectory(prefix="bench-jobres-") as tmp_s:
@@ -127,8 +133,9 @@ def main() -> None:
             else:
                 raise SystemExit(f"unknown case {case}")
             out = tmp / f"out-{case}"
-            rc, last, seconds, peak = run_limited([ISOHYPSE, "build", str(src), "-o", str(out), "--workers", "1"],
-                                                  args.limit_mb, tmp)
+            budget = ["--memory-mb", str(args.cli_memory_mb)] if args.cli_memory_mb else []
+            rc, last, seconds, peak = run_limited([ISOHYPSE, "build", str(src), "-o", str(out), "--workers", "1",
+                                                   *budget], args.limit_mb, tmp)
             left = [n for n in leftovers(tmp) if n.startswith(f".out-{case}")]
             kb = src.stat().st_size / 1024
             print(f"{case:<12} {kb:>8.0f}KB {rc:>5} {seconds:>8.1f} {peak / 2**20:>9.0f}  {left or '-'} | {last[:150]}")

@@ -27,8 +27,9 @@ from .errors import LimitExceeded
 
 #: Peak bytes a build takes per node of a grid-like surface (two triangles
 #: per node), reader included, over an idle worker: measured by
-#: ``bench/bench_jobres.py`` (the "bytes/node" table) and rounded up.
-BYTES_PER_NODE = 160
+#: ``bench/bench_jobres.py`` (the "bytes/node" table: 464 for a 1000 x 1000
+#: GeoTIFF, the leaf level's normals and slopes being the peak) and rounded up.
+BYTES_PER_NODE = 480
 
 
 def human_bytes(n: float) -> str:
