@@ -12,6 +12,10 @@ line of stderr (the message a user sees), wall seconds, peak resident memory
 - ``tif2500``: the same at 2500 x 2500;
 - ``npz-unused``: an ``.npz`` with a small grid and an unused member of
   1.6 GB of zeros (about 1.6 MB compressed);
+- ``queue``: ten bad uploads from two clients, then a good one: seconds
+  until the good one is ready (warm workers, the per-client bound);
+- ``upload``: the 4999 x 4999 file uploaded to an in-process app with the
+  default settings (status, message, seconds to answer);
 - ``bytes/node``: GeoTIFF grids of 1 and 4 M nodes built in a fresh
   process: (peak RSS - RSS of an idle process with the pipeline imported and
   its kernels loaded) / nodes.
@@ -110,6 +114,83 @@ def leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
 
 
+def queue_case(tmp: Path) -> None:
+    """Ten bad uploads (two clients) then a good one: seconds until the good one is ready."""
+    import asyncio
+
+    import httpx
+
+    from isohypse.api import create_app
+    from isohypse.settings import load_settings
+
+    web = tmp / "web-q"
+    web.mkdir(exist_ok=True)
+    (web / "index.html").write_text("<!doctype html>")
+    (web / "view.html").write_text("<!doctype html>")
+    settings = load_settings(data_dir=tmp / "data-q", demo=False, public=True, web_dir=web)
+    app = create_app(settings)
+    good = "ncols 8\nnrows 8\nxllcorner 0\nyllcorner 0\ncellsize 1\n" + "\n".join(
+        " ".join(str(r * c) for c in range(8)) for r in range(8)) + "\n"
+
+    async def wait(client: httpx.AsyncClient, ids: list[str]) -> None:
+        while True:
+            states = [(await client.get(f"/api/datasets/{i}")).json()["status"] for i in ids]
+            if all(s in ("ready", "failed") for s in states):
+                return
+            await asyncio.sleep(0.05)
+
+    async def run() -> None:
+        async with app.router.lifespan_context(app):
+            transport = httpx.ASGITransport(app=app)
+            async with httpx.AsyncClient(transport=transport, base_url="http://bench") as client:
+                await wait(client, [(await client.post("/api/datasets", files={"file": ("warm.asc", good)})).json()["id"]])
+                bad, refused = [], 0
+                for i in range(10):
+                    key = {"authorization": "Bearer ihk_" + ("A" if i % 2 else "B") * 43}
+                    r = await client.post("/api/datasets", files={"file": (f"junk{i}.ply", b"ply\nnonsense\n")},
+                                          headers=key)
+                    if r.status_code == 202:
+                        bad.append(r.json()["id"])
+                    else:
+                        refused += 1
+                t = time.perf_counter()
+                r = await client.post("/api/datasets", files={"file": ("good.asc", good)})
+                await wait(client, [*bad, r.json()["id"]])
+                print(f"queue: 10 bad uploads ({refused} refused 429, limit {getattr(settings, 'max_queued_per_client', None)} "
+                      f"per client), then a good one: ready {time.perf_counter() - t:.1f} s after its upload")
+
+    asyncio.run(run())
+
+
+def upload_case(tmp: Path, src: Path) -> None:
+    """Upload ``src`` to an in-process app with the default settings: status, message, seconds."""
+    import asyncio
+
+    import httpx
+
+    from isohypse.api import create_app
+    from isohypse.settings import load_settings
+
+    web = tmp / "web"
+    web.mkdir(exist_ok=True)
+    (web / "index.html").write_text("<!doctype html>")
+    (web / "view.html").write_text("<!doctype html>")
+    settings = load_settings(data_dir=tmp / "data", demo=False, public=True, web_dir=web)
+    app = create_app(settings)
+
+    async def run() -> None:
+        async with app.router.lifespan_context(app):
+            transport = httpx.ASGITransport(app=app)
+            async with httpx.AsyncClient(transport=transport, base_url="http://bench") as client:
+                t = time.perf_counter()
+                r = await client.post("/api/datasets", files={"file": (src.name, src.read_bytes())})
+                seconds = time.perf_counter() - t
+                print(f"upload {src.name} (job memory {settings.job_memory_mb} MiB): {r.status_code} "
+                      f"in {seconds:.2f} s: {r.json().get('detail', r.json().get('status'))}")
+
+    asyncio.run(run())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--limit-mb", type=int, default=4096)
@@ -123,8 +204,12 @@ def main() -> None:
         tmp = Path(tmp_s)
         print(f"limit: RLIMIT_AS {args.limit_mb} MiB per case")
         print(f"{'case':<12} {'input':>10} {'exit':>5} {'seconds':>8} {'peak MiB':>9}  left behind / message")
+        if "queue" in cases:
+            queue_case(tmp)
+        if "upload" in cases:
+            upload_case(tmp, write_tif(tmp / "tif4999.tif", 4999))
         for case in cases:
-            if case == "nodes":
+            if case in ("nodes", "upload", "queue"):
                 continue
             if case.startswith("tif"):
                 src = write_tif(tmp / f"{case}.tif", int(case[3:]))
