@@ -13,6 +13,7 @@ only face arrays and small results cross the process boundary.
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import multiprocessing
 import os
@@ -116,6 +117,25 @@ class _Reporter:
         self.done += _WEIGHTS[name]
 
 
+class _Integers:
+    """The grid integers of every vertex, made per tile from the decoded positions.
+
+    Holding them for all vertices cost 24 bytes a vertex; a tile asks for
+    its own vertices' (``q[verts]``) and gets exactly what
+    :meth:`~isohypse.tiling.quantise.Grid.quantise_all` would have given.
+    """
+
+    def __init__(self, grid: Grid, decoded: np.ndarray) -> None:
+        self.grid = grid
+        self.decoded = decoded
+
+    def __len__(self) -> int:
+        return len(self.decoded)
+
+    def __getitem__(self, index: np.ndarray) -> np.ndarray:
+        return self.grid.integers(self.decoded[index])
+
+
 # --- worker side ---------------------------------------------------------------
 
 # Per-process read-only arrays, set once per worker (fork-inherited) or once
@@ -126,13 +146,44 @@ _SHARED: dict[str, Any] = {}
 def _init_shared(shared: dict[str, Any]) -> None:
     _SHARED.clear()
     _SHARED.update(shared)
-    _SHARED["scratch"] = np.zeros(len(shared["q"]), dtype=np.int64)
+    _SHARED["scratch"] = np.zeros(len(shared["decoded"]), dtype=np.int64)
 
 
-def _simplify_task(level: int, code: int, faces: np.ndarray, target: int) -> tuple[str, int, int, np.ndarray, float]:
-    """Simplify one node from its children's faces."""
+def _init_pool_child(shared: dict[str, Any], parent_pid: int) -> None:
+    _pool_child(parent_pid)
+    _init_shared(shared)
+
+
+def _pool_child(parent_pid: int) -> None:
+    """In a forked pool worker: die with the parent, and end at once on SIGTERM.
+
+    The parent turns SIGTERM into an exception to clean up (``isohypse
+    build``); a forked child inherits that handler, but a child has nothing
+    to clean, and the parent's shutdown must not wait on it. A parent that
+    dies without shutting the pool down takes the children with it.
+    """
+    import ctypes
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent shuts the pool down
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:  # it died before the request took effect
+        os._exit(1)
+
+
+def _simplify_task(level: int, code: int, parts: list[np.ndarray], target: int) -> tuple[str, int, int, np.ndarray, float]:
+    """Simplify one node from its children's faces.
+
+    The children's faces are joined here, when the task runs, not when it is
+    queued: every node of a level is queued at once, and joined copies
+    waiting in the queue were a second copy of every face.
+    """
     t0 = time.process_time()
+    faces = np.concatenate(parts) if len(parts) > 1 else parts[0]
     out = simplify_node(_SHARED["decoded"], faces, target, _SHARED["scratch"])
+    del faces
     return "simplify", level, code, out, time.process_time() - t0
 
 
@@ -194,7 +245,8 @@ class _Runner:
         self.inflight: set[Future[Any]] = set()
         if workers > 1:
             ctx = multiprocessing.get_context("fork")
-            self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_shared, initargs=(shared,))
+            self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_pool_child,
+                                            initargs=(shared, os.getpid()))
         else:
             _init_shared(shared)
 
@@ -245,7 +297,9 @@ def _prepare(surface: Surface) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
         f = inverse.reshape(-1)[f]
         fields = {k: a[first] for k, a in fields.items()}
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    f = f[keep]
+    if not keep.all():  # a copy of every face only when some go
+        f = f[keep]
+    del keep
     if len(f) == 0:
         raise InputError("surface has no faces with three distinct vertices")
     used = np.zeros(len(v), dtype=bool)
@@ -327,8 +381,20 @@ def build(
     warm_up()  # numba kernels compiled or loaded once, before workers fork
     t = time.perf_counter()
     vertices, faces, fields = _prepare(surface)
+    # Memory: what the rest needs of the surface is taken now, and every
+    # array is dropped as soon as its last use is done (bench/bench_jobres.py
+    # measures the peak per node). A Surface read from a path goes here.
+    surface_name, surface_units, surface_crs = surface.name, surface.units, surface.crs
+    del surface
+    n_vertices, n_faces = len(vertices), len(faces)
+    zmin, zmax = float(vertices[:, 2].min()), float(vertices[:, 2].max())
+    lo = vertices.min(axis=0)
+    hi = vertices.max(axis=0)
+    elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
-    q, decoded, source_local, vertical_dev, horizontal_dev = grid.quantise_all(vertices)
+    decoded, source_local, vertical_dev, horizontal_dev = grid.decode_all(vertices)
+    del vertices
+    q = _Integers(grid, decoded)
     field_names = list(fields)
     fq, faff, fmeta = [], [], []
     for k in field_names:
@@ -340,7 +406,9 @@ def build(
     rep.finish("prepare")
 
     t = time.perf_counter()
-    part = partition(decoded, faces, opts.tile_triangles)
+    # Faces read here from a path are the build's own; a caller's Surface is not touched.
+    part = partition(decoded, faces, opts.tile_triangles, in_place=not isinstance(source, Surface))
+    del faces  # the partition holds them, reordered
     stages["partition"] = time.perf_counter() - t
     rep.finish("partition")
 
@@ -384,17 +452,16 @@ def build(
 
     try:
         t = time.perf_counter()
-        zmin, zmax = float(vertices[:, 2].min()), float(vertices[:, 2].max())
         leaf = [r for r in records if r.level == part.depth]
         leaf_bytes = sum(r.bytes for r in leaf)
         tile_bytes = sum(r.bytes for r in records)
         summary = BuildSummary(
-            vertices=len(vertices),
-            triangles=len(faces),
+            vertices=n_vertices,
+            triangles=n_faces,
             levels=part.depth + 1,
             tiles=len(records),
             bytes=0,
-            bytes_per_leaf_triangle=leaf_bytes / len(faces),
+            bytes_per_leaf_triangle=leaf_bytes / n_faces,
             max_leaf_error_m=float(vertical_dev.max()),
             seconds=0.0,
             elevation_min=zmin,
@@ -413,22 +480,20 @@ def build(
             stage_seconds=stages,
             worker_seconds=worker_s,
         )
-        lo = vertices.min(axis=0)
-        hi = vertices.max(axis=0)
         extras: dict[str, Any] = {
             "version": 1,
-            "name": name or surface.name,
-            "units": surface.units,
-            "crs": surface.crs,
+            "name": name or surface_name,
+            "units": surface_units,
+            "crs": surface_crs,
             "origin": [float(v) for v in grid.origin],
             "bounds": [[float(v) for v in lo], [float(v) for v in hi]],
             "elevation": {"min": zmin, "max": zmax},
             "seaLevel": float(sea_level) if sea_level is not None else 0.0,
             "baseInterval": base_interval(zmin, zmax),
-            "histogram": histogram(vertices[:, 2]),
+            "histogram": elevation_histogram,
             "fields": fmeta,
             "levels": part.depth + 1,
-            "leafTriangles": len(faces),
+            "leafTriangles": n_faces,
             "quantization": {"step": [float(s) for s in grid.step]},
         }
         top_error = max(zmax - zmin, float(errors[(0, 0)]))
@@ -437,12 +502,12 @@ def build(
         doc = tileset_dict(records, grid.origin, extras, top_error)
         ts_bytes = write_tileset(tmp / "tileset.json", doc)
         summary.bytes = tile_bytes + ts_bytes
-        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / len(faces)
+        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces
         stages["tileset"] = time.perf_counter() - t
         summary.seconds = time.perf_counter() - t_start
         extras["summary"] = summary.to_dict()
         summary.bytes = tile_bytes + write_tileset(tmp / "tileset.json", doc)
-        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / len(faces)
+        summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces
         _publish(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -506,6 +571,9 @@ def _pyramid(
         if level > 0:
             for c in codes.tolist():
                 kids.setdefault((level - 1, c >> 2), []).append((level, c))
+    # Every node's faces and vertices are known: the per-face and per-vertex
+    # codes (24 bytes a node) are not needed again by this build.
+    part.face_code = part.vertex_code = np.empty(0, dtype=np.int64)
     n_tasks = len(kids) * 2 + len(kids) + len(tiles)
     records: list[TileRecord] = []
     stats: list[dict[str, Any]] = []
@@ -552,8 +620,9 @@ def _pyramid(
         ch = kids[key]
         if any(k not in tiles for k in ch):
             return
-        faces = np.concatenate([tiles[k] for k in ch]) if len(ch) > 1 else tiles[ch[0]]
-        runner.submit((0, -key[0]), _simplify_task, key[0], key[1], faces, max(1, len(faces) // 4))
+        parts = [tiles[k] for k in ch]
+        count = sum(len(p) for p in parts)
+        runner.submit((0, -key[0]), _simplify_task, key[0], key[1], parts, max(1, count // 4))
 
     for key, f in tiles.items():
         own[key] = float(vertical_dev[f].max())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -23,15 +24,41 @@ def _summary_lines(s: dict[str, Any]) -> list[str]:
     ]
 
 
+class Terminated(SystemExit):
+    """SIGTERM, raised in the main thread so the build cleans up as on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, _frame: Any) -> None:
+    # Exit status 128 + 15, as a shell reports a process ended by SIGTERM.
+    raise Terminated(128 + signum)
+
+
 @click.command("build")
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder (replaced when complete).")
 @click.option("--sea-level", type=float, default=None, help="Sea level (m) recorded in the tileset.")
 @click.option("--elevation-up", is_flag=True, help="Read depth-positive formats' values as elevation as is.")
 @click.option("--workers", type=click.IntRange(1, 64), default=min(4, os.cpu_count() or 1), show_default=True, help="Processes for tile work.")
-def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int) -> None:
+@click.option("--memory-mb", type=click.IntRange(64), default=None,
+              help="Memory the build may take (MiB): an input whose header says it needs more is "
+                   "refused at once, and the process is limited to it (RLIMIT_AS) [no limit].")
+def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int,
+          memory_mb: int | None) -> None:
     """Build INPUT (a mesh, grid or raster) into a 3D Tiles tileset at OUT."""
+    import contextlib
+
     from ..build import build as run_build
+    from ..limits import job_limits, refuse_over
+
+    budget = memory_mb * 1024 * 1024 if memory_mb is not None else None
+    if budget is not None:
+        from ..errors import IsohypseError
+        from ..readers import estimate
+
+        try:
+            refuse_over(estimate(input_path), budget, setting="--memory-mb")
+        except IsohypseError as exc:
+            raise type(exc)(f"{input_path.name}: {exc}") from None
 
     bar = None
     if sys.stderr.isatty():
@@ -44,9 +71,17 @@ def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bo
             bar.set_description_str(stage)
             bar.update(max(0, int(fraction * 1000) - bar.n))
 
+    # build() removes its temporary folder and shuts its pool down on any
+    # exception; SIGTERM (kill, timeout, systemd) becomes one, like SIGINT.
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+        with job_limits(budget, None) if budget is not None else contextlib.nullcontext():
+            summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+    except Terminated:
+        click.echo("isohypse: terminated; nothing was written", err=True)
+        raise
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if bar is not None:
             bar.close()
     click.echo(f"built {out}")

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..limits import Estimate, grid_estimate
 from ..surface import Surface
 from ._base import check_count, default_name, file_size, finish, floats
 from .grid import axis, check_grid_size, floor_hint, grid_mesh
@@ -16,19 +17,8 @@ KEYS = {"ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "c
         "dx", "dy", "nodata_value", "xllcentre", "yllcentre"}  # fmt: skip
 
 
-def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
-    """Read an ESRI ASCII grid.
-
-    Returns
-    -------
-    Surface
-        Vertices at cell centres (``xllcorner`` + half a cell, or
-        ``xllcenter``), NODATA cells left out; ``crs`` local (a ``.prj``
-        beside the file is not read: no other file is opened).
-    """
-    size = file_size(path)
-    with open(path, "rb") as fh:
-        data = fh.read()
+def _header(data: bytes) -> tuple[dict[str, float], int]:
+    """The keyword header (lower-case keys) and the offset of the first value."""
     header: dict[str, float] = {}
     pos = 0
     while True:
@@ -45,6 +35,34 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
             pos = len(data)
             break
         pos = end + 1
+    return header, pos
+
+
+def estimate_asc(path: Path) -> Estimate | None:
+    """Cost of the grid its header declares (the values are not parsed)."""
+    with open(path, "rb") as fh:
+        header, _ = _header(fh.read(4096))
+    if "ncols" not in header or "nrows" not in header:
+        return None
+    rows, cols = int(header["nrows"]), int(header["ncols"])
+    # The text is held while its values are parsed into float64.
+    return grid_estimate(rows, cols, extra_bytes=file_size(path) + 8 * rows * cols)
+
+
+def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None) -> Surface:
+    """Read an ESRI ASCII grid.
+
+    Returns
+    -------
+    Surface
+        Vertices at cell centres (``xllcorner`` + half a cell, or
+        ``xllcenter``), NODATA cells left out; ``crs`` local (a ``.prj``
+        beside the file is not read: no other file is opened).
+    """
+    size = file_size(path)
+    with open(path, "rb") as fh:
+        data = fh.read()
+    header, pos = _header(data)
     for key in ("ncols", "nrows"):
         if key not in header:
             raise InputError(f"ASC header lacks {key}")
@@ -64,6 +82,7 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     else:
         y0 = header.get("yllcenter", header.get("yllcentre", 0.0))
     values = floats(data[pos:], "ASC values")
+    del data  # the text: not held while the grid is made
     if values.size < rows * cols:
         raise InputError(f"ASC truncated: {values.size} values for {cols} x {rows} cells")
     z = values[: rows * cols].reshape(rows, cols)
@@ -79,5 +98,6 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     if hint:
         meta["hint"] = hint
     vertices, faces = grid_mesh(z, x, y, valid)
+    del values, z, valid
     return finish(vertices, faces, name=name or default_name(path), fmt="asc", meta=meta,
                   maybe_geographic=dx < 1.0 and dy < 1.0)  # fmt: skip

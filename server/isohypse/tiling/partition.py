@@ -38,7 +38,13 @@ def morton(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
         v = (v | (v << 1)) & 0x55555555
         return v
 
-    return spread(ix) | (spread(iy) << 1)
+    # In blocks: the shifts' temporaries of all faces at once were the
+    # partition's largest peak.
+    out = np.empty(len(ix), dtype=np.int64)
+    step = 1 << 20
+    for lo in range(0, len(ix), step):
+        out[lo : lo + step] = spread(ix[lo : lo + step]) | (spread(iy[lo : lo + step]) << 1)
+    return out
 
 
 def unmorton(code: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +186,11 @@ def choose_depth(ix: np.ndarray, iy: np.ndarray, tile_triangles: int) -> int:
     while depth < MAX_DEPTH:
         shift = MAX_DEPTH - depth
         k = 1 << depth
-        fullest = np.bincount((ix >> shift).astype(np.int64) * k + (iy >> shift)).max()
+        cell = (ix >> shift).astype(np.int64)
+        cell *= k  # in place: one (m,) int64 temporary, not three
+        cell += iy >> shift
+        fullest = np.bincount(cell).max()
+        del cell
         if fullest <= 2 * tile_triangles:
             break
         depth += 1
@@ -194,7 +204,8 @@ def _stable_order(keys: np.ndarray, top: int) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
-def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> Partition:
+def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int, *,
+              in_place: bool = False) -> Partition:
     """Sort faces into a quadtree by centroid.
 
     Parameters
@@ -204,6 +215,10 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> P
     faces : (m, 3) int64
     tile_triangles : int
         Target triangles per tile (see :class:`~isohypse.tiling.TilingOptions`).
+    in_place : bool
+        Reorder ``faces`` itself (C-contiguous int64) rather than a copy:
+        the build has no other use for it, and a second copy of every face
+        was its largest peak.
     """
     xy = vertices[:, :2]
     lo = xy.min(axis=0)
@@ -218,11 +233,21 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int) -> P
     depth = choose_depth(fx, fy, tile_triangles)
     shift = MAX_DEPTH - depth
     code = morton(fx >> shift, fy >> shift)
+    del fx, fy
     order = _stable_order(code, 4**depth)
-    faces = faces[order]
+    if in_place and faces.dtype == np.int64 and faces.flags.c_contiguous:
+        for k in range(3):  # one column of temporaries at a time
+            faces[:, k] = faces[order, k]
+    else:
+        faces = faces[order]
     code = code[order]
+    del order
     vertex_code = np.full(len(vertices), -1, dtype=np.int64)
-    vertex_code[faces.ravel()] = np.repeat(code, 3)
+    # In blocks of faces, in order, so a shared vertex keeps the code of its
+    # last face as before, without a (3 m,) temporary.
+    step = 1 << 20
+    for lo in range(0, len(faces), step):
+        vertex_code[faces[lo : lo + step].ravel()] = np.repeat(code[lo : lo + step], 3)
     # Unused vertices (code -1) sort first and fall outside every node range.
     vertex_order = _stable_order(vertex_code + 1, 4**depth + 1)
     return Partition(depth, x0, y0, side, faces, code, vertex_code, vertex_order)
