@@ -43,6 +43,9 @@ def _open(path: Path) -> Any:
         raise InputError(
             f"cannot open NetCDF ({str(reason)[:120]}): corrupt or truncated"
         ) from None
+    except UnicodeDecodeError:
+        # Found by tests/fuzz: netCDF4 decodes dimension and variable names as UTF-8.
+        raise InputError("cannot open NetCDF (a name is not UTF-8): corrupt") from None
 
 
 def _pixel_registered(ds: Any, var: Any) -> bool:

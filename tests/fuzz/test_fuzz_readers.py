@@ -1,0 +1,29 @@
+"""A short atheris run over every reader (the longer one is in fuzz_readers.py's docstring)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+#: Seconds of fuzzing in the test command: about one per reader.
+FUZZ_S = 16
+
+
+@pytest.mark.timeout(180)
+def test_readers_survive_fuzzing(tmp_path: Path) -> None:
+    seeds = tmp_path / "seeds"
+    proc = subprocess.run(
+        [sys.executable, str(HERE / "fuzz_readers.py"), f"-max_total_time={FUZZ_S}",
+         "-timeout=10", "-rss_limit_mb=2048", f"-artifact_prefix={tmp_path}/", str(seeds)],
+        capture_output=True, text=True, timeout=150,
+        env={**os.environ, "ISOHYPSE_FUZZ_SEEDS": str(seeds)})
+    crashes = sorted(p.name for p in tmp_path.glob("crash-*")) + sorted(
+        p.name for p in tmp_path.glob("timeout-*")) + sorted(p.name for p in tmp_path.glob("oom-*"))
+    assert proc.returncode == 0 and not crashes, (
+        f"exit {proc.returncode}, {crashes}:\n{proc.stderr[-4000:]}")
+    assert "Done" in proc.stderr, proc.stderr[-2000:]
