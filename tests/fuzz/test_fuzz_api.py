@@ -18,6 +18,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+
 from conftest import free_port
 from service_support import REPO, make_web_dir, server, write_asc
 

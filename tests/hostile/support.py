@@ -123,8 +123,9 @@ def record(outcome: Outcome, **extra: Any) -> None:
     """Append the outcome to ``$ISOHYPSE_RELIABILITY_OUT`` (JSON lines), when it is set."""
     out = os.environ.get("ISOHYPSE_RELIABILITY_OUT")
     if out:
+        test = os.environ.get("PYTEST_CURRENT_TEST", "").split("::")[-1].rsplit(" (", 1)[0]
         with open(out, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps({**asdict(outcome), **extra}) + "\n")
+            fh.write(json.dumps({**asdict(outcome), **extra, "test": test}) + "\n")
 
 
 def one_line(text: str) -> str:

@@ -16,6 +16,7 @@ that budget: it fails at once instead of taking gigabytes of the machine.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -325,10 +326,8 @@ def raw(srv: Server, data: bytes, timeout: float = 15.0) -> tuple[int, bytes, fl
     """Send raw bytes; (status or 0 when closed without one, answer, seconds)."""
     t0 = time.monotonic()
     with socket.create_connection(("127.0.0.1", srv.port), timeout=timeout) as s:
-        try:
+        with contextlib.suppress(OSError):
             s.sendall(data)
-        except OSError:
-            pass
         got = b""
         try:
             while chunk := s.recv(65536):
