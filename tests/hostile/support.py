@@ -49,8 +49,11 @@ def vm_kib(field: str, pid: int | str = "self") -> int:
     return 0
 
 
-def run_forked(argv: list[str], timeout: float = 30.0) -> tuple[int, str, float, float]:
+def run_forked(argv: list[str], timeout: float = 30.0,
+               merge_stdout: bool = False) -> tuple[int, str, float, float]:
     """``isohypse ARGV`` in a forked child: (exit code, stderr, seconds, peak MiB added).
+
+    ``merge_stdout`` sends standard output to the same pipe (else to /dev/null).
 
     The peak is the child's maximum resident size less the resident size it
     was forked with (what the test process already held).
@@ -65,10 +68,10 @@ def run_forked(argv: list[str], timeout: float = 30.0) -> tuple[int, str, float,
         try:
             os.close(err_r)
             os.dup2(err_w, 2)
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 1)
+            os.dup2(err_w if merge_stdout else os.open(os.devnull, os.O_WRONLY), 1)
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
             sys.stderr = os.fdopen(2, "w", buffering=1)
+            sys.stdout = os.fdopen(1, "w", buffering=1)
             from isohypse.cli import main
 
             try:

@@ -25,6 +25,8 @@ from .make_corpus import FILE_CASES, PEAK_MIB, FileCase, write_corpus
 from .support import Outcome, one_line, record, run_forked, scratch_left
 
 TIME_LIMIT_S = 10.0
+#: A file that builds pays a fresh process's kernel compilation too.
+BUILD_LIMIT_S = 40.0
 CLI_CASES = [c for c in FILE_CASES if not c.api_only]
 
 
@@ -40,12 +42,13 @@ def test_cli_build(case: FileCase, corpus: dict[str, Path]) -> None:
     folder = src.parent
     out = folder / "out"
     before = sorted(p.name for p in folder.iterdir())
+    limit = BUILD_LIMIT_S if case.ok or case.either else TIME_LIMIT_S
     code, err, seconds, peak = run_forked(
-        ["build", str(src), "-o", str(out), "--workers", "1"], timeout=TIME_LIMIT_S)
+        ["build", str(src), "-o", str(out), "--workers", "1"], timeout=limit)
     left = scratch_left(folder)
     record(Outcome(case.name, "cli", code, err.strip().splitlines()[-1] if err.strip() else "",
                    round(seconds, 3), round(peak, 1), left), issue=case.issue, owner=case.owner)
-    assert seconds < TIME_LIMIT_S, f"{case.name}: {seconds:.1f} s"
+    assert seconds < limit, f"{case.name}: {seconds:.1f} s"
     assert peak < PEAK_MIB, f"{case.name}: peak {peak:.0f} MiB beyond the process's own"
     assert not left, f"{case.name}: left {left}"
     if case.ok or (case.either and code == 0):

@@ -11,6 +11,7 @@ And ``isohypse build`` ended by SIGTERM must leave nothing behind.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -24,10 +25,11 @@ from pathlib import Path
 import httpx
 import pytest
 
+import isohypse.cli  # noqa: F401 - imported once, before serve_once forks
 from conftest import free_port
 from service_support import REPO, ServerProcess, make_web_dir
 
-from .support import Outcome, record
+from .support import Outcome, record, run_forked
 
 SLOW_N = 500  # a grid whose build takes a few seconds here
 
@@ -117,14 +119,17 @@ def test_restart_after_kill_9(root: Path, killed: dict[str, str]) -> None:
         s.stop()
 
 
-def serve_once(root: Path, *extra: str) -> tuple[int, str, float]:
-    t0 = time.monotonic()
-    proc = subprocess.run(
-        [sys.executable, "-m", "isohypse", "serve", "--host", "127.0.0.1",
-         "--port", str(free_port()), "--data-dir", str(root / "data"), "--no-demo", *extra],
-        cwd=REPO, capture_output=True, text=True, timeout=60,
-        env={**os.environ, "ISOHYPSE_WEB_DIR": str(root / "web")})
-    return proc.returncode, (proc.stdout + proc.stderr).strip(), time.monotonic() - t0
+def serve_once(root: Path, *extra: str) -> tuple[int, str, float, float]:
+    """``isohypse serve`` forked from this process (imports paid once); killed after 20 s."""
+    os.environ["ISOHYPSE_WEB_DIR"] = str(root / "web")
+    try:
+        code, out, seconds, peak = run_forked(
+            ["serve", "--host", "127.0.0.1", "--port", str(free_port()),
+             "--data-dir", str(root / "data"), "--no-demo", *extra],
+            timeout=20, merge_stdout=True)
+    finally:
+        del os.environ["ISOHYPSE_WEB_DIR"]
+    return code, out.strip(), seconds, peak
 
 
 def damage(db: Path, how: str) -> None:
@@ -159,18 +164,22 @@ def test_database_faults(root: Path, killed: dict[str, str], how: str) -> None:
         s.stop()
     saved = root / "good.db"
     shutil.copyfile(db, saved)
-    before = sorted(str(p.relative_to(root / "data")) for p in (root / "data").rglob("*"))
+    def files() -> list[str]:  # SQLite's own -shm/-wal side files are not data
+        return sorted(str(p.relative_to(root / "data")) for p in (root / "data").rglob("*")
+                      if not p.name.endswith(("-shm", "-wal", "-journal")))
+
+    before = files()
     try:
         if how == "db-url-password":
-            code, out, seconds = serve_once(
+            code, out, seconds, peak = serve_once(
                 root, "--database-url", "postgresql://isohypse:s3cr3t-pw@127.0.0.1:1/nope")
         else:
             damage(db, how)
-            code, out, seconds = serve_once(root)
-        after = sorted(str(p.relative_to(root / "data")) for p in (root / "data").rglob("*"))
+            code, out, seconds, peak = serve_once(root)
+        after = files()
         lines = [ln for ln in out.splitlines() if ln.strip()]
-        record(Outcome(how, "serve", code, lines[-1] if lines else "", round(seconds, 3), None,
-                       sorted(set(after) - set(before))), issue=True)
+        record(Outcome(how, "serve", code, lines[-1] if lines else "", round(seconds, 3),
+                       round(peak, 1), sorted(set(after) - set(before))), issue=True)
         assert code == 2, out[-3000:]
         assert len(lines) == 1 and "Traceback" not in out, out[-3000:]
         assert "s3cr3t-pw" not in out
@@ -188,24 +197,32 @@ def test_cli_sigterm(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "isohypse", "build", str(grid), "-o", str(out), "--workers", "2"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list(tmp_path.glob(".out.tmp-*")):
-        time.sleep(0.05)
-    time.sleep(1.0)
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=30)
-    seconds = time.monotonic() - t0
-    time.sleep(1.0)
-    orphans = [p.name for p in Path("/proc").iterdir() if p.name.isdigit()
-               and _sid(p) == proc.pid]
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not list(tmp_path.glob(".out.tmp-*")):
+            time.sleep(0.05)
+        time.sleep(1.0)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            err = b"still running 20 s after SIGTERM"
+        seconds = time.monotonic() - t0
+        time.sleep(1.0)
+        orphans = [p.name for p in Path("/proc").iterdir() if p.name.isdigit()
+                   and _sid(p) == proc.pid]
+    finally:  # never leave the build or its pool to the machine, even when the test fails
+        for pid in [proc.pid] + [int(p.name) for p in Path("/proc").iterdir()
+                                 if p.name.isdigit() and _sid(p) == proc.pid]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        proc.wait(10)
     left = sorted(p.name for p in tmp_path.iterdir() if ".tmp-" in p.name)
     text = err.decode(errors="replace").strip()
     record(Outcome("cli-sigterm", "cli", proc.returncode, text.splitlines()[-1] if text else "",
                    round(seconds, 3), None, left + [f"pid {o}" for o in orphans]), issue=True)
-    for pid in orphans:  # never leave them to the machine, even when the test fails
-        os.kill(int(pid), signal.SIGKILL)
-    assert proc.returncode != 0
+    assert proc.returncode not in (0, None, -9), proc.returncode
     assert not left, left
     assert not orphans, f"pool workers left running: {orphans}"
     assert "Traceback" not in text, text[-2000:]
