@@ -215,9 +215,10 @@ def test_api_upload(case: FileCase, corpus: dict[str, Path], srv: Server) -> Non
 # -- paths ---------------------------------------------------------------------
 
 
-def _case(name: str, code: int, message: str, t0: float, **kw: Any) -> None:
+def _case(name: str, code: int, message: str, t0: float, issue: bool = False,
+          **kw: Any) -> None:
     record(Outcome(name, "api", code, message[:200], round(time.monotonic() - t0, 3), **kw),
-           issue=kw.pop("issue", None))
+           issue=issue)
 
 
 def test_upload_filename_traversal(srv: Server) -> None:
@@ -259,7 +260,7 @@ def test_tile_path_traversal(srv: Server) -> None:
                       timeout=10)
         codes.append(r.status_code)
         assert r.status_code in (400, 403, 404), (rest, r.status_code)
-        assert "root:" not in r.text and "serve" not in r.text[:200]
+        assert "root:" not in r.text and str(srv.root) not in r.text
     _case("tile-path-traversal", max(codes), "refused", t0)
 
 
