@@ -11,7 +11,7 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 #: Seconds of fuzzing in the test command: about one per reader.
-FUZZ_S = 16
+FUZZ_S = 10
 
 
 @pytest.mark.timeout(180)

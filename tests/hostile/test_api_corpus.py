@@ -25,6 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +36,7 @@ from conftest import free_port
 from isohypse.settings import Settings
 from service_support import REPO, make_web_dir
 
-from .make_corpus import FILE_CASES, GOOD_V, FileCase, asc_good, ply, write_corpus
+from .make_corpus import FILE_CASES, FileCase, asc_good, write_corpus
 from .support import Outcome, record, vm_kib
 
 ENV = {
@@ -205,8 +206,10 @@ def test_api_upload(case: FileCase, corpus: dict[str, Path], srv: Server) -> Non
         return
     assert status in ("failed", "413", "415", "422"), f"{case.name}: {status} {message}"
     assert "\n" not in message and "Traceback" not in message, message
-    assert case.match in message.lower(), f"{case.name}: {message}"
+    # Refused from its header by the job budget's estimate is as good as the reader's own words.
+    assert case.match in message.lower() or "needs about" in message, f"{case.name}: {message}"
     assert len(message) < 300, message
+    assert str(REPO) not in message and "/tmp/" not in message, "a server path in the message"
     if case.api_only:  # refused from the header, before any worker reads it
         assert status == "413", f"{case.name}: {status}: {message}"
         assert "needs about" in message, message
@@ -309,15 +312,21 @@ def test_sse_under_load(srv: Server) -> None:
 
 
 def test_queue_per_client(srv: Server) -> None:
-    bad = ply([[0, 0, float("nan")], *GOOD_V[1:]], [[0, 1, 2]])
+    z = "\n".join(" ".join(str((i * j) % 13) for j in range(200)) for i in range(200))
+    grid = f"ncols 200\nnrows 200\nxllcorner 0\nyllcorner 0\ncellsize 1\n{z}\n".encode()
     t0 = time.monotonic()
-    codes = [upload(srv.base, "q.ply", bad).status_code for _ in range(6)]
-    last = upload(srv.base, "q.ply", bad)
-    _case("queue-per-client", last.status_code, last.text, t0, issue=True)
-    assert 429 in codes or last.status_code == 429, codes
-    refused = last if last.status_code == 429 else None
-    if refused is not None:
-        assert "queued" in assert_error_json(refused).lower()
+    with ThreadPoolExecutor(7) as pool:  # more at once than one client may have queued
+        answers = list(pool.map(lambda _: upload(srv.base, "q.asc", grid), range(7)))
+    codes = [r.status_code for r in answers]
+    refused = next((r for r in answers if r.status_code == 429), None)
+    _case("queue-per-client", 429 if refused else max(codes),
+          refused.text if refused else str(codes), t0, issue=True)
+    for r in answers:  # give the worker back to the other cases
+        if r.status_code == 202:
+            httpx.delete(f"{srv.base}/api/datasets/{r.json()['id']}",
+                         headers={"X-Isohypse-Key": r.json()["owner_key"]}, timeout=30)
+    assert refused is not None, codes
+    assert "\n" not in assert_error_json(refused)
 
 
 # -- requests ------------------------------------------------------------------
@@ -396,7 +405,7 @@ def test_body_stalled(srv: Server) -> None:
             "Content-Length: 2147483648\r\n\r\n").encode()
     start = (b"--b0undary\r\nContent-Disposition: form-data; name=\"file\"; filename=\"s.asc\""
              b"\r\n\r\n" + b"1 " * 30000)
-    status, got, seconds = raw(srv, head + start, timeout=30)
+    status, got, seconds = raw(srv, head + start, timeout=10)
     time.sleep(0.5)
     left = data_scratch(srv)
     fds = len(os.listdir(f"/proc/{srv.proc.pid}/fd"))

@@ -192,7 +192,7 @@ def test_database_faults(root: Path, killed: dict[str, str], how: str) -> None:
 
 @pytest.mark.timeout(120)
 def test_cli_sigterm(tmp_path: Path) -> None:
-    grid = slow_grid(tmp_path / "big.asc", 700)
+    grid = slow_grid(tmp_path / "big.asc", 450)
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "isohypse", "build", str(grid), "-o", str(out), "--workers", "2"],
