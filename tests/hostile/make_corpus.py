@@ -12,6 +12,7 @@ folder. Scenario cases (requests, disk, database, pages) are listed in
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import struct
@@ -25,6 +26,10 @@ from pathlib import Path
 import numpy as np
 
 HUGE = 10**12
+#: The fuzzer's find: zipfile raises NotImplementedError ("zip file version 18.2").
+ZIP_UNKNOWN_VERSION = base64.b64decode(
+    "UEsDBBQAUiIgKH0KUEsBAhS8tgAAADYAAAAGABUAAAAAAAAAAACAAQAAFQAAAAAAAAAAAIABAAAAAG0udXNk"
+    "YVBLBQYAAAAAAQABADQAAABaAAAAADE=")
 
 
 @dataclass(frozen=True)
@@ -397,6 +402,8 @@ FILE_CASES: list[FileCase] = [
     FileCase("npz-corrupt", "m.npz", lambda: b"PK\x03\x04" + b"\0" * 40, "corrupt"),
     FileCase("npz-zip-bomb-header", "m.npz", zip_bomb_npz, "header claims shape"),
     FileCase("npz-zip-bomb-declared", "m.npz", zip_bomb_declared, "npz", either=True),
+    # Found by tests/fuzz: a zip whose "version needed" is unknown to zipfile.
+    FileCase("zip-unknown-version", "m.usdz", lambda: ZIP_UNKNOWN_VERSION, "zip"),
     FileCase("xyz-nan", "m.xyz", lambda: b"0 0 1\n10 0 nan\n0 10 3\n", "nan"),
     FileCase("xyz-few", "m.xyz", lambda: b"0 0 1\n10 0 2\n", "cannot be triangulated"),
     FileCase("empty", "m.ply", lambda: b"", "empty"),

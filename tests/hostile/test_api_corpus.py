@@ -376,7 +376,8 @@ def test_multipart_big_field(srv: Server) -> None:
     r = httpx.post(srv.base + "/api/datasets", content=body, timeout=60,
                    headers={"Content-Type": "multipart/form-data; boundary=b0undary"})
     _case("multipart-big-field", r.status_code, r.text, t0, issue=True)
-    assert r.status_code == 413, r.text[:300]
+    assert r.status_code in (413, 422), r.text[:300]
+    assert "name" in r.json()["detail"], r.text[:300]
     assert_error_json(r)
 
 

@@ -155,7 +155,7 @@ def damage(db: Path, how: str) -> None:
                                  "db-url-password"])
 def test_database_faults(root: Path, killed: dict[str, str], how: str) -> None:
     db = root / "data" / "isohypse.db"
-    if not db.exists() or db.stat().st_size < 8192:  # a good database with some data
+    if not any((root / "data" / "uploads").glob("*/*.xyz")):  # a database with some data
         s = start(root)
         for i in range(40):
             httpx.post(s.base + "/api/datasets",

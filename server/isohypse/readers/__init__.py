@@ -32,7 +32,8 @@ def _zip_kind(path: Path) -> str | None:
     try:
         with zipfile.ZipFile(path) as zf:
             names = [n.lower() for n in zf.namelist()[:1000]]
-    except (zipfile.BadZipFile, OSError, ValueError):
+    except (zipfile.BadZipFile, OSError, ValueError, NotImplementedError):
+        # NotImplementedError: an unknown "version needed" (found by tests/fuzz).
         raise InputError("zip archive is corrupt or truncated") from None
     if names and names[0].endswith((".usd", ".usda", ".usdc")):
         return "usdz"
