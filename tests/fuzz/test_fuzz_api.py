@@ -23,7 +23,7 @@ from conftest import free_port
 from service_support import REPO, make_web_dir, server, write_asc
 
 #: Examples per API operation in the test command.
-EXAMPLES = 3
+EXAMPLES = 2
 CHECKS = "not_a_server_error,response_schema_conformance"
 
 

@@ -192,7 +192,7 @@ def test_database_faults(root: Path, killed: dict[str, str], how: str) -> None:
 
 @pytest.mark.timeout(120)
 def test_cli_sigterm(tmp_path: Path) -> None:
-    grid = slow_grid(tmp_path / "big.asc", 450)
+    grid = slow_grid(tmp_path / "big.asc", 700)
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "isohypse", "build", str(grid), "-o", str(out), "--workers", "2"],
@@ -201,7 +201,7 @@ def test_cli_sigterm(tmp_path: Path) -> None:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not list(tmp_path.glob(".out.tmp-*")):
             time.sleep(0.05)
-        time.sleep(1.0)
+        time.sleep(0.3)  # inside the build: its scratch exists, its pool is up
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         try:
