@@ -137,7 +137,40 @@ async def _handle_http(request: Request, exc: Exception) -> JSONResponse:
     return _json(detail, HTTP_ERROR_NAMES.get(status, "HTTPError"), status, dict(exc.headers or {}))
 
 
+#: What every error answer is, as /openapi.json states it.
+ERROR_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["detail", "error"],
+    "properties": {"detail": {"type": "string"}, "error": {"type": "string"}},
+}
+
+
+def _document_errors(app: FastAPI) -> None:
+    """Let /openapi.json describe the 422s as they are answered (one line), not as FastAPI's list."""
+    original = app.openapi
+    done = False
+
+    def openapi() -> dict[str, Any]:
+        nonlocal done
+        schema = original()
+        if not done:
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            components["ErrorAnswer"] = ERROR_SCHEMA
+            for item in schema.get("paths", {}).values():
+                for op in item.values():
+                    answer = op.get("responses", {}).get("422") if isinstance(op, dict) else None
+                    if answer is not None:
+                        answer["content"] = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorAnswer"}}}
+            for name in ("HTTPValidationError", "ValidationError"):
+                components.pop(name, None)
+            done = True
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
 def install(app: FastAPI) -> None:
     app.add_exception_handler(IsohypseError, _handle)
     app.add_exception_handler(RequestValidationError, _handle_validation)
     app.add_exception_handler(StarletteHTTPException, _handle_http)
+    _document_errors(app)
