@@ -36,6 +36,32 @@ def marks_terrain(tileset) -> str:
                    options=TilingOptions(tile_triangles=2048))
 
 
+@pytest.fixture(scope="module")
+def hills_terrain(tileset) -> str:
+    from isohypse.tiling import TilingOptions
+
+    return tileset("marks_hills", _hills, options=TilingOptions(tile_triangles=2048))
+
+
+def _hills():
+    """Round hills over a 20 km plain (about 12,000 triangles): hills that hide what lies behind them."""
+    from isohypse.surface import Surface
+
+    n = 78
+    g = np.linspace(0.0, 20000.0, n)
+    x, y = np.meshgrid(g, g, indexing="xy")
+    rng = np.random.default_rng(3)
+    z = np.full_like(x, -30.0)
+    for cx, cy, r, h in zip(rng.uniform(0, 20000, 14), rng.uniform(0, 20000, 14),
+                            rng.uniform(1200, 2800, 14), rng.uniform(25, 70, 14), strict=True):
+        z += h * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * r * r))
+    verts = np.column_stack([x.ravel() + 780000.0, y.ravel() + 3260000.0, z.ravel()])
+    i = np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]
+    a, b, c, d = i.ravel(), i.ravel() + 1, i.ravel() + n, i.ravel() + n + 1
+    faces = np.concatenate([np.column_stack([a, b, d]), np.column_stack([a, d, c])]).astype(np.int64)
+    return Surface(vertices=verts, faces=faces, name="hills").validate()
+
+
 
 
 def project(viewer, p) -> list[float] | None:
@@ -277,9 +303,9 @@ def test_fly_to_frames_a_mark(viewer, marks_terrain):
     assert max(xs) - min(xs) > 250  # zoomed in on it
 
 
-def test_3d_hides_marks_behind_terrain(viewer, marks_terrain):
+def test_3d_hides_marks_behind_terrain(viewer, hills_terrain):
     """Points picked top down, seen from low over exaggerated hills: drawn where the surface shows them."""
-    open_view(viewer, marks_terrain, "map")
+    open_view(viewer, hills_terrain, "map")
     marks = [{"id": f"h{i}_{j}", "kind": "point", "title": "", "category": "note",
               "coordinates": [pick(viewer, 150 + 17 * i, 30 + 17 * j)]} for i in range(21) for j in range(21)]
     distance = viewer.js("() => window.isohypse.getView().distance")
