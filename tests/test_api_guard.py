@@ -220,10 +220,12 @@ def test_a_bug_answers_one_line_500(tmp_path: Path, caplog: pytest.LogCaptureFix
     settings = test_settings(tmp_path)
 
     async def check(client: httpx.AsyncClient, app: Any) -> None:
-        def broken() -> None:
+        def broken(*_args: Any, **_kwargs: Any) -> None:
             raise RuntimeError(f"secret path {tmp_path}")
 
-        app.state.services.stores.datasets.list_all = broken
+        # the listing reads page versions first (its ETag), then the page
+        app.state.services.stores.datasets.page_versions = broken
+        app.state.services.stores.datasets.list_page = broken
         r = await client.get("/api/datasets")
         detail = one_line(r, 500, "InternalError")
         assert "secret" not in detail and str(tmp_path) not in r.text
