@@ -190,7 +190,8 @@ def run_job(settings: Settings, dataset_id: str, attempt: int, parent_pid: int |
                 repo.mark_failed(dataset_id, attempt, DISK_FULL_REASON)
                 return "failed"
             log.exception("build of %s failed", dataset_id)
-            repo.mark_failed(dataset_id, attempt, f"internal error: {type(exc).__name__}: {exc}")
+            # the exception's text may hold server paths: the log has it, the row only its type
+            repo.mark_failed(dataset_id, attempt, f"internal error ({type(exc).__name__}); the server's log has the details")
             return "failed"
     finally:
         stores.close()
@@ -217,6 +218,10 @@ def _worker_main(settings: Settings, conn: Connection, parent_pid: int) -> None:
         from .tiling import warm_up
 
         warm_up()
+    # usd-core maps large shared objects: loaded under a job's memory limit it
+    # can fail to map at all, so load it while no limit applies.
+    with contextlib.suppress(Exception):
+        from pxr import Usd  # noqa: F401
     idle_peak = _peak_rss()
     for jobs in range(1, RECYCLE_JOBS + 1):
         try:

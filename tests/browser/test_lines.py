@@ -35,7 +35,8 @@ def basin(tileset) -> str:
 
 
 def contours_only(viewer: Any) -> None:
-    viewer.set_params({"opacity": 0, "tiers": [{"color": c} for c in COLOURS]})
+    # the paper's base interval: these tests measure each tier, which must not change with the view
+    viewer.set_params({"opacity": 0, "baseInterval": None, "tiers": [{"color": c} for c in COLOURS]})
     # the map furniture sits over the canvas: not part of the picture
     add_css(viewer.page, "#view > :not(canvas#map) { visibility: hidden !important; }")
 
