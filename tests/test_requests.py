@@ -44,7 +44,19 @@ def rss_kb(pid: int) -> int:
 
 
 def fds(pid: int) -> int:
-    return len(os.listdir(f"/proc/{pid}/fd"))
+    """The server's open sockets and upload files: what a stalled upload holds.
+
+    Pipes to job workers come and go as workers are recycled, so they are
+    not counted.
+    """
+    n = 0
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:  # closed meanwhile
+            continue
+        n += target.startswith("socket:") or "/uploads/" in target
+    return n
 
 
 def leftovers(data_dir: Path) -> list[Path]:
