@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 
 from isohypse.errors import InvalidParameter
-from isohypse.shading.lut import LUT_PRESETS
 from isohypse.shading.params import default_params, default_view, merge_params
 from isohypse.shading.schema import ParamError, validate_params
 from isohypse.shading.viewstate import (
+    REGISTRIES,
     ViewStateError,
     decode_view_state,
     encode_view_state,
@@ -110,7 +110,7 @@ def test_rounding_is_half_up_in_float64() -> None:
 @pytest.mark.parametrize("case", VECTORS["validate"], ids=lambda c: c["name"])
 def test_validate_params_gives_the_same_reasons(case: dict[str, Any]) -> None:
     params = merge_params(DEFAULTS["params"], case["patch"])
-    registries = {"lutPresets": list(LUT_PRESETS)}
+    registries = REGISTRIES
     if case["reason"] is None:
         validate_params(params, registries)
     else:

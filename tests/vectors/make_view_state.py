@@ -11,10 +11,14 @@ import copy
 import json
 from pathlib import Path
 
-from isohypse.shading.lut import LUT_PRESETS
 from isohypse.shading.params import default_params, default_view, merge_params
 from isohypse.shading.schema import ParamError, validate_params
-from isohypse.shading.viewstate import ViewStateError, decode_view_state, encode_view_state
+from isohypse.shading.viewstate import (
+    REGISTRIES,
+    ViewStateError,
+    decode_view_state,
+    encode_view_state,
+)
 
 meta = {
     "name": "barataria-like", "units": "m", "origin": [780000, 3260000, 0],
@@ -115,13 +119,13 @@ validate_patches = [
 validate = []
 for name, patch in validate_patches:
     try:
-        validate_params(merge_params(dp, patch), {"lutPresets": list(LUT_PRESETS)})
+        validate_params(merge_params(dp, patch), REGISTRIES)
     except ParamError as e:
         validate.append({"name": name, "patch": patch, "reason": str(e)})
     else:
         raise SystemExit(f"accepted: {patch}")
 for name, patch in [("visible base interval", {"baseInterval": "visible"}), ("custom LUT", {"lut": {"colors": ["#0a0b0c"] * 20}})]:
-    validate_params(merge_params(dp, patch), {"lutPresets": list(LUT_PRESETS)})
+    validate_params(merge_params(dp, patch), REGISTRIES)
     validate.append({"name": name, "patch": patch, "reason": None})
 out = {
     "comment": "View-state v1 vectors (docs/view-state.md), shared by web/test/viewState.test.ts and tests/test_shading_viewstate.py. defaults = defaultView/defaultParams(meta); roundtrip: encode(view, params) == encoded and decode(encoded) gives decodedView and params; decode: decode(input) == {view, params}; invalid: decoding raises with exactly this reason.",

@@ -100,7 +100,8 @@ def _unescape_name(key: str, s: str) -> str:
 # ------------------------------------------------------------------ slots
 
 _HEXCOLOUR = re.compile(r"^#?([0-9a-fA-F]{6})$")
-_REGISTRIES = {"lutPresets": list(LUT_PRESETS)}
+#: The named lists the schema's ``oneOf`` refers to.
+REGISTRIES = {"lutPresets": list(LUT_PRESETS)}
 
 State = dict[str, Any]
 
@@ -200,7 +201,7 @@ def _decode_slot(key: str, path: str, strs: list[str], state: State, tier: int |
         raise ViewStateError(f"{key}: unknown value '{strs[0]}' (one of {codes})")
     if kind == "name":
         name = _unescape_name(key, strs[0])
-        if "oneOf" in s and name not in _REGISTRIES.get(s["oneOf"], ()):
+        if "oneOf" in s and name not in REGISTRIES.get(s["oneOf"], ()):
             raise ViewStateError(f"{key}: unknown {s['doc']} '{name}'")
         return s["emptyIs"] if name == "" and "emptyIs" in s else name
     cs = [_hex(key, c) for c in strs]

@@ -92,7 +92,8 @@ function unescapeName(key: string, s: string): string {
 
 // ---------------------------------------------------------------- slots
 
-const REGISTRIES: Registries = { lutPresets: Object.keys(LUT_PRESETS) };
+/** The named lists the schema's `oneOf` refers to (the setParams check uses the same). */
+export const REGISTRIES: Registries = { lutPresets: Object.keys(LUT_PRESETS) };
 
 const colour = (hex: string): string => {
   const m = /^#?([0-9a-fA-F]{6})$/.exec(hex);

@@ -13,7 +13,7 @@ import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, store
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
-import { LUT_PRESETS } from "../core/lut";
+import { REGISTRIES } from "../core/viewState";
 import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from "../core/levels";
 import { baseIntervalSource, initialVisibleBase, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
@@ -337,7 +337,7 @@ export class Viewer {
    */
   setParams(partial: DeepPartial<Params>): void {
     const next = mergeParams(this.params, partial);
-    validateParams(next, { lutPresets: Object.keys(LUT_PRESETS) });
+    validateParams(next, REGISTRIES);
     this.params = next;
     this.applyParams();
     this.changed();
