@@ -303,16 +303,21 @@ def test_fly_to_frames_a_mark(viewer, marks_terrain):
     assert max(xs) - min(xs) > 250  # zoomed in on it
 
 
-def test_3d_hides_marks_behind_terrain(viewer, hills_terrain):
-    """Points picked top down, seen from low over exaggerated hills: drawn where the surface shows them."""
-    open_view(viewer, hills_terrain, "map")
+@pytest.mark.parametrize("ground", ["hills_terrain", "marks_terrain"])
+def test_3d_hides_marks_behind_terrain(viewer, request, ground):
+    """Points picked top down, seen from low over exaggerated ground: drawn where the surface shows them.
+
+    The rough field's narrow ridges are what a fixed number of samples per sight line missed.
+    """
+    terrain = request.getfixturevalue(ground)
+    open_view(viewer, terrain, "map")
     marks = [{"id": f"h{i}_{j}", "kind": "point", "title": "", "category": "note",
               "coordinates": [pick(viewer, 150 + 17 * i, 30 + 17 * j)]} for i in range(21) for j in range(21)]
     distance = viewer.js("() => window.isohypse.getView().distance")
     viewer.set_params({"exaggeration": 40})
     viewer.set_view({"projection": "3d", "tilt": 78, "heading": 30, "distance": distance * 0.6})
     set_marks(viewer, marks)
-    save_png(OUTPUT / "marks_3d_hidden.png", viewer.canvas_image())
+    save_png(OUTPUT / f"marks_3d_hidden_{ground}.png", viewer.canvas_image())
     drawn = set(viewer.js("() => window.isohypse.marksLayer.drawnIds()"))
     meta = viewer.js("() => window.isohypse.meta")
     extent = meta["bounds"][1][0] - meta["bounds"][0][0]
@@ -326,7 +331,9 @@ def test_3d_hides_marks_behind_terrain(viewer, hills_terrain):
         if seen is None:
             continue
         gap = np.hypot(seen["x"] - v[0], seen["y"] - v[1])
-        if gap > 0.02 * extent:
+        # hidden by at least 3 px of screen height: the overlay tolerates one (a point on the surface stays drawn)
+        above = viewer.js("([x, y]) => window.isohypse.pick(x, y - 3)", xy)
+        if gap > 0.02 * extent and above is not None and np.hypot(above["x"] - v[0], above["y"] - v[1]) > 0.02 * extent:
             hidden.append(m["id"] in drawn)
         elif gap < 0.002 * extent:
             shown.append(m["id"] in drawn)

@@ -62,6 +62,49 @@ describe("SurfaceHeights", () => {
     expect(s.hidden(origin[0] + 20, origin[1] + 50, 0, new Vector3(30, 50, 5000), bounds, 0.5, 0.01)).toBe(false);
   });
 
+  it("finds a ridge far narrower than the line's length (no fixed number of samples)", () => {
+    // one 10 m cell of ridge across 4 km: 64 evenly spaced samples step over it
+    const ridge = (x: number) => (Math.abs(x - 2000) < 1 ? 30 : 0);
+    const s = new SurfaceHeights(tile(400, 4000, (x) => ridge(x), -1, 31), origin);
+    const bounds: [number[], number[]] = [[origin[0], origin[1], -1], [origin[0] + 4000, origin[1] + 4000, 31]];
+    const eye = new Vector3(6000, 1700, 20);
+    expect(s.hidden(origin[0] + 100, origin[1] + 1000, 0, eye, bounds, 0.5, 0.01)).toBe(true);
+    // the same line, lifted clear of the crest
+    expect(s.hidden(origin[0] + 100, origin[1] + 1000, 0, new Vector3(6000, 1700, 100), bounds, 0.5, 0.01)).toBe(false);
+  });
+
+  it("agrees with dense sampling on random lines over rough ground", () => {
+    let seed = 7;
+    const rnd = () => ((seed = (seed * 16807) % 2147483647) / 2147483647);
+    const bumps = Array.from({ length: 30 }, () => [rnd() * 500, rnd() * 500, 5 + rnd() * 30, rnd() * 20]);
+    const ground = (x: number, y: number) =>
+      bumps.reduce((h, [cx, cy, r, a]) => h + a * Math.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * r * r)), 0);
+    const s = new SurfaceHeights(tile(50, 500, ground, -1, 60), origin);
+    const bounds: [number[], number[]] = [[origin[0], origin[1], -1], [origin[0] + 500, origin[1] + 500, 60]];
+    let agree = 0, total = 0, hiddenCount = 0;
+    for (let k = 0; k < 300; k++) {
+      const px = 20 + rnd() * 460, py = 20 + rnd() * 460;
+      const pz = s.height(origin[0] + px, origin[1] + py) ?? 0;
+      const eye = new Vector3(-200 + rnd() * 900, -200 + rnd() * 900, 5 + rnd() * 40);
+      const exact = s.hidden(origin[0] + px, origin[1] + py, pz, eye, bounds, 2, 0.05);
+      // brute force on the same drawn triangles: the line sampled every 5 cm, 1 cm either side of tol
+      const dx = eye.x - px, dy = eye.y - py, dz = eye.z - pz, hl = Math.hypot(dx, dy);
+      let over = false, near = false;
+      for (let t = 2 / hl; t <= 1; t += 0.05 / hl) {
+        const h = s.height(origin[0] + px + t * dx, origin[1] + py + t * dy);
+        if (h === null) continue;
+        if (h > pz + t * dz + 0.06) over = true;
+        if (h > pz + t * dz + 0.04) near = true;
+      }
+      total++;
+      if (exact) hiddenCount++;
+      if ((!over || exact) && (!exact || near)) agree++;
+    }
+    expect(hiddenCount).toBeGreaterThan(30);
+    expect(hiddenCount).toBeLessThan(270);
+    expect(agree).toBe(total);
+  });
+
   it("forgets the drawn tiles when told", () => {
     const root = tile(4, 10, plane, -5, 5);
     const s = new SurfaceHeights(root, origin);

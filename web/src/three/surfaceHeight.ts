@@ -4,6 +4,10 @@
 // (tiles hold up to 65536), far too slow for the thousands of samples of
 // draped lines, so each drawn tile gets a uniform grid of its triangles in
 // the horizontal plane, built once when first asked (WeakMap per mesh).
+// Hiding is decided exactly on the drawn triangles: along the sight line the
+// surface and the line are both linear inside a triangle, so the surface can
+// only rise above the line where the line crosses a triangle edge; a cell's
+// highest vertex lets most of the line pass without looking at triangles.
 import { Vector3, type Mesh, type Object3D } from "three";
 import { attributeValues, tileRecord } from "./quantised";
 
@@ -24,6 +28,9 @@ interface TileGrid {
   /** Triangles of cell c: items[start[c] .. start[c + 1]). */
   start: Uint32Array;
   items: Uint32Array;
+  /** Highest data elevation of the triangles touching cell c, and of the tile. */
+  cellTop: Float64Array;
+  top: number;
 }
 
 const grids = new WeakMap<Mesh, TileGrid>();
@@ -67,8 +74,78 @@ function buildGrid(mesh: Mesh): TileGrid | null {
   for (let c = 0; c < nx * ny; c++) counts[c + 1] += counts[c];
   const fill = counts.slice(0, nx * ny);
   const items = new Uint32Array(counts[nx * ny]);
-  for (let t = 0; t < tris; t++) span(t, (c) => { items[fill[c]++] = t; });
-  return { wx, wy, hz, index, level: rec.level, x0, y0, x1, y1, cell, nx, ny, start: counts, items };
+  const cellTop = new Float64Array(nx * ny).fill(-Infinity);
+  let top = -Infinity;
+  for (let t = 0; t < tris; t++) {
+    const h = Math.max(hz[index[3 * t]], hz[index[3 * t + 1]], hz[index[3 * t + 2]]);
+    if (h > top) top = h;
+    span(t, (c) => { items[fill[c]++] = t; if (h > cellTop[c]) cellTop[c] = h; });
+  }
+  return { wx, wy, hz, index, level: rec.level, x0, y0, x1, y1, cell, nx, ny, start: counts, items, cellTop, top };
+}
+
+/**
+ * The sight line from (x, y, z) along (dx, dy, dz), t in [t0, t1] (world
+ * frame, heights as data elevation minus `oz`): whether tile g's surface
+ * rises above it by more than tol (given at the line's start, shrinking to
+ * 0 at the eye as the size of a pixel does). Walks the cells the line crosses in order
+ * (Amanatides-Woo); returns the cells walked, the caller's work measure.
+ */
+function blocks(
+  g: TileGrid, x: number, y: number, z: number, dx: number, dy: number, dz: number,
+  t0: number, t1: number, oz: number, tol: number,
+): { hit: boolean; cells: number } {
+  // clip to the tile's box
+  const clip = (p: number, d: number, lo: number, hi: number): boolean => {
+    if (Math.abs(d) < 1e-15) return p >= lo && p <= hi;
+    let a = (lo - p) / d, b = (hi - p) / d;
+    if (a > b) [a, b] = [b, a];
+    t0 = Math.max(t0, a);
+    t1 = Math.min(t1, b);
+    return t0 <= t1;
+  };
+  if (!clip(x, dx, g.x0, g.x1) || !clip(y, dy, g.y0, g.y1)) return { hit: false, cells: 0 };
+  // the line's height as a data elevation plus tol, which shrinks toward the eye as a pixel does
+  const below = (t: number) => z + t * dz + tol * (1 - t) + oz;
+  if (g.top <= Math.min(below(t0), below(t1))) return { hit: false, cells: 1 };
+  const cellOf = (v: number, lo: number, m: number) => Math.min(m - 1, Math.max(0, Math.floor((v - lo) / g.cell)));
+  let i = cellOf(x + t0 * dx, g.x0, g.nx), j = cellOf(y + t0 * dy, g.y0, g.ny);
+  const si = dx > 0 ? 1 : -1, sj = dy > 0 ? 1 : -1;
+  const nextT = (p: number, d: number, lo: number, k: number, s: number) => {
+    if (Math.abs(d) < 1e-15) return Infinity;
+    return (lo + (k + (s > 0 ? 1 : 0)) * g.cell - p) / d;
+  };
+  let tx = nextT(x, dx, g.x0, i, si), ty = nextT(y, dy, g.y0, j, sj);
+  const stepX = Math.abs(dx) < 1e-15 ? Infinity : g.cell / Math.abs(dx);
+  const stepY = Math.abs(dy) < 1e-15 ? Infinity : g.cell / Math.abs(dy);
+  const { wx, wy, hz, index } = g;
+  let ta = t0, cells = 0;
+  for (;;) {
+    const tb = Math.min(tx, ty, t1);
+    const c = j * g.nx + i;
+    cells++;
+    if (g.cellTop[c] > Math.min(below(ta), below(tb))) {
+      for (let k = g.start[c]; k < g.start[c + 1]; k++) {
+        const tri = g.items[k];
+        for (let e = 0; e < 3; e++) {
+          const a = index[3 * tri + e], b = index[3 * tri + ((e + 1) % 3)];
+          // the line x + t d against the edge a + u (b - a)
+          const ex = wx[b] - wx[a], ey = wy[b] - wy[a];
+          const den = dx * ey - dy * ex;
+          if (Math.abs(den) < 1e-18) continue;
+          const qx = wx[a] - x, qy = wy[a] - y;
+          const t = (qx * ey - qy * ex) / den;
+          const u = (qx * dy - qy * dx) / den;
+          if (u < 0 || u > 1 || t < ta || t > tb) continue;
+          if (hz[a] + u * (hz[b] - hz[a]) > below(t)) return { hit: true, cells };
+        }
+      }
+    }
+    if (tb >= t1) return { hit: false, cells };
+    if (tx < ty) { i += si; tx += stepX; } else { j += sj; ty += stepY; }
+    if (i < 0 || j < 0 || i >= g.nx || j >= g.ny) return { hit: false, cells };
+    ta = tb;
+  }
 }
 
 function heightIn(g: TileGrid, x: number, y: number): number | null {
@@ -153,16 +230,18 @@ export class SurfaceHeights {
   }
 
   /**
-   * Whether the surface rises above the straight line from the tileset-frame
-   * point p to the camera at `eye` (world frame, unexaggerated: the ray is
-   * judged in data units; exaggeration scales surface and ray alike).
-   * Only the stretch of the line inside the data's box (`bounds`, tileset
-   * frame) can be blocked; it is marched in at most `steps` samples, from
-   * `skip` metres off p (the point lies on the surface itself).
+   * Whether the drawn surface rises above the straight line from the
+   * tileset-frame point p to the camera at `eye` (world frame, unexaggerated:
+   * the ray is judged in data units; exaggeration scales surface and ray
+   * alike) by more than `tol` (a pixel's height at p; a pixel's height
+   * wherever the line is blocked), judged exactly on the drawn triangles. Only
+   * the stretch of the line inside the data's box (`bounds`, tileset frame)
+   * can be blocked, from `skip` metres off p (the point lies on the surface
+   * itself). Each cell walked counts as a lookup.
    */
   hidden(
     px: number, py: number, pz: number, eye: Vector3, bounds: readonly [readonly number[], readonly number[]],
-    skip: number, tol: number, steps = 64,
+    skip: number, tol: number,
   ): boolean {
     const o = this.origin;
     const x = px - o[0], y = py - o[1], z = pz - o[2];
@@ -182,11 +261,14 @@ export class SurfaceHeights {
     slab(y, dy, bounds[0][1] - o[1], bounds[1][1] - o[1]);
     slab(z, dz, -Infinity, bounds[1][2] - o[2]);
     if (t1 <= t0) return false;
-    const n = Math.max(2, Math.min(steps, Math.ceil(((t1 - t0) * hl) / skip)));
-    for (let k = 0; k < n; k++) {
-      const t = t0 + ((t1 - t0) * (k + 0.5)) / n;
-      const h = this.heightWorld(x + t * dx, y + t * dy);
-      if (h !== null && h - o[2] > z + t * dz + tol) return true;
+    // inside a triangle the gap between surface and line is linear, so past the edges only the start remains
+    const h0 = this.heightWorld(x + t0 * dx, y + t0 * dy);
+    if (h0 !== null && h0 - o[2] > z + t0 * dz + tol * (1 - t0)) return true;
+    // every drawn tile may block: a parent kept beside its loading children differs from them by its error only
+    for (const g of this.tiles()) {
+      const r = blocks(g, x, y, z, dx, dy, dz, t0, t1, o[2], tol);
+      this.lookups += r.cells;
+      if (r.hit) return true;
     }
     return false;
   }
