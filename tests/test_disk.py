@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import importlib
 import logging
 import os
 import shutil
@@ -430,7 +431,6 @@ def test_disk_full_is_told_apart_on_sqlite_and_postgresql() -> None:
 def test_a_build_that_fills_the_disk_fails_with_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                         caplog: pytest.LogCaptureFixture, where: str) -> None:
     """The disk fills while tiles are written (ENOSPC) or the database records progress (SQLITE_FULL)."""
-    import isohypse.build
     from isohypse.jobs import DISK_FULL_REASON, run_job
     from isohypse.store import open_stores
 
@@ -453,7 +453,8 @@ def test_a_build_that_fills_the_disk_fails_with_one_line(tmp_path: Path, monkeyp
             raise OperationalError("UPDATE datasets", {}, disk_full_error())
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(isohypse.build, "build", full_build)
+    # The pipeline module: the package's ``isohypse.build`` is the public function.
+    monkeypatch.setattr(importlib.import_module("isohypse.build"), "build", full_build)
     with caplog.at_level(logging.INFO, "isohypse.jobs"):
         assert run_job(settings, ds_id, ds.attempt) == "failed"
     assert [r.getMessage() for r in caplog.records] == [f"build of {ds_id} failed: the disk is full"]

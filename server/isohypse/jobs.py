@@ -214,7 +214,7 @@ def _worker_main(settings: Settings, conn: Connection, parent_pid: int) -> None:
     # neither (about 1 s of imports and 1-1.5 s of kernel loading per worker,
     # 9 s the first time they compile).
     with contextlib.suppress(Exception):
-        from . import build  # noqa: F401
+        from .build import build as _pipeline  # noqa: F401 (isohypse.build is the public function)
         from .tiling import warm_up
 
         warm_up()

@@ -45,20 +45,7 @@ def _on_sigterm(signum: int, _frame: Any) -> None:
 def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bool, workers: int,
           memory_mb: int | None) -> None:
     """Build INPUT (a mesh, grid or raster) into a 3D Tiles tileset at OUT."""
-    import contextlib
-
-    from ..build import build as run_build
-    from ..limits import job_limits, refuse_over
-
-    budget = memory_mb * 1024 * 1024 if memory_mb is not None else None
-    if budget is not None:
-        from ..errors import IsohypseError
-        from ..readers import estimate
-
-        try:
-            refuse_over(estimate(input_path), budget, setting="--memory-mb")
-        except IsohypseError as exc:
-            raise type(exc)(f"{input_path.name}: {exc}") from None
+    from ..public import limited_build
 
     bar = None
     if sys.stderr.isatty():
@@ -75,8 +62,9 @@ def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bo
     # exception; SIGTERM (kill, timeout, systemd) becomes one, like SIGINT.
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        with job_limits(budget, None) if budget is not None else contextlib.nullcontext():
-            summary = run_build(input_path, out, sea_level=sea_level, elevation_up=elevation_up, workers=workers, progress=progress)
+        summary = limited_build(input_path, out, memory_mb=memory_mb, setting="--memory-mb",
+                                sea_level=sea_level, elevation_up=elevation_up, workers=workers,
+                                progress=progress)
     except Terminated:
         click.echo("isohypse: terminated; nothing was written", err=True)
         raise

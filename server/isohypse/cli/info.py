@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from typing import Any
 
 import click
@@ -64,11 +63,9 @@ def format_description(d: dict[str, Any]) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info(input_path: str, elevation_up: bool, as_json: bool) -> None:
     """Print what the reader sees in INPUT: format, counts, bounds, elevation, fields, CRS."""
-    from ..readers import describe
+    from ..public import describe
 
-    t0 = time.perf_counter()
     d = describe(input_path, elevation_up=elevation_up)
-    d["seconds"] = time.perf_counter() - t0
     if as_json:
         click.echo(json.dumps(d, indent=2, default=str))
     else:

@@ -11,34 +11,12 @@ format). ``--size`` is ``WxH``.
 
 from __future__ import annotations
 
-import re
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import click
 
 from ..errors import Conflict, InvalidParameter, NotFound
-
-_SIZE = re.compile(r"^\s*(\d{1,5})\s*[xX]\s*(\d{1,5})\s*$")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"800x600"`` -> (800, 600), each side 1..4096, else :class:`InvalidParameter`."""
-    from ..render.renderer import check_size
-
-    m = _SIZE.match(text)
-    if m is None:
-        raise InvalidParameter(f"--size must be WIDTHxHEIGHT (e.g. 800x600), got {text!r}")
-    return check_size(int(m.group(1)), int(m.group(2)))
-
-
-def _tileset_folder(path: Path) -> Path | None:
-    if path.is_dir() and (path / "tileset.json").is_file():
-        return path
-    if path.is_file() and path.name == "tileset.json":
-        return path.parent
-    return None
 
 
 def _dataset(dataset_id: str, data_dir: Path | None, database_url: str | None,
@@ -71,20 +49,6 @@ def _dataset(dataset_id: str, data_dir: Path | None, database_url: str | None,
     return folder, state, marks
 
 
-def _geojson_marks(path: Path, folder: Path) -> list[dict[str, Any]]:
-    """The marks of a GeoJSON file for the tileset in ``folder`` (lon/lat where its CRS is known)."""
-    from ..annotations.exchange import decode_geojson, tileset_crs
-    from ..annotations.geojson import parse_collection
-    from ..annotations.heights import HeightSampler
-
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise InvalidParameter(f"--marks: cannot read {path} ({exc.strerror})") from None
-    parsed = parse_collection(decode_geojson(raw), tileset_crs(folder), HeightSampler(folder).sample)
-    return [{**m.model_dump(), "id": f"{i:032x}", "version": 0} for i, m in enumerate(parsed.marks)]
-
-
 @click.command("render")
 @click.argument("source", metavar="INPUT_OR_TILESET_OR_DATASET_ID")
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
@@ -101,9 +65,11 @@ def _geojson_marks(path: Path, folder: Path) -> list[dict[str, Any]]:
 def render(source: str, out: Path, view: str | None, size: str, transparent: bool, data_dir: Path | None,
            database_url: str | None, marks_file: Path | None) -> None:
     """Render SOURCE with the viewer's shaders (and marks) to a PNG."""
+    from ..public import parse_size
+    from ..public import render as render_image
     from ..render.views import is_saved_view_id
 
-    w, h = parse_size(size)
+    parse_size(size)  # before anything is read or built
     if out.suffix.lower() != ".png":
         raise InvalidParameter(f"output must be a .png file, got {out.name!r}")
     if not out.parent.resolve().is_dir():
@@ -111,33 +77,19 @@ def render(source: str, out: Path, view: str | None, size: str, transparent: boo
     if marks_file is not None and not marks_file.is_file():
         raise InvalidParameter(f"--marks: no file {marks_file}")
     marks: list[dict[str, Any]] = []
-    folder: Path | None
+    target: Path
     if data_dir is not None or database_url is not None:
-        folder, view, marks = _dataset(source, data_dir, database_url, view)
+        target, view, marks = _dataset(source, data_dir, database_url, view)
     else:
-        path = Path(source)
-        if not path.exists():
+        target = Path(source)
+        if not target.exists():
             raise InvalidParameter(f"no file or folder {source!r} (a dataset id needs --data-dir)")
         if is_saved_view_id(view):
             raise InvalidParameter("--view: a saved view id needs a dataset id and --data-dir")
-        folder = _tileset_folder(path)
-    from ..render.renderer import VIEWER_BACKGROUND
-    from ..render.service import RenderService
-
-    background = None if transparent else VIEWER_BACKGROUND
-    with tempfile.TemporaryDirectory(prefix="isohypse-render-") as tmp:
-        if folder is None:
-            from ..build import build
-
-            folder = Path(tmp) / "tileset"
-            build(Path(source), folder)
-        if marks_file is not None:
-            marks += _geojson_marks(marks_file, folder)
-        with RenderService(workers=1) as svc:
-            job = svc.job(folder, w, h, view, background, marks=marks)  # a bad view fails before any GL work
-            png = svc.render(job)
+    image = render_image(target, view, size, transparent=transparent, marks=marks, geojson=marks_file)
     partial = out.with_name(f".{out.name}.partial")
-    partial.write_bytes(png)
+    image.save(partial, format="PNG", compress_level=1)
     partial.replace(out)
-    drawn = f", {len(marks)} marks" if marks else ""
-    click.echo(f"wrote {out} ({w}x{h}{drawn}, {len(png):,} bytes)")
+    count = image.info["marks"]
+    drawn = f", {count} marks" if count else ""
+    click.echo(f"wrote {out} ({image.width}x{image.height}{drawn}, {out.stat().st_size:,} bytes)")
