@@ -1,4 +1,4 @@
-"""The ``isohypse`` command line: ``build``, ``info``, ``serve``, ``render``, ``share``.
+"""The ``isohypse`` command line: ``build``, ``info``, ``serve``, ``render``, ``export``, ``share``.
 
 Subcommands load lazily (click's lazy-group pattern) so that ``isohypse
 build`` does not import the web stack and ``isohypse serve`` does not import
@@ -21,6 +21,7 @@ COMMANDS = {
     "info": "isohypse.cli.info:info",
     "serve": "isohypse.cli.serve:serve",
     "render": "isohypse.cli.render:render",
+    "export": "isohypse.cli.export:export",
     "share": "isohypse.cli.share:share",
     "annotations": "isohypse.cli.annotations:annotations_group",
 }
