@@ -69,3 +69,9 @@ def test_wheel_ships_every_shader_and_schema_file(installed: Path) -> None:
         data = installed / "isohypse" / "_data" / name
         shipped = sorted(p.relative_to(data).as_posix() for p in data.rglob("*") if p.is_file())
         assert shipped == here, source
+
+
+def test_wheel_marks_the_package_typed(installed: Path) -> None:
+    # PEP 561: type checkers read the public API's annotations from an installed wheel.
+    assert (installed / "isohypse" / "py.typed").is_file()
+    assert (installed / "isohypse" / "public.py").is_file() and (installed / "isohypse" / "export" / "glb.py").is_file()

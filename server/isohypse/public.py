@@ -420,7 +420,8 @@ def view_state(tileset: Tileset, view: str | None, params: Mapping[str, Any]) ->
             groups.setdefault(parts[1], set())
         else:
             groups.setdefault(parts[0], set()).update(parts[1:2])
-    camera, patch = {}, {}
+    camera: dict[str, Any] = {}
+    patch: dict[str, Any] = {}
     for raw, value in params.items():
         key = _camel(raw)
         if key not in groups:

@@ -132,9 +132,9 @@ def export(
     >>> s = isohypse.export(folder / "hill", folder / "hill.ply")
     >>> s.format, s.vertices, s.triangles
     ('ply', 9, 8)
-    >>> s = isohypse.export(folder / "hill", folder / "hill.geojson", interval=1.0)
-    >>> s.contours["levels"], s.contours["frame"]
-    (5, 'projected')
+    >>> s = isohypse.export(folder / "hill", folder / "hill.geojson", interval=1.5)
+    >>> s.contours["levels"], s.contours["lines"], s.contours["frame"]  # 4 corner arcs at 1.5 m, rings at 3, 4.5
+    (3, 6, 'projected')
     """
     from .mesh import open_tileset, stitch
 

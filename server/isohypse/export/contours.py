@@ -111,7 +111,8 @@ def segments(positions: F64, faces: I64, level: float) -> tuple[I64, I64, dict[i
 
     def key(k: I64) -> I64:
         i, j = f[rows, k], f[rows, nxt[k]]
-        return np.minimum(i, j) * n + np.maximum(i, j)
+        out: I64 = np.minimum(i, j) * n + np.maximum(i, j)
+        return out
 
     start, end = key(kd), key(ku)
     edges = np.unique(np.concatenate([start, end]))

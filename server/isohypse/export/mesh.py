@@ -10,6 +10,7 @@ mesh has no duplicated border vertices and no cracks.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,7 +65,7 @@ class StitchedMesh:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def open_tileset(path: str | Path) -> Tileset:
+def open_tileset(path: str | os.PathLike[str]) -> Tileset:
     """The tileset at ``path`` (its folder or ``tileset.json``), or a one-line error."""
     p = Path(path)
     folder = p.parent if p.name == "tileset.json" and p.is_file() else p
