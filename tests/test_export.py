@@ -241,3 +241,22 @@ def test_a_damaged_tile_is_one_line_and_leaves_nothing(tileset: Path, tmp_path: 
     r = _cli(str(broken), "-o", str(tmp_path / "x.obj"), cwd=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.obj").exists() and not list(tmp_path.glob(".*.partial"))
+
+
+def test_galveston_exports_its_source_nodes(real_data: Path, tmp_path: Path) -> None:
+    """The real ADCIRC mesh: every exported vertex is a source node, in UTM metres, heights to the millimetre."""
+    src = real_data / "galveston-bay-adcirc" / "fort.14"
+    if not src.is_file():
+        pytest.skip(f"no {src}")
+    surface = isohypse.read(src)
+    isohypse.build(surface, tmp_path / "galveston")
+    ply = isohypse.export(tmp_path / "galveston", tmp_path / "g.ply")
+    glb = isohypse.export(tmp_path / "galveston", tmp_path / "g.glb")
+    v = np.asarray(trimesh.load(tmp_path / "g.ply", process=False).vertices, dtype=np.float64)
+    assert ply.vertices == len(v) == surface.n_vertices
+    d, i = cKDTree(surface.vertices[:, :2]).query(v[:, :2])
+    assert d.max() <= 0.05 and np.abs(v[:, 2] - surface.vertices[i, 2]).max() <= 0.001
+    (geom,) = trimesh.load(tmp_path / "g.glb", process=False).dump()
+    gl = np.asarray(geom.vertices, dtype=np.float64)
+    # float32 offsets across the 90 x 99 km mesh: a few millimetres at the edges.
+    assert glb.vertices == len(gl) and np.abs(np.stack([gl[:, 0], -gl[:, 2], gl[:, 1]], axis=1) - v).max() < 0.005

@@ -19,12 +19,12 @@ import ...`` or ``importlib.import_module("isohypse.build")``, not with
 ``import isohypse.build as m``.
 """
 
-from __future__ import annotations
-
-import importlib
 import sys
-import types
-from typing import TYPE_CHECKING, Any
+
+# Nothing but sys is imported here (not typing, importlib, types or
+# __future__: each would be a large share of this module's import time).
+# Type checkers take any name TYPE_CHECKING as true.
+TYPE_CHECKING = False
 
 __version__ = "0.1.0"
 
@@ -50,6 +50,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
+    from typing import Any
+
     from .build import BuildSummary as BuildSummary
     from .errors import IsohypseError as IsohypseError
     from .export import ExportSummary as ExportSummary
@@ -61,20 +63,21 @@ if TYPE_CHECKING:
     from .surface import Surface as Surface
 
 
-class _Package(types.ModuleType):
+class _Package(type(sys)):  # type: ignore[misc]  # types.ModuleType
     """The ``isohypse`` module: a submodule's import never replaces a public function."""
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _SHADOWED and isinstance(value, types.ModuleType):
+    def __setattr__(self, name: str, value: "Any") -> None:
+        if name in _SHADOWED and isinstance(value, type(sys)):
             return  # still in sys.modules; the package attribute stays the function
         super().__setattr__(name, value)
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> "Any":
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'isohypse' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    __import__(module)
+    value = getattr(sys.modules[module], name)
     globals()[name] = value  # later lookups skip this function
     return value
 
