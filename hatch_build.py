@@ -1,8 +1,9 @@
 """Hatch build hook: a wheel carries the files the package reads at run time.
 
 The shared shaders and the parameter schema (``shaders/``), the annotation
-facts (``schema/``) and the built web app (``web/dist``, from ``npm run
-build``) go into ``isohypse/_data/``, where ``isohypse.resources`` finds them
+facts (``schema/``), the built web app (``web/dist``, from ``npm run
+build``) and the notebook widget's module (``web/dist-widget``) go into
+``isohypse/_data/``, where ``isohypse.resources`` finds them
 in an installed package. An editable install reads them from the checkout,
 so nothing is added there (and a fresh clone installs before the web app is
 built).
@@ -15,7 +16,7 @@ from typing import Any
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-DATA = {"shaders": "shaders", "schema": "schema", "web/dist": "web"}
+DATA = {"shaders": "shaders", "schema": "schema", "web/dist": "web", "web/dist-widget": "widget"}
 
 
 class CustomBuildHook(BuildHookInterface):  # type: ignore[type-arg]

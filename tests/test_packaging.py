@@ -37,7 +37,7 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The wheel built from this checkout, unpacked as an installer would (pure Python: an unzip)."""
     if shutil.which("uv") is None:
         pytest.fail("uv is not installed: run scripts/setup.sh")
-    if not (REPO / "web" / "dist" / "index.html").is_file():
+    if not (REPO / "web" / "dist" / "index.html").is_file() or not (REPO / "web" / "dist-widget" / "widget.js").is_file():
         pytest.fail("the web app is not built: run scripts/setup.sh (npm run build)")
     out = tmp_path_factory.mktemp("wheel")
     env = {**os.environ, "UV_PYTHON_DOWNLOADS": "never"}
@@ -75,3 +75,13 @@ def test_wheel_marks_the_package_typed(installed: Path) -> None:
     # PEP 561: type checkers read the public API's annotations from an installed wheel.
     assert (installed / "isohypse" / "py.typed").is_file()
     assert (installed / "isohypse" / "public.py").is_file() and (installed / "isohypse" / "export" / "glb.py").is_file()
+
+
+def test_wheel_ships_the_notebook_widget(installed: Path, tmp_path: Path) -> None:
+    probe = "from isohypse.notebook import widget_module; print(widget_module())"
+    env = {**os.environ, "PYTHONPATH": str(installed)}
+    r = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=120, check=False)
+    assert r.returncode == 0, r.stderr[-2000:]
+    shipped = Path(r.stdout.strip())
+    assert shipped.is_relative_to(installed) and shipped.stat().st_size > 100_000

@@ -56,6 +56,7 @@ def test_public_functions_survive_their_namesake_submodules() -> None:
 
 def test_api_is_typed_strictly() -> None:
     files = ["server/isohypse/__init__.py", "server/isohypse/public.py", "server/isohypse/export",
+             "server/isohypse/notebook.py",
              "server/isohypse/cli/export.py", "server/isohypse/cli/build.py",
              "server/isohypse/cli/render.py", "server/isohypse/cli/info.py"]
     r = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--follow-imports=silent", *files],

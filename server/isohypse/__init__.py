@@ -7,6 +7,7 @@ The Python API (``docs/python-api.md``)::
     summary = isohypse.build(surface, "galveston")  # a 3D Tiles tileset
     image = isohypse.render("galveston", "v1;p:3;i:60", size=(800, 600), exaggeration=200)
     isohypse.export("galveston", "galveston.glb")   # one plain mesh, or GeoJSON contours
+    isohypse.show("galveston")                      # the viewer in a Jupyter cell
 
 Names are loaded on first use, so ``import isohypse`` stays cheap: the
 readers, the tiling pipeline and the renderer are imported only by the
@@ -35,6 +36,7 @@ _LAZY = {
     "build": "isohypse.public",
     "render": "isohypse.public",
     "export": "isohypse.public",
+    "show": "isohypse.public",
     "Surface": "isohypse.surface",
     "BuildSummary": "isohypse.build",
     "ExportSummary": "isohypse.export",
@@ -46,7 +48,7 @@ _SHADOWED = frozenset({"build", "render", "export"})
 
 __all__ = [
     "BuildSummary", "ExportSummary", "IsohypseError", "Surface", "__version__",
-    "build", "describe", "export", "read", "render",
+    "build", "describe", "export", "read", "render", "show",
 ]
 
 if TYPE_CHECKING:
@@ -60,6 +62,7 @@ if TYPE_CHECKING:
     from .public import export as export
     from .public import read as read
     from .public import render as render
+    from .public import show as show
     from .surface import Surface as Surface
 
 

@@ -1,4 +1,4 @@
-"""The Python API: read a surface, describe it, build a tileset, render it, export it.
+"""The Python API: read a surface, describe it, build a tileset, render it, export it, show it.
 
 ``import isohypse`` exposes these functions lazily (:mod:`isohypse`'s
 ``__getattr__``), so importing the package costs nothing until one is called.
@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
     from .build import BuildSummary
     from .export import ExportSummary
+    from .notebook import IsohypseWidget
     from .render.tileset import Tileset
     from .surface import Surface
     from .tiling import TilingOptions
@@ -451,6 +452,42 @@ def view_state(tileset: Tileset, view: str | None, params: Mapping[str, Any]) ->
     if state["view"]["projection"] == "map":
         state["view"]["tilt"] = 0.0
     return encode_view_state(state["view"], state["params"])
+
+
+def show(source: Surface | PathLike, *, height: int = 480, **params: Any) -> IsohypseWidget:
+    """The viewer inline in a Jupyter notebook (needs the ``notebook`` extra: anywidget).
+
+    Parameters
+    ----------
+    source : Surface or str or PathLike
+        A tileset folder, a surface file or a Surface (built into a
+        temporary folder that goes with the widget; the kernel serves the
+        tiles), or the URL of a running service's ``/view/<id>`` page or of
+        a ``tileset.json``.
+    height : int
+        Pixels of the map.
+    **params
+        Initial shading parameters by ``setParams``'s names (``exaggeration=200``).
+
+    Returns
+    -------
+    IsohypseWidget
+        ``get_params()``, ``set_params()``, ``get_view()``, ``set_view()``,
+        ``pick(x, y)`` and the synchronised traits ``params``, ``view``,
+        ``state``, ``meta``, ``picked``, ``error`` (:mod:`isohypse.notebook`).
+
+    Raises
+    ------
+    IsohypseError
+        anywidget is not installed, or the source cannot be read or built.
+    """
+    from .errors import IsohypseError
+
+    try:
+        from .notebook import show as run_show
+    except ImportError:
+        raise IsohypseError("isohypse.show needs the notebook extra: pip install 'isohypse[notebook]'") from None
+    return run_show(source, height=height, **params)
 
 
 def export(
