@@ -260,3 +260,20 @@ def test_galveston_exports_its_source_nodes(real_data: Path, tmp_path: Path) -> 
     gl = np.asarray(geom.vertices, dtype=np.float64)
     # float32 offsets across the 90 x 99 km mesh: a few millimetres at the edges.
     assert glb.vertices == len(gl) and np.abs(np.stack([gl[:, 0], -gl[:, 2], gl[:, 1]], axis=1) - v).max() < 0.005
+
+
+def test_fields_travel_as_vertex_properties(tmp_path: Path) -> None:
+    s = _terrain()
+    s.fields["salinity"] = 30.0 + (s.vertices[:, 0] - ORIGIN[0]) / 1000.0  # 30..36
+    isohypse.build(s, tmp_path / "ts", options=TilingOptions(tile_triangles=3000))
+    isohypse.export(tmp_path / "ts", tmp_path / "f.ply")
+    isohypse.export(tmp_path / "ts", tmp_path / "f.glb")
+    got = trimesh.load(tmp_path / "f.ply", process=False)
+    values = np.asarray(got.metadata["_ply_raw"]["vertex"]["data"]["salinity"], dtype=np.float64)
+    _, i = cKDTree(s.vertices[:, :2]).query(np.asarray(got.vertices)[:, :2])
+    # the build stores fields as u16 on the dataset's range: half a step of error
+    assert np.abs(values - s.fields["salinity"][i]).max() <= 6.0 / 65535
+    doc = json.loads((tmp_path / "f.glb").read_bytes()[20:20 + int.from_bytes((tmp_path / "f.glb").read_bytes()[12:16], "little")])
+    assert "_SALINITY" in doc["meshes"][0]["primitives"][0]["attributes"]
+    report = _validate_glb(tmp_path / "f.glb")
+    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"][:5]
