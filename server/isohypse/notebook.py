@@ -3,9 +3,10 @@
 The widget's front end is ``web/src/widget.ts``: the browser viewer's own
 :class:`Viewer` (same shaders, tiles, picking), built by ``npm run build``
 into one ES module (``web/dist-widget/widget.js``, shipped in the wheel).
-Its tiles come from a small HTTP server the kernel runs on 127.0.0.1 (a
-tileset folder, or a surface built into a temporary folder), or from a
-running Isohypse service (a ``/view/<id>`` or ``tileset.json`` URL).
+Its tiles come from a small HTTP server the kernel runs on 127.0.0.1: it
+serves a tileset folder (or a surface built into a temporary folder), or
+relays a running Isohypse service's dataset (a ``/view/<id>`` share link or
+a ``tileset.json`` URL) with the dataset's key.
 
 Parameters and camera are traits synchronised both ways: ``params`` and
 ``view`` (the page API's ``getParams()``/``getView()`` shapes), ``state``
@@ -22,6 +23,8 @@ import os
 import re
 import tempfile
 import threading
+import urllib.error
+import urllib.request
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -48,18 +51,20 @@ def widget_module() -> Path:
     return built
 
 
-class _Handler(http.server.SimpleHTTPRequestHandler):
-    """Files of one folder, read-only, to any origin (the notebook's page is on another port)."""
+class _Cors:
+    """What both handlers send: any origin may read (the notebook's page is on another port)."""
 
-    def end_headers(self) -> None:
+    def cors(self: Any) -> None:
         self.send_header("Access-Control-Allow-Origin", "*")
         self.send_header("Cache-Control", "no-cache")
-        super().end_headers()
 
-    def do_OPTIONS(self) -> None:  # noqa: N802 (http.server's naming)
-        self.send_response(204)
-        self.send_header("Access-Control-Allow-Headers", "*")
-        self.end_headers()
+
+class _FolderHandler(_Cors, http.server.SimpleHTTPRequestHandler):
+    """Files of one folder by name, read-only (``translate_path`` keeps requests inside it)."""
+
+    def end_headers(self) -> None:
+        self.cors()
+        super().end_headers()
 
     def list_directory(self, path: Any) -> None:
         self.send_error(404)  # files by name only, no folder listings
@@ -69,22 +74,71 @@ class _Handler(http.server.SimpleHTTPRequestHandler):
         pass  # a notebook cell is no place for an access log
 
 
+class _RelayHandler(_Cors, http.server.BaseHTTPRequestHandler):
+    """GET relayed to a service's tileset folder, with the dataset's key (the service sends no CORS headers)."""
+
+    server: _RelayServer
+
+    def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
+        path = urlsplit(self.path).path.lstrip("/")
+        if not path or any(p in ("", ".", "..") for p in path.split("/")):
+            self.send_error(404)
+            return
+        request = urllib.request.Request(self.server.upstream + path, headers=self.server.auth)
+        try:
+            with urllib.request.urlopen(request, timeout=60) as r:  # noqa: S310 (an http(s) URL checked by show)
+                status, body, kind = r.status, r.read(), r.headers.get("Content-Type")
+        except urllib.error.HTTPError as exc:
+            status, body, kind = exc.code, b"", None
+        except (urllib.error.URLError, OSError):
+            status, body, kind = 502, b"", None
+        self.send_response(status)
+        self.cors()
+        if kind:
+            self.send_header("Content-Type", kind)
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, format: str, *args: Any) -> None:
+        pass
+
+
+class _RelayServer(http.server.ThreadingHTTPServer):
+    upstream: str
+    auth: dict[str, str]
+
+
 class TileServer:
-    """Serves a tileset folder on ``127.0.0.1`` from a daemon thread until :meth:`close`.
+    """Serves a tileset on ``127.0.0.1`` from a daemon thread until :meth:`close`.
 
     Parameters
     ----------
-    folder : Path
-        The tileset folder (with ``tileset.json``).
+    folder : Path, optional
+        A tileset folder (with ``tileset.json``) to serve.
+    upstream : str, optional
+        Instead, the URL of a service's tileset folder (``.../tiles/<id>/``)
+        to relay, sending ``key`` as ``Authorization: Bearer``.
+    key : str, optional
     keep : TemporaryDirectory, optional
         Removed on :meth:`close` (a surface built for the widget).
     """
 
-    def __init__(self, folder: Path, keep: tempfile.TemporaryDirectory[str] | None = None) -> None:
-        self.folder = Path(folder).resolve()
+    def __init__(self, folder: Path | None = None, *, upstream: str | None = None, key: str | None = None,
+                 keep: tempfile.TemporaryDirectory[str] | None = None) -> None:
         self._keep = keep
-        handler = lambda *a: _Handler(*a, directory=str(self.folder))  # noqa: E731
-        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self.httpd: http.server.ThreadingHTTPServer
+        if upstream is not None:
+            relay = _RelayServer(("127.0.0.1", 0), _RelayHandler)
+            relay.upstream = upstream
+            relay.auth = {"Authorization": f"Bearer {key}"} if key else {}
+            self.httpd = relay
+        elif folder is not None:
+            root = str(Path(folder).resolve())
+            self.httpd = http.server.ThreadingHTTPServer(
+                ("127.0.0.1", 0), lambda *a: _FolderHandler(*a, directory=root))
+        else:
+            raise ValueError("TileServer needs a folder or an upstream URL")
         self.httpd.daemon_threads = True
         self.thread = threading.Thread(target=self.httpd.serve_forever, name="isohypse-tiles", daemon=True)
         self.thread.start()
@@ -190,14 +244,21 @@ class IsohypseWidget(anywidget.AnyWidget):
             self._server = None
 
 
-def _service_url(url: str) -> str:
-    """The ``tileset.json`` URL of a service's ``/view/<id>`` page (its fragment, a view state, dropped)."""
+def service_tiles(url: str) -> tuple[str, str | None]:
+    """The tileset folder URL and the key of a service's ``/view/<id>`` page (``#key=`` as a share link has it).
+
+    A ``tileset.json`` URL is taken as it is (its folder, no key).
+    """
     parts = urlsplit(url)
     m = _VIEW_URL.match(f"{parts.scheme}://{parts.netloc}{parts.path}")
     if m:
-        return f"{m['base']}{m['prefix'] or ''}/tiles/{m['id']}/tileset.json"
-    if urlsplit(url).path.endswith("tileset.json"):
-        return url
+        key = None
+        for part in parts.fragment.split("&"):
+            if part.startswith("key="):
+                key = unquote(part[4:])
+        return f"{m['base']}{m['prefix'] or ''}/tiles/{m['id']}/", key
+    if parts.path.endswith("/tileset.json"):
+        return f"{parts.scheme}://{parts.netloc}{parts.path[: -len('tileset.json')]}", None
     raise InvalidParameter(f"{url[:200]!r} is neither a service's /view/<id> page nor a tileset.json URL")
 
 
@@ -225,7 +286,9 @@ def show(source: Any, *, height: int = 480, **params: Any) -> IsohypseWidget:
     from .public import build, tileset_folder
 
     if isinstance(source, str) and source.startswith(("http://", "https://")):
-        widget = IsohypseWidget(_service_url(unquote(source)), height=height)
+        upstream, key = service_tiles(source)
+        server = TileServer(upstream=upstream, key=key)
+        widget = IsohypseWidget(server.url, height=height, server=server)
     else:
         folder = tileset_folder(source) if isinstance(source, str | os.PathLike) else None
         keep = None
@@ -237,7 +300,7 @@ def show(source: Any, *, height: int = 480, **params: Any) -> IsohypseWidget:
             except BaseException:
                 keep.cleanup()
                 raise
-        server = TileServer(folder, keep)
+        server = TileServer(folder, keep=keep)
         widget = IsohypseWidget(server.url, height=height, server=server)
     if params:
         widget.params = params

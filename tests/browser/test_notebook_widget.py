@@ -171,14 +171,53 @@ def test_show_drives_the_viewer_both_ways(harness_page: Any) -> None:
         widget.close()
 
 
+def test_show_relays_a_private_dataset_of_a_running_service(harness_page: Any, tmp_path: Path) -> None:
+    """A share link's dataset: the kernel relays its tiles with the link's key (the service sends no CORS)."""
+    import httpx
+
+    from conftest import free_port
+    from service_support import server, write_asc
+
+    z = np.add.outer(np.linspace(0, 40, 60), np.linspace(0, 25, 50))
+    src = write_asc(tmp_path / "hill.asc", z, 500000.0, 4000000.0, 10.0)
+    with server(tmp_path / "data", free_port(), extra=["--no-demo"], private=True) as svc:
+        with open(src, "rb") as fh:
+            r = httpx.post(f"{svc.base}/api/datasets", files={"file": ("hill.asc", fh)}, timeout=30)
+        assert r.status_code == 202, r.text
+        ds, key = r.json()["id"], r.json()["owner_key"]
+        end = time.monotonic() + 120
+        while httpx.get(f"{svc.base}/api/datasets/{ds}", headers={"X-Isohypse-Key": key}).json()["status"] != "ready":
+            assert time.monotonic() < end, svc.output()
+            time.sleep(0.5)
+        # Without the key the relay hears what the browser would: 404, said in the widget's error.
+        shut = show(f"{svc.base}/view/{ds}")
+        bridge = Bridge(shut, harness_page)
+        try:
+            bridge.open()
+            bridge.until(lambda: bool(shut.error))
+            assert "404" in shut.error and not shut.meta
+        finally:
+            harness_page.evaluate("() => window.harness.cleanup()")
+            shut.close()
+        widget = show(f"{svc.base}/view/{ds}#key={key}&v1;p:m", height=300)
+        bridge = Bridge(widget, harness_page)
+        try:
+            bridge.open()
+            bridge.until(lambda: bool(widget.meta) and bool(widget.view))
+            assert widget.error == "" and widget.meta["bounds"][0][0] == pytest.approx(500000.0, abs=6)
+        finally:
+            widget.close()
+
+
 def test_show_refuses_what_it_cannot_open(tmp_path: Path) -> None:
     from isohypse.errors import InputError, InvalidParameter
+    from isohypse.notebook import service_tiles
 
     with pytest.raises(InvalidParameter, match="neither"):
         show("https://example.org/somewhere")
-    w = show("https://maps.example.org/isohypse/view/abc123#v1;p:3")
-    assert w.url == "https://maps.example.org/isohypse/tiles/abc123/tileset.json"
-    w.close()
+    assert service_tiles("https://maps.example.org/isohypse/view/abc123#key=K%2B1&v1;p:3") == (
+        "https://maps.example.org/isohypse/tiles/abc123/", "K+1")
+    assert service_tiles("https://h.example/tiles/x/tileset.json") == ("https://h.example/tiles/x/", None)
     with pytest.raises(InputError, match="nothing.tif: no such file"):
         show(tmp_path / "nothing.tif")
     assert not list(tmp_path.iterdir())
