@@ -24,7 +24,7 @@ interface PickRequest {
 const isEmpty = (o: unknown): boolean => !o || (typeof o === "object" && Object.keys(o).length === 0);
 
 /** Mount the viewer in `el`; returns the clean-up anywidget calls when the cell's output goes. */
-export function render({ model, el }: { model: WidgetModel; el: HTMLElement }): () => void {
+function render({ model, el }: { model: WidgetModel; el: HTMLElement }): () => void {
   const box = document.createElement("div");
   box.className = "isohypse-widget";
   box.style.position = "relative";
@@ -103,4 +103,5 @@ export function render({ model, el }: { model: WidgetModel; el: HTMLElement }): 
   };
 }
 
+// Only the default export: anywidget deprecates a module that also exports render by name.
 export default { render };
