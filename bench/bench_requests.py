@@ -27,13 +27,11 @@ Prints a markdown table per part, for BENCHMARKS.md ("Requests").
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import shutil
 import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -42,64 +40,21 @@ from typing import Any
 
 import httpx
 
-REPO = Path(__file__).resolve().parents[1]
-ISOHYPSE = [sys.executable, "-m", "isohypse"]
+from _server import Server
+
 BOUNDARY = "xXbenchXx"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+def serve(data_dir: Path, code: Path | None, env: dict[str, str] | None = None) -> Server:
+    """``isohypse serve --public`` of ``code`` (a ``server/`` folder; None: this checkout)."""
+    env = dict(env or {})
+    if code is not None:
+        env["PYTHONPATH"] = str(code)
+    return Server(data_dir, public=True, env=env)
 
 
-class Server:
-    """``isohypse serve`` on a free port in its own data directory."""
-
-    #: ``server/`` of the code under test; None: the checkout's (set by ``--baseline``)
-    code: Path | None = None
-
-    def __init__(self, data_dir: Path, env: dict[str, str] | None = None) -> None:
-        self.data_dir = data_dir
-        env = dict(env or {})
-        if Server.code is not None:
-            env["PYTHONPATH"] = str(Server.code)
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        self.proc = subprocess.Popen(
-            [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(data_dir), "--no-demo", "--public", "--workers", "1"],
-            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            env={**os.environ, **env}, start_new_session=True,
-        )
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.base}/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        else:
-            raise SystemExit("server did not start")
-
-    def rss_mb(self) -> float:
-        status = Path(f"/proc/{self.proc.pid}/status").read_text()
-        m = re.search(r"VmRSS:\s+(\d+) kB", status)
-        return int(m.group(1)) / 1024 if m else float("nan")
-
-    def fds(self) -> int:
-        return len(os.listdir(f"/proc/{self.proc.pid}/fd"))
-
-    def partials(self) -> int:
-        return sum(1 for _ in self.data_dir.rglob(".partial-*"))
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(15)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait(5)
+def partials(data_dir: Path) -> int:
+    return sum(1 for _ in data_dir.rglob(".partial-*"))
 
 
 def raw_request(port: int, head: bytes, body: bytes = b"", timeout: float = 60.0) -> tuple[str, str, float]:
@@ -151,17 +106,18 @@ def file_part(content: bytes, filename: str = "t.obj") -> bytes:
 OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n"
 
 
-def code_label() -> str:
-    return "before" if Server.code is not None else "after"
+def code_label(code: Path | None) -> str:
+    return "before" if code is not None else "after"
 
 
-def row(case: str, status: str, message: str, seconds: float, extra: str) -> str:
+def row(code: Path | None, case: str, status: str, message: str, seconds: float,
+        extra: str) -> str:
     message = message.replace("|", "/").replace("\n", " ")[:90]
-    return f"| {case} | {code_label()} | {status} | {message} | {seconds:.2f} | {extra} |"
+    return f"| {case} | {code_label(code)} | {status} | {message} | {seconds:.2f} | {extra} |"
 
 
-def case_fields(tmp: Path, n: int) -> str:
-    srv = Server(tmp / "fields")
+def case_fields(tmp: Path, code: Path | None, n: int) -> str:
+    srv = serve(tmp / "fields", code)
     try:
         rss0 = srv.rss_mb()
         body = b"".join(
@@ -184,15 +140,15 @@ def case_fields(tmp: Path, n: int) -> str:
         stop.set()
         for t in threads:
             t.join()
-        return row(f"{n} text fields ({len(body) >> 20} MiB)", status, msg, secs,
+        return row(code, f"{n} text fields ({len(body) >> 20} MiB)", status, msg, secs,
                    f"server RSS +{peak[0] - rss0:.0f} MB; /api/health worst "
                    f"{max(lat, default=0) * 1000:.0f} ms meanwhile")
     finally:
         srv.stop()
 
 
-def case_header(tmp: Path, big: bool) -> str:
-    srv = Server(tmp / ("header" if big else "headers"))
+def case_header(tmp: Path, code: Path | None, big: bool) -> str:
+    srv = serve(tmp / ("header" if big else "headers"), code)
     try:
         rss0 = srv.rss_mb()
         if big:
@@ -203,13 +159,13 @@ def case_header(tmp: Path, big: bool) -> str:
             label = "20,000 headers"
         head = (f"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1:{srv.port}\r\n").encode() + extra + b"\r\n"
         status, msg, secs = raw_request(srv.port, head)
-        return row(label, status, msg, secs, f"server RSS +{srv.rss_mb() - rss0:.0f} MB")
+        return row(code, label, status, msg, secs, f"server RSS +{srv.rss_mb() - rss0:.0f} MB")
     finally:
         srv.stop()
 
 
-def case_stall(tmp: Path, n: int, wait: float) -> str:
-    srv = Server(tmp / "stall")
+def case_stall(tmp: Path, code: Path | None, n: int, wait: float) -> str:
+    srv = serve(tmp / "stall", code)
     socks: list[socket.socket] = []
     try:
         fd0 = srv.fds()
@@ -220,7 +176,7 @@ def case_stall(tmp: Path, n: int, wait: float) -> str:
             s.sendall(multipart_head(srv.port, 2147483648) + sent)
             socks.append(s)
         time.sleep(2.0)
-        held = f"after 2 s: {srv.fds() - fd0} fds, {srv.partials()} .partial"
+        held = f"after 2 s: {srv.fds() - fd0} fds, {partials(srv.data_dir)} .partial"
         answered, first, first_msg = 0, "", ""
         deadline = t0 + wait
         for s in socks:
@@ -235,9 +191,9 @@ def case_stall(tmp: Path, n: int, wait: float) -> str:
                 body = data.partition(b"\r\n\r\n")[2]
                 first_msg = body[:120].decode("latin-1")
         secs = time.monotonic() - t0
-        left = f"after {secs:.0f} s: {srv.fds() - fd0} fds, {srv.partials()} .partial"
+        left = f"after {secs:.0f} s: {srv.fds() - fd0} fds, {partials(srv.data_dir)} .partial"
         status = f"{answered}/{n} answered {first}".strip()
-        return row(f"{n} stalled bodies (Content-Length 2 GiB, 59 KB sent)", status,
+        return row(code, f"{n} stalled bodies (Content-Length 2 GiB, 59 KB sent)", status,
                    first_msg if answered else "", secs, f"{held}; {left}")
     finally:
         for s in socks:
@@ -245,17 +201,17 @@ def case_stall(tmp: Path, n: int, wait: float) -> str:
         srv.stop()
 
 
-def case_disk(tmp: Path) -> str:
+def case_disk(tmp: Path, code: Path | None) -> str:
     data = tmp / "disk"
     data.mkdir(parents=True, exist_ok=True)
     free_mb = shutil.disk_usage(data).free >> 20
     # the margin above the free space makes this disk "nearly full" for the server
-    srv = Server(data, env={"ISOHYPSE_MIN_FREE_DISK_MB": str(free_mb + 1024)})
+    srv = serve(data, code, env={"ISOHYPSE_MIN_FREE_DISK_MB": str(free_mb + 1024)})
     try:
         body = file_part(OBJ) + f"--{BOUNDARY}--\r\n".encode()
         status, msg, secs = raw_request(srv.port, multipart_head(srv.port, len(body)), body)
         left = sum(1 for p in (data / "uploads").rglob("*") if p.is_file())
-        return row("upload, free space below the margin", status, msg, secs,
+        return row(code, "upload, free space below the margin", status, msg, secs,
                    f"{left} upload files left")
     finally:
         srv.stop()
@@ -279,6 +235,10 @@ def seed(data_dir: Path, n: int) -> None:
         claimed = stores.datasets.claim_next()
         assert claimed is not None
         stores.datasets.mark_ready(claimed.id, claimed.attempt, summary)
+        # each dataset keeps its upload: the start-up check refuses a database without data
+        upload = stores.files.open_upload(ds_id, f"area_{i}.tif")
+        upload.write(b"seeded")
+        upload.commit()
     stores.close()
 
 
@@ -288,58 +248,112 @@ def wrk(url: str, seconds: int, headers: list[str]) -> dict[str, Any]:
         cmd += ["-H", h]
     out = subprocess.run([*cmd, url], capture_output=True, text=True, check=True).stdout
 
-    def seconds_of(text: str) -> float:
-        value, unit = re.match(r"([\d.]+)(\w+)", text).groups()  # type: ignore[union-attr]
-        return float(value) * {"us": 1e-6, "ms": 1e-3, "s": 1.0, "m": 60.0}[unit]
+    def seconds_at(q: str) -> float:
+        m = re.search(rf"{q}%\s+([\d.]+)(\w+)", out)
+        if m is None:
+            return float("nan")
+        return float(m.group(1)) * {"us": 1e-6, "ms": 1e-3, "s": 1.0, "m": 60.0}[m.group(2)]
 
-    p99 = re.search(r"99%\s+(\S+)", out)
     rps = re.search(r"Requests/sec:\s+([\d.]+)", out)
     tmo = re.search(r"timeout (\d+)", out)
     non2xx = re.search(r"Non-2xx or 3xx responses: (\d+)", out)
     return {"rps": float(rps.group(1)) if rps else 0.0,
-            "p99": seconds_of(p99.group(1)) if p99 else float("nan"),
+            "p50": seconds_at("50"), "p99": seconds_at("99"),
             "timeouts": int(tmo.group(1)) if tmo else 0,
             "errors": int(non2xx.group(1)) if non2xx else 0}
 
 
-def probe(base: str, stop: threading.Event, out: list[float]) -> None:
+def probe(base: str, stop: threading.Event, out: list[float],
+          paths: tuple[str, ...] = ("/api/health",)) -> None:
+    """GET ``paths`` in turn, one every 50 ms, until ``stop``; seconds each (5.0: failed)."""
     with httpx.Client(timeout=5) as c:
+        i = 0
         while not stop.is_set():
             t0 = time.monotonic()
             try:
-                c.get(f"{base}/api/health")
+                c.get(f"{base}{paths[i % len(paths)]}").raise_for_status()
                 out.append(time.monotonic() - t0)
             except httpx.HTTPError:
                 out.append(5.0)
+            i += 1
             time.sleep(0.05)
 
 
-def case_list(tmp: Path, n: int, seconds: int) -> list[str]:
+def p50_p99_ms(values: list[float]) -> str:
+    if not values:
+        return "-"
+    s = sorted(values)
+    return f"{statistics.median(s) * 1000:.1f} / {s[min(len(s) - 1, int(0.99 * len(s)))] * 1000:.1f}"
+
+
+#: A small grid uploaded and built, so that cached tiles can be timed beside the listing.
+TILE_GRID = ("ncols 64\nnrows 64\nxllcorner 0\nyllcorner 0\ncellsize 10\n" + "".join(
+    " ".join(f"{(i * 7 + j * 3) % 50 + i:.1f}" for j in range(64)) + "\n" for i in range(64)))
+
+
+def tile_urls(base: str) -> list[str]:
+    """Upload :data:`TILE_GRID`, wait for ``ready``, and fetch every tile once (now cached)."""
+    r = httpx.post(f"{base}/api/datasets", files={"file": ("tiles.asc", TILE_GRID.encode())},
+                   timeout=60)
+    r.raise_for_status()
+    ds = r.json()["id"]
+    deadline = time.monotonic() + 180
+    while httpx.get(f"{base}/api/datasets/{ds}", timeout=10).json()["status"] != "ready":
+        if time.monotonic() > deadline:
+            raise SystemExit("the tile dataset did not become ready")
+        time.sleep(0.3)
+    urls = [f"/tiles/{ds}/tileset.json"]
+
+    def walk(tile: dict[str, Any]) -> None:
+        if "content" in tile:
+            urls.append(f"/tiles/{ds}/{tile['content']['uri']}")
+        for child in tile.get("children", []):
+            walk(child)
+
+    walk(httpx.get(f"{base}{urls[0]}", timeout=10).json()["root"])
+    with httpx.Client(base_url=base, timeout=10) as c:
+        for u in urls:
+            c.get(u).raise_for_status()
+    return urls
+
+
+def case_list(tmp: Path, code: Path | None, n: int, seconds: int) -> list[str]:
     data = tmp / "list"
     seed(data, n)
-    srv = Server(data)
+    srv = serve(data, code)
     rows = []
     try:
+        tiles = tuple(tile_urls(srv.base))
         first = httpx.get(f"{srv.base}/api/datasets", timeout=10)
         etag = first.headers.get("etag")
+        size = f"{len(first.json()['datasets'])}, {len(first.content) / 1024:.0f}"
+        quiet: list[float] = []
+        stop = threading.Event()
+        t = threading.Thread(target=probe, args=(srv.base, stop, quiet, tiles))
+        t.start()
+        time.sleep(min(seconds, 5))
+        stop.set()
+        t.join()
+        rows.append(f"| no listing load | {code_label(code)} | {n + 1} | {size} | - | - | - | - | - | "
+                    f"{p50_p99_ms(quiet)} | - |")
         runs: list[tuple[str, list[str]]] = [("plain", [])]
         if etag:
             runs.append(("If-None-Match (304)", [f"If-None-Match: {etag}"]))
         for label, headers in runs:
             stop = threading.Event()
-            lat: list[float] = []
-            t = threading.Thread(target=probe, args=(srv.base, stop, lat))
-            t.start()
+            health: list[float] = []
+            tile_lat: list[float] = []
+            probes = [threading.Thread(target=probe, args=(srv.base, stop, health)),
+                      threading.Thread(target=probe, args=(srv.base, stop, tile_lat, tiles))]
+            for t in probes:
+                t.start()
             res = wrk(f"{srv.base}/api/datasets", seconds, headers)
             stop.set()
-            t.join()
-            lat.sort()
-            p50 = statistics.median(lat) if lat else float("nan")
-            p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else float("nan")
-            rows.append(f"| {label} | {code_label()} | {n} | {len(first.content) / 1024:.0f} | "
-                        f"{res['rps']:.0f} | "
-                        f"{res['p99'] * 1000:.0f} | {res['timeouts']} | {res['errors']} | "
-                        f"{p50 * 1000:.0f} / {p99 * 1000:.0f} |")
+            for t in probes:
+                t.join()
+            rows.append(f"| {label} | {code_label(code)} | {n + 1} | {size} | {res['rps']:.0f} | "
+                        f"{res['p50'] * 1000:.0f} | {res['p99'] * 1000:.0f} | {res['timeouts']} | "
+                        f"{res['errors']} | {p50_p99_ms(tile_lat)} | {p50_p99_ms(health)} |")
     finally:
         srv.stop()
     return rows
@@ -366,28 +380,28 @@ def main() -> None:
         lists: list[str] = []
         for case in cases:
             for code in codes:
-                Server.code = code
-                tmp = Path(d) / f"{case}-{code_label()}"
+                tmp = Path(d) / f"{case}-{code_label(code)}"
                 if case == "fields":
-                    rows.append(case_fields(tmp, args.fields))
+                    rows.append(case_fields(tmp, code, args.fields))
                 elif case in ("header", "headers"):
-                    rows.append(case_header(tmp, big=case == "header"))
+                    rows.append(case_header(tmp, code, big=case == "header"))
                 elif case == "stall":
-                    rows.append(case_stall(tmp, args.stalls, args.stall_wait))
+                    rows.append(case_stall(tmp, code, args.stalls, args.stall_wait))
                 elif case == "disk":
-                    rows.append(case_disk(tmp))
+                    rows.append(case_disk(tmp, code))
         if rows:
             print("| case | code | answer | message | seconds | server cost / left behind |")
             print("|---|---|---|---|---|---|")
             print("\n".join(rows), flush=True)
         if "list" in args.cases.split(","):
             for code in codes:
-                Server.code = code
-                lists += case_list(Path(d) / f"list-{code_label()}", args.datasets, args.seconds)
+                lists += case_list(Path(d) / f"list-{code_label(code)}", code, args.datasets,
+                                   args.seconds)
             print()
-            print("| GET /api/datasets | code | datasets | KB per answer | req/s | p99 ms | "
-                  "timeouts | non-2xx/3xx | /api/health p50 / p99 ms meanwhile |")
-            print("|---|---|---|---|---|---|---|---|---|")
+            print("| GET /api/datasets, wrk -c64 | code | datasets | on the page, KB | req/s | "
+                  "p50 ms | p99 ms | timeouts | non-2xx/3xx | cached tile p50 / p99 ms meanwhile | "
+                  "/api/health p50 / p99 ms meanwhile |")
+            print("|---|---|---|---|---|---|---|---|---|---|---|")
             print("\n".join(lists))
 
 

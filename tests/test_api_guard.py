@@ -223,8 +223,8 @@ def test_a_bug_answers_one_line_500(tmp_path: Path, caplog: pytest.LogCaptureFix
         def broken(*_args: Any, **_kwargs: Any) -> None:
             raise RuntimeError(f"secret path {tmp_path}")
 
-        # the listing reads page versions first (its ETag), then the page
-        app.state.services.stores.datasets.page_versions = broken
+        # the listing reads the change token first (its ETag), then the page
+        app.state.services.stores.datasets.change_token = broken
         app.state.services.stores.datasets.list_page = broken
         r = await client.get("/api/datasets")
         detail = one_line(r, 500, "InternalError")

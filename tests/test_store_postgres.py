@@ -158,8 +158,6 @@ def test_list_page_walks_keyset_cursors_on_both_databases(repo: DatasetRepositor
         after = None
         while True:
             page, more = repo.list_page(2, after=after, ids=ids_filter)
-            versions, more_v = repo.page_versions(2, after=after, ids=ids_filter)
-            assert [v[0] for v in versions] == [d.id for d in page] and more_v == more
             seen += [d.id for d in page]
             if not more:
                 return seen
@@ -173,3 +171,28 @@ def test_list_page_walks_keyset_cursors_on_both_databases(repo: DatasetRepositor
     assert everything.index(_id(14)) < everything.index(_id(13))  # the tie: higher id first
     # a caller's keys open 12 and 16; the public ones (11, 15) come along
     assert walk([_id(12), _id(16)]) == [i for i in everything if i in {_id(11), _id(12), _id(15), _id(16)}]
+
+
+def test_change_token_changes_with_every_write_and_only_then(repo: DatasetRepository) -> None:
+    tokens = [repo.change_token()]
+
+    def changed() -> bool:
+        tokens.append(repo.change_token())
+        return tokens[-1] != tokens[-2]
+
+    repo.create(_id(20), name="a", filename="a.ply", size_bytes=1)
+    assert changed()
+    repo.list_page(10)
+    assert not changed(), "a read changes nothing"
+    claimed = repo.claim_next()
+    assert claimed is not None and changed()
+    assert repo.report_progress(_id(20), claimed.attempt, 0.5, "tiles") and changed()
+    assert not repo.report_progress(_id(20), claimed.attempt + 1, 0.6, "x") and not changed()
+    assert repo.mark_ready(_id(20), claimed.attempt, {"triangles": 1}) and changed()
+    ready = tokens[-1]
+    repo.create(_id(21), name="b", filename="b.ply", size_bytes=1)
+    assert changed()
+    assert repo.delete(_id(21)) and changed(), "a deletion of the newest row"
+    # the rows are again what they were, so is the token (and so may be the ETag)
+    assert tokens[-1] == ready
+    assert repo.delete(_id(20)) and changed() and tokens[-1] == tokens[0]

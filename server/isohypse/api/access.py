@@ -276,6 +276,27 @@ def listing_roles(services: Services, principal: Principal) -> dict[str, str] | 
     return roles
 
 
+async def listing_roles_cached(services: Services, principal: Principal) -> dict[str, str] | None:
+    """:func:`listing_roles`, reused for :data:`CACHE_S` like every role answer.
+
+    A caller without keys opens no dataset of its own (no query at all);
+    revocation in this process (:func:`forget_access`) is effective at once.
+    The answer is shared: do not change it.
+    """
+    if principal.admin:
+        return None
+    if not principal.key_hashes:
+        return {}
+    cache = role_cache(services)
+    key = ("", principal.key_hashes)  # "": no dataset id is empty
+    roles = cache.get(key)
+    if roles is None:
+        roles = await asyncio.to_thread(listing_roles, services, principal)
+        cache.put(key, roles)
+    assert isinstance(roles, dict)
+    return roles
+
+
 def listed_role(roles: dict[str, str] | None, dataset_id: str) -> str:
     """The role shown beside a listed dataset, for ``roles`` of :func:`listing_roles`."""
     if roles is None:

@@ -8,28 +8,36 @@ slowed cached tiles to 70-720 ms. Now
   the caller's keys in the database; ``next_cursor`` continues after the
   page's last dataset (``created_at``, ``id``), stable while datasets come
   and go;
-- the ETag hashes the page's ``(id, updated_at, role)`` (every write of a
-  dataset row sets ``updated_at``), read with one narrow query before the
-  page: a matching ``If-None-Match`` is answered 304 without building it,
-  and an unchanged page is answered from a small cache of encoded pages;
-- all of it runs in a worker thread, at most :data:`LISTING_SLOTS` at once
-  (each holds the GIL while it works; more of them would starve the event
-  loop as surely as running them on it).
+- the ETag hashes the datasets' change token
+  (:meth:`~isohypse.store.datasets.DatasetRepository.change_token`: one
+  aggregate query, as every write of a dataset row sets ``updated_at``), the
+  caller's roles and the page asked for. The token is read in a worker
+  thread, once for all the requests waiting at that moment
+  (:class:`CoalescedRead`), so a polled listing costs about what
+  ``/api/health`` costs: a matching ``If-None-Match`` is answered 304 and an
+  unchanged page from a small cache of encoded pages, both on the event
+  loop without a thread of their own;
+- only a page not in the cache is read and encoded, in a worker thread, at
+  most :data:`LISTING_SLOTS` at once (each holds the GIL while it works;
+  more of them would starve the event loop, and the tiles it serves, as
+  surely as running them on it).
 """
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import hashlib
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from datetime import datetime
 
 from ..errors import InvalidParameter
 from ..store import Dataset
 from ..store.files import ID_RE
 from ..store.rows import parse_time
-from .access import Principal, listed_role, listing_roles
+from .access import Principal, listed_role, listing_roles_cached
 from .deps import Services
 from .models import DatasetList, DatasetOut
 
@@ -99,37 +107,110 @@ class PageCache:
                 self._bytes -= len(dropped)
 
 
-def page_cache(services: Services) -> PageCache:
-    cache = services.extensions.get("listing-pages")
-    if cache is None:
-        cache = services.extensions["listing-pages"] = PageCache()
-    assert isinstance(cache, PageCache)
-    return cache
+class CoalescedRead:
+    """A blocking read run in a worker thread, shared by every caller waiting for it.
+
+    A caller joins the next read that *starts* after it asked, never one
+    already under way (that one may have missed a write the caller saw
+    complete), so at most one read runs and one waits, however many callers
+    ask at once; each sees a value read after it asked.
+
+    Parameters
+    ----------
+    read
+        The read (it blocks; it runs in a worker thread).
+    """
+
+    def __init__(self, read: Callable[[], str]) -> None:
+        self._read = read
+        self._waiting: asyncio.Future[str] | None = None
+        self._running: asyncio.Task[None] | None = None
+
+    async def get(self) -> str:
+        """A value read after this call began."""
+        future = self._waiting
+        if future is None:
+            future = self._waiting = asyncio.get_running_loop().create_future()
+            if self._running is None:
+                self._start()
+        # shielded: a caller that goes away must not cancel the others' read
+        return await asyncio.shield(future)
+
+    def _start(self) -> None:
+        future, self._waiting = self._waiting, None
+        assert future is not None
+        self._running = asyncio.get_running_loop().create_task(self._run(future))
+
+    async def _run(self, future: asyncio.Future[str]) -> None:
+        try:
+            future.set_result(await asyncio.to_thread(self._read))
+        except asyncio.CancelledError:  # the app is stopping
+            future.cancel()
+            raise
+        except Exception as exc:  # each waiting caller raises it
+            future.set_exception(exc)
+            future.exception()  # retrieved: no "never retrieved" warning if none waits now
+        finally:
+            self._running = None
+            if self._waiting is not None and not future.cancelled():
+                self._start()
 
 
-def listing_page(services: Services, principal: Principal, limit: int, cursor: str | None,
-                 if_none_match: str | None) -> tuple[bytes | None, str]:
+class Listings:
+    """One app's listing machinery: the change token, the encoded pages, the build slots."""
+
+    def __init__(self, services: Services) -> None:
+        repo = services.stores.datasets
+        # looked up at each read, so that a test may replace the repository's method
+        self.token = CoalescedRead(lambda: repo.change_token())
+        self.pages = PageCache()
+        self.slots = asyncio.Semaphore(LISTING_SLOTS)
+
+
+def listings(services: Services) -> Listings:
+    found = services.extensions.get("listings")
+    if found is None:
+        found = services.extensions["listings"] = Listings(services)
+    assert isinstance(found, Listings)
+    return found
+
+
+def page_etag(token: str, roles: dict[str, str] | None, limit: int, cursor: str | None) -> str:
+    """The ETag of a page: the change token, the caller's roles and the page asked for."""
+    seen = None if roles is None else sorted(roles.items())
+    return '"' + hashlib.sha256(repr((token, seen, limit, cursor)).encode()).hexdigest()[:32] + '"'
+
+
+def encode_page(services: Services, roles: dict[str, str] | None, limit: int,
+                after: tuple[datetime, str] | None) -> bytes:
+    """One page read from the database and encoded as JSON (call in a worker thread)."""
+    ids = None if roles is None else roles.keys()
+    rows, more = services.stores.datasets.list_page(limit, after=after, ids=ids)
+    page = DatasetList(datasets=[DatasetOut.of(d, listed_role(roles, d.id)) for d in rows],
+                       next_cursor=encode_cursor(rows[-1]) if more and rows else None)
+    return page.model_dump_json().encode()
+
+
+async def listing_page(services: Services, principal: Principal, limit: int, cursor: str | None,
+                       if_none_match: str | None) -> tuple[bytes | None, str]:
     """One page as JSON bytes (None when ``if_none_match`` names it), and its ETag.
 
-    Call in a worker thread. The versions are read before the page: a change
-    in between leaves the ETag older than the body, which only costs a full
-    answer on the next ask, never a wrong 304.
+    The token is read before the page: a change in between leaves the ETag
+    older than the body, which only costs a full answer on the next ask,
+    never a wrong 304.
     """
     after = decode_cursor(cursor)
-    roles = listing_roles(services, principal)
-    ids = None if roles is None else roles.keys()
-    repo = services.stores.datasets
-    versions, more = repo.page_versions(limit, after=after, ids=ids)
-    listed = [(i, u, listed_role(roles, i)) for i, u in versions]
-    etag = '"' + hashlib.sha256(repr((listed, more)).encode()).hexdigest()[:32] + '"'
+    roles = await listing_roles_cached(services, principal)
+    state = listings(services)
+    etag = page_etag(await state.token.get(), roles, limit, cursor)
     if etag_matches(if_none_match, etag):
         return None, etag
-    cache = page_cache(services)
-    body = cache.get(etag)
+    body = state.pages.get(etag)
     if body is None:
-        rows, more = repo.list_page(limit, after=after, ids=ids)
-        page = DatasetList(datasets=[DatasetOut.of(d, listed_role(roles, d.id)) for d in rows],
-                           next_cursor=encode_cursor(rows[-1]) if more and rows else None)
-        body = page.model_dump_json().encode()
-        cache.put(etag, body)
+        async with state.slots:
+            # whoever waited here for the same page finds it built
+            body = state.pages.get(etag)
+            if body is None:
+                body = await asyncio.to_thread(encode_page, services, roles, limit, after)
+                state.pages.put(etag, body)
     return body, etag

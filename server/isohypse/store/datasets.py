@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Engine, and_, delete, or_, select, update
+from sqlalchemy import Engine, and_, delete, func, or_, select, update
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -150,17 +150,24 @@ class DatasetRepository:
             rows = [Dataset.from_row(r) for r in s.scalars(q)]
         return rows[:limit], len(rows) > limit
 
-    def page_versions(self, limit: int, *, after: tuple[datetime, str] | None = None,
-                      ids: Collection[str] | None = None) -> tuple[list[tuple[str, str]], bool]:
-        """``(id, updated_at)`` of the datasets :meth:`list_page` would answer, and its bool.
+    def change_token(self) -> str:
+        """A short string that changes whenever any dataset row is written or deleted.
 
-        Every write of a dataset row sets ``updated_at``, so these say whether
-        a page changed at a fraction of the cost of reading it.
+        ``count(*)`` and ``max(updated_at)`` in one aggregate, one narrow
+        query instead of a page's rows. Every write of a row stamps
+        ``updated_at`` with now, so after the token was read every write
+        raises the maximum, and the maximum comes back only when every row
+        written since is deleted again: the rows stamped up to it are then
+        the old rows unchanged, and an equal count says they are all there.
+        An equal token is therefore an equal table (the listing may answer
+        304), as long as stamps increase; a write stamped no later than the
+        newest row (in the same microsecond, or by a clock stepped back)
+        goes unseen until the next write.
         """
-        q = self._page_query(select(DatasetRow.id, DatasetRow.updated_at), after, ids)
-        with self._session() as s:
-            rows = [(i, str(u)) for i, u in s.execute(q.limit(limit + 1))]
-        return rows[:limit], len(rows) > limit
+        with self.engine.connect() as conn:
+            count, latest = conn.execute(
+                select(func.count(), func.max(DatasetRow.updated_at))).one()
+        return f"{count}|{latest}"
 
     def count_waiting(self, client: str) -> int:
         """Datasets of ``client`` (``options["client"]``) queued or building."""

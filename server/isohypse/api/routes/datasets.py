@@ -9,10 +9,10 @@ from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from ...errors import InsufficientStorage
-from ..access import PrincipalDep, forget_access, requires
+from ..access import PrincipalDep, forget_access, principal_of, requires
 from ..deps import ServicesDep
 from ..fairness import check_queue_share, client_of
-from ..listing import LISTING_SLOTS, MAX_PAGE, PAGE, listing_page
+from ..listing import MAX_PAGE, PAGE, listing_page
 from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
 
@@ -56,7 +56,7 @@ async def upload_dataset(request: Request, services: ServicesDep,
 @router.get("/api/datasets", response_model=DatasetList, openapi_extra=requires("list"),
             responses={304: {"description": "Unchanged since the ETag in If-None-Match"}})
 async def list_datasets(
-    request: Request, services: ServicesDep, principal: PrincipalDep,
+    request: Request, services: ServicesDep,
     limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Most datasets per page.")] = PAGE,
     cursor: Annotated[str | None, Query(max_length=200, description=(
         "`next_cursor` of the previous page."))] = None,
@@ -67,12 +67,10 @@ async def list_datasets(
     The answer carries an ETag; ``If-None-Match`` with it answers 304 while
     nothing on the page changed.
     """
-    slots = services.extensions.get("listing-slots")
-    if slots is None:
-        slots = services.extensions["listing-slots"] = asyncio.Semaphore(LISTING_SLOTS)
-    async with slots:
-        body, etag = await asyncio.to_thread(listing_page, services, principal, limit, cursor,
-                                             request.headers.get("if-none-match"))
+    # the principal read off the request, not through a dependency: a polled
+    # route, where each dependency FastAPI solves is measurable (as for tiles)
+    body, etag = await listing_page(services, principal_of(request), limit, cursor,
+                                    request.headers.get("if-none-match"))
     # the page depends on the caller's keys: shared caches must not reuse it
     headers = {"ETag": etag, "Cache-Control": "private, no-cache",
                "Vary": "Authorization, X-Isohypse-Key"}
