@@ -107,6 +107,11 @@ class Server:
         """The server process's peak resident memory, MiB."""
         return self._status_kb("VmHWM") / 1024
 
+    def cpu_s(self) -> float:
+        """CPU seconds the server process has used (user and system, all its threads)."""
+        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def fds(self) -> int:
         """Open descriptors of the server process."""
         return len(os.listdir(f"/proc/{self.proc.pid}/fd"))

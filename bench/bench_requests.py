@@ -257,7 +257,9 @@ def wrk(url: str, seconds: int, headers: list[str]) -> dict[str, Any]:
     rps = re.search(r"Requests/sec:\s+([\d.]+)", out)
     tmo = re.search(r"timeout (\d+)", out)
     non2xx = re.search(r"Non-2xx or 3xx responses: (\d+)", out)
+    total = re.search(r"(\d+) requests in", out)
     return {"rps": float(rps.group(1)) if rps else 0.0,
+            "requests": int(total.group(1)) if total else 0,
             "p50": seconds_at("50"), "p99": seconds_at("99"),
             "timeouts": int(tmo.group(1)) if tmo else 0,
             "errors": int(non2xx.group(1)) if non2xx else 0}
@@ -335,7 +337,7 @@ def case_list(tmp: Path, code: Path | None, n: int, seconds: int) -> list[str]:
         stop.set()
         t.join()
         rows.append(f"| no listing load | {code_label(code)} | {n + 1} | {size} | - | - | - | - | - | "
-                    f"{p50_p99_ms(quiet)} | - |")
+                    f"- | {p50_p99_ms(quiet)} | - |")
         runs: list[tuple[str, list[str]]] = [("plain", [])]
         if etag:
             runs.append(("If-None-Match (304)", [f"If-None-Match: {etag}"]))
@@ -347,13 +349,16 @@ def case_list(tmp: Path, code: Path | None, n: int, seconds: int) -> list[str]:
                       threading.Thread(target=probe, args=(srv.base, stop, tile_lat, tiles))]
             for t in probes:
                 t.start()
+            cpu0 = srv.cpu_s()
             res = wrk(f"{srv.base}/api/datasets", seconds, headers)
+            cpu_ms = (srv.cpu_s() - cpu0) * 1000 / max(1, res["requests"])
             stop.set()
             for t in probes:
                 t.join()
             rows.append(f"| {label} | {code_label(code)} | {n + 1} | {size} | {res['rps']:.0f} | "
                         f"{res['p50'] * 1000:.0f} | {res['p99'] * 1000:.0f} | {res['timeouts']} | "
-                        f"{res['errors']} | {p50_p99_ms(tile_lat)} | {p50_p99_ms(health)} |")
+                        f"{res['errors']} | {cpu_ms:.2f} | {p50_p99_ms(tile_lat)} | "
+                        f"{p50_p99_ms(health)} |")
     finally:
         srv.stop()
     return rows
@@ -399,9 +404,9 @@ def main() -> None:
                                    args.seconds)
             print()
             print("| GET /api/datasets, wrk -c64 | code | datasets | on the page, KB | req/s | "
-                  "p50 ms | p99 ms | timeouts | non-2xx/3xx | cached tile p50 / p99 ms meanwhile | "
-                  "/api/health p50 / p99 ms meanwhile |")
-            print("|---|---|---|---|---|---|---|---|---|---|---|")
+                  "p50 ms | p99 ms | timeouts | non-2xx/3xx | server CPU ms per request | "
+                  "cached tile p50 / p99 ms meanwhile | /api/health p50 / p99 ms meanwhile |")
+            print("|---|---|---|---|---|---|---|---|---|---|---|---|")
             print("\n".join(lists))
 
 

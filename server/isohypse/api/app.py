@@ -27,6 +27,7 @@ from .content import ContentCache
 from .deps import Services
 from .guard import Guard
 from .limits import BodyTimeout
+from .listing import ListingGate
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
 from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
 
@@ -89,6 +90,8 @@ def create_app(settings: Settings) -> FastAPI:
         lifespan=lifespan,
     )
     errors.install(app)
+    # polled listings queue before routing, so that they cannot crowd the tiles out
+    app.add_middleware(ListingGate)
     # a body that stops arriving ends its request (408) instead of holding it forever
     app.add_middleware(BodyTimeout, seconds=settings.request_timeout_s)
     app.add_middleware(Guard, allowed_hosts=settings.host_names,  # type: ignore[arg-type]

@@ -20,7 +20,13 @@ slowed cached tiles to 70-720 ms. Now
 - only a page not in the cache is read and encoded, in a worker thread, at
   most :data:`LISTING_SLOTS` at once (each holds the GIL while it works;
   more of them would starve the event loop, and the tiles it serves, as
-  surely as running them on it).
+  surely as running them on it);
+- at most :data:`LISTING_REQUESTS` listing requests are inside the app at
+  once (:class:`ListingGate`, before routing: most of a cheap request's
+  cost is the framework's). The rest wait, parked, so that however many
+  clients poll the listing, a tile request finds at most that many ahead of
+  it on the event loop: 64 polling clients slowed cached tiles to 16 ms
+  p50 and 200 ms p99 with every listing request let in, on two cores.
 """
 
 from __future__ import annotations
@@ -39,12 +45,13 @@ from ..store.files import ID_RE
 from ..store.rows import parse_time
 from .access import Principal, listed_role, listing_roles_cached
 from .deps import Services
+from .limits import ASGIApp, Receive, Scope, Send
 from .models import DatasetList, DatasetOut
 
 #: Datasets per page by default, and at most.
 PAGE, MAX_PAGE = 100, 500
-#: Listings built at once (see the module docstring).
-LISTING_SLOTS = 2
+#: Listings built at once, and listing requests in the app at once (the module docstring).
+LISTING_SLOTS, LISTING_REQUESTS = 2, 4
 #: Encoded pages kept, by ETag: how many, and how many bytes together.
 CACHE_PAGES, CACHE_BYTES = 64, 8 << 20
 
@@ -214,3 +221,26 @@ async def listing_page(services: Services, principal: Principal, limit: int, cur
                 body = await asyncio.to_thread(encode_page, services, roles, limit, after)
                 state.pages.put(etag, body)
     return body, etag
+
+
+class ListingGate:
+    """ASGI middleware: at most ``slots`` ``GET /api/datasets`` inside ``app`` at once.
+
+    The others wait here, in arrival order, before routing, validation and
+    the access check (see the module docstring).
+    """
+
+    def __init__(self, app: ASGIApp, slots: int = LISTING_REQUESTS) -> None:
+        self.app = app
+        self.slots = slots
+        self._gate: asyncio.Semaphore | None = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if (scope["type"] != "http" or scope.get("path") != "/api/datasets"
+                or scope.get("method") not in ("GET", "HEAD")):
+            await self.app(scope, receive, send)
+            return
+        if self._gate is None:  # made on the event loop that serves the app
+            self._gate = asyncio.Semaphore(self.slots)
+        async with self._gate:
+            await self.app(scope, receive, send)
