@@ -215,6 +215,43 @@ def test_healthy_server_prints_the_check(tmp_path: Path) -> None:
         assert f"isohypse: database file {data / 'isohypse.db'}: quick check ok" in s.output()
 
 
+def test_serve_checks_and_migrates_the_database_once(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    import uvicorn
+    from click.testing import CliRunner
+    from fastapi.testclient import TestClient
+
+    import isohypse.store as stores
+    import isohypse.store.startup as startup
+    from isohypse.cli.serve import serve as serve_command
+
+    data = tmp_path / "data"
+    seed(data)
+    calls: list[str] = []
+
+    def counted(name: str, real: object) -> object:
+        def call(engine: object) -> object:
+            calls.append(name)
+            return real(engine)  # type: ignore[operator]
+        return call
+
+    for module in (stores, startup):
+        monkeypatch.setattr(module, "quick_check", counted("quick_check", module.quick_check))
+        monkeypatch.setattr(module, "migrate", counted("migrate", module.migrate))
+    served: list[int] = []
+
+    def start_and_stop(app: object, **_kw: object) -> None:
+        with TestClient(app, base_url="http://127.0.0.1") as client:  # type: ignore[arg-type]
+            served.append(client.get("/api/datasets").status_code)
+
+    monkeypatch.setattr(uvicorn, "run", start_and_stop)
+    result = CliRunner().invoke(serve_command, [
+        "--no-demo", "--public", "--workers", "1", "--data-dir", str(data)])
+    assert result.exit_code == 0, result.output
+    assert served == [200]
+    assert calls == ["quick_check", "migrate"]
+
+
 # -- the database URL: one line, never the password -----------------------------------
 
 

@@ -48,12 +48,17 @@ ROUTERS = [
 ]
 
 
-def create_app(settings: Settings) -> FastAPI:
-    """The Isohypse service configured by ``settings``."""
+def create_app(settings: Settings, *, stores_checked: bool = False) -> FastAPI:
+    """The Isohypse service configured by ``settings``.
+
+    ``stores_checked``: the database was checked and migrated before
+    (``isohypse serve`` runs :func:`isohypse.store.startup.check_stores`
+    before it listens), so the start-up does neither again.
+    """
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        stores = await asyncio.to_thread(open_stores, settings, run_migrations=True)
+        stores = await asyncio.to_thread(open_stores, settings, run_migrations=not stores_checked)
         # Before any upload or build of ours: what is there was left by a killed process.
         swept = await asyncio.to_thread(stores.files.sweep)
         if swept.entries:

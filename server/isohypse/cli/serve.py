@@ -121,7 +121,7 @@ def serve(
     click.echo(f"isohypse: serving http://{settings.host}:{settings.port}/ "
                f"(data in {settings.data_dir}; {mode})", err=True)
     uvicorn.run(
-        create_app(settings),
+        create_app(settings, stores_checked=True),  # check_stores above checked and migrated
         host=settings.host,
         port=settings.port,
         # uvicorn bounds neither the header block nor the time it takes to arrive

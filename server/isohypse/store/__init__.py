@@ -36,8 +36,9 @@ def open_stores(settings: Settings, *, run_migrations: bool = False, pool: bool 
     """The repository and file store configured by ``settings``.
 
     ``run_migrations`` checks a SQLite file's pages (``PRAGMA quick_check``)
-    and upgrades the schema first (the server does this once at start, the
-    command-line tools each time; worker processes do neither). A database
+    and upgrades the schema first (an app does this once at start, unless
+    ``isohypse serve`` checked before it listened; the command-line tools
+    each time; worker processes never). A database
     that cannot be used raises one :class:`~isohypse.errors.DatabaseUnavailable`
     line; ``isohypse serve`` has checked more before it got here
     (:func:`isohypse.store.startup.check_stores`).
