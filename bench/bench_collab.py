@@ -28,11 +28,7 @@ import argparse
 import asyncio
 import json
 import re
-import signal
-import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -40,53 +36,23 @@ from typing import Any
 
 import httpx
 
-REPO = Path(__file__).resolve().parents[1]
-ISOHYPSE = [sys.executable, "-m", "isohypse"]
+from _server import Server
+
 MAX_VIEWERS = 500
 MAX_CHANGES = 1000
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+def start(root: Path, database_url: str | None) -> Server:
+    """``isohypse serve --public`` on a free loopback port, its log in ``root``."""
+    return Server(root / "data", public=True, log=root / "server.log",
+                  args=["--database-url", database_url] if database_url else [])
 
 
-class Server:
-    """``isohypse serve --public`` on a free loopback port, its log in a file."""
-
-    def __init__(self, root: Path, database_url: str | None = None) -> None:
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        self.log = root / f"server-{self.port}.log"
-        self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(
-            [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(root / "data"), "--no-demo", "--public", "--workers", "1",
-             *(["--database-url", database_url] if database_url else [])],
-            cwd=REPO, stdout=self._fh, stderr=subprocess.STDOUT, start_new_session=True)
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.base}/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        self.stop()
-        raise SystemExit(f"server did not start:\n{self.log.read_text()[-2000:]}")
-
-    def stop(self) -> dict[str, Any] | None:
-        """Stop the server; the hub's statistics from its log (None if it logged none)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
-        self._fh.close()
-        found = re.findall(r"change hub: (\{.*\})", self.log.read_text(errors="replace"))
-        return json.loads(found[-1]) if found else None
+def stop(srv: Server) -> dict[str, Any] | None:
+    """Stop the server; the hub's statistics from its log (None if it logged none)."""
+    srv.stop()
+    found = re.findall(r"change hub: (\{.*\})", srv.text())
+    return json.loads(found[-1]) if found else None
 
 
 def dataset(base: str, root: Path) -> str:
@@ -187,12 +153,12 @@ def main() -> None:
     for n in sorted({1, viewers}):
         with tempfile.TemporaryDirectory(prefix="isohypse-bench-collab-") as tmp:
             root = Path(tmp)
-            srv = Server(root, args.database_url)
+            srv = start(root, args.database_url)
             try:
                 ds = dataset(srv.base, root)
                 result = asyncio.run(run(srv.base, ds, n, changes, args.gap_ms / 1000))
             finally:
-                stats = srv.stop()
+                stats = stop(srv)
         polls = stats["polls"] if stats else float("nan")
         rate = polls / result["streamed_s"] if stats else float("nan")
         for mode in ("spaced", "burst"):

@@ -12,10 +12,7 @@ added to the server's log. Last, the server's peak resident memory.
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -24,57 +21,19 @@ from pathlib import Path
 
 import httpx
 
-REPO = Path(__file__).resolve().parents[1]
+from _server import REPO, Server
+
 EVIL = "http://evil.example"
 GRID = b"ncols 4\nnrows 4\nxllcorner 0\nyllcorner 0\ncellsize 10\n" + b"1 2 3 4\n" * 4
 LATIN1_OBJ = b"o caf\xe9\nv 0 0 0\nv 10 0 1\nv 0 10 2\nv 10 10 3\nf 1 2 3\nf 2 4 3\n"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Server:
-    def __init__(self, checkout: Path, root: Path, web_dir: Path) -> None:
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        root.mkdir(parents=True, exist_ok=True)
-        self.log_path = root / f"server-{self.port}.log"
-        self.log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop
-        python = checkout / ".venv" / "bin" / "python"
-        self.proc = subprocess.Popen(
-            [str(python), "-m", "isohypse", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(root / "data"), "--no-demo"],
-            cwd=checkout, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-            env={**os.environ, "ISOHYPSE_WEB_DIR": str(web_dir)})
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.base}/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        raise SystemExit(f"server did not start:\n{self.text()[-2000:]}")
-
-    def text(self) -> str:
-        self.log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def peak_rss_mb(self) -> float:
-        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-        return float("nan")
-
-    def stop(self) -> None:
-        os.killpg(self.proc.pid, signal.SIGTERM)
-        try:
-            self.proc.wait(15)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        self.log.close()
+def start(checkout: Path, root: Path, web_dir: Path) -> Server:
+    """``isohypse serve`` (private) of ``checkout``, serving the web app in ``web_dir``."""
+    root.mkdir(parents=True, exist_ok=True)
+    return Server(root / "data", workers=None, log=root / "server.log",
+                  python=checkout / ".venv" / "bin" / "python", cwd=checkout,
+                  env={"ISOHYPSE_WEB_DIR": str(web_dir)}, start_s=90)
 
 
 def upload(base: str, data: bytes, name: str = "g.asc", headers: dict[str, str] | None = None) -> httpx.Response:
@@ -111,7 +70,7 @@ def main() -> None:
     rows: list[tuple[str, str, str, str, float, int]] = []
     with tempfile.TemporaryDirectory(prefix="bench-hostile-") as tmp:
         root = Path(tmp)
-        srv = Server(checkout, root, web)
+        srv = start(checkout, root, web)
         try:
             ok = upload(srv.base, GRID).json()
             ds, key = str(ok["id"]), str(ok["owner_key"])
@@ -172,7 +131,7 @@ def main() -> None:
             peak = srv.peak_rss_mb()
         finally:
             srv.stop()
-        missing = Server(checkout, root / "missing", root / "no-such-web-dir")
+        missing = start(checkout, root / "missing", root / "no-such-web-dir")
         try:
             t0 = time.perf_counter()
             r = httpx.get(f"{missing.base}/")

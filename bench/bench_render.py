@@ -30,7 +30,8 @@ import time
 from concurrent.futures import wait
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from _server import REPO, terrain_tileset
+
 sys.path.insert(0, str(REPO / "server"))
 
 COLD = r"""
@@ -65,21 +66,8 @@ def main() -> None:
     ap.add_argument("--concurrent", type=int, default=8)
     a = ap.parse_args()
 
-    out = REPO / "bench" / "out"
-    out.mkdir(parents=True, exist_ok=True)
-    name = f"t{a.triangles // 1000}k" if a.triangles < 1_000_000 else f"t{a.triangles // 1_000_000}m"
-    ply = out / f"{name}.ply"
-    folder = out / "render" / name
-    if not ply.exists():
-        subprocess.run([sys.executable, str(REPO / "bench" / "terrain.py"),
-                        "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)],
-                       check=True)
-    if not (folder / "tileset.json").exists():
-        from isohypse.build import build
-
-        t0 = time.perf_counter()
-        build(ply, folder)
-        print(f"built {name} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    folder = terrain_tileset(a.triangles)
+    name = folder.name
 
     from isohypse.render.cache import PngCache
     from isohypse.render.context import create_context, describe

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+from _server import REPO, terrain_tileset
+
 sys.path.insert(0, str(REPO / "server"))
 
 VIEWS = {"map": "v1;p:m", "3D": "v1;p:3;i:55;h:30"}
@@ -67,19 +67,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
 
-    out = REPO / "bench" / "out"
-    out.mkdir(parents=True, exist_ok=True)
-    name = f"t{a.triangles // 1000}k" if a.triangles < 1_000_000 else f"t{a.triangles // 1_000_000}m"
-    ply = out / f"{name}.ply"
-    folder = out / "render" / name
-    if not ply.exists():
-        subprocess.run([sys.executable, str(REPO / "bench" / "terrain.py"),
-                        "--triangles", str(a.triangles), "--origin", "780000,3260000", "--out", str(ply)],
-                       check=True)
-    if not (folder / "tileset.json").exists():
-        from isohypse.build import build
-
-        build(ply, folder)
+    folder = terrain_tileset(a.triangles)
+    name = folder.name
 
     from isohypse.render.context import create_context, describe
     from isohypse.render.service import RenderService

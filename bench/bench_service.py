@@ -25,8 +25,6 @@ import json
 import os
 import re
 import shutil
-import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -37,54 +35,10 @@ from pathlib import Path
 
 import httpx
 
+from _server import Server, terrain_mesh
+
 REPO = Path(__file__).resolve().parents[1]
-OUT = REPO / "bench" / "out"
-TERRAIN = REPO / "bench" / "terrain.py"
 ISOHYPSE = [sys.executable, "-m", "isohypse"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def terrain(triangles: int) -> Path:
-    path = OUT / f"t{triangles // 1000}k.ply" if triangles % 1_000_000 else OUT / f"t{triangles // 1_000_000}m.ply"
-    if not path.exists():
-        OUT.mkdir(parents=True, exist_ok=True)
-        subprocess.run([sys.executable, str(TERRAIN), "--triangles", str(triangles),
-                        "--origin", "780000,3260000", "--out", str(path)], check=True)
-    return path
-
-
-class Server:
-    def __init__(self, data_dir: Path) -> None:
-        self.port = free_port()
-        self.base = f"http://127.0.0.1:{self.port}"
-        self.proc = subprocess.Popen(
-            [*ISOHYPSE, "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(data_dir), "--no-demo", "--workers", "1"],
-            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.base}/api/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        else:
-            raise SystemExit("server did not start")
-        time.sleep(2.0)  # let the worker process finish importing the pipeline
-
-    def stop(self) -> None:
-        self.proc.send_signal(signal.SIGTERM)
-        try:
-            self.proc.wait(15)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
 
 
 def cli_build(mesh: Path, out: Path) -> tuple[float, float]:
@@ -241,9 +195,10 @@ def main() -> None:
     ap.add_argument("--python-load", action="store_true", help="use the Python loop, not wrk")
     args = ap.parse_args()
 
-    mesh = terrain(args.triangles)
+    mesh = terrain_mesh(args.triangles)
     work = Path(tempfile.mkdtemp(prefix="isohypse-bench-"))
     srv = Server(work / "data")
+    time.sleep(2.0)  # let the worker process finish importing the pipeline
     try:
         cli_walls, cli_builds, svc_walls, svc_builds, health = [], [], [], [], []
         dataset_id, key = "", ""
