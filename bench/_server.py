@@ -154,3 +154,13 @@ def terrain_tileset(triangles: int) -> Path:
         build(mesh, folder)
         print(f"built {mesh.stem} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return folder
+
+
+def describe_gl() -> tuple[dict[str, str], float]:
+    """The server renderer's GL (a context made and released) and the load average now."""
+    from isohypse.render.context import create_context, describe
+
+    ctx = create_context()
+    gl = describe(ctx)
+    ctx.release()
+    return gl, os.getloadavg()[0]

@@ -30,7 +30,7 @@ import time
 from concurrent.futures import wait
 from pathlib import Path
 
-from _server import REPO, terrain_tileset
+from _server import REPO, describe_gl, terrain_tileset
 
 sys.path.insert(0, str(REPO / "server"))
 
@@ -70,15 +70,11 @@ def main() -> None:
     name = folder.name
 
     from isohypse.render.cache import PngCache
-    from isohypse.render.context import create_context, describe
     from isohypse.render.renderer import Scene, TerrainRenderer
     from isohypse.render.service import RenderService
     from isohypse.render.tileset import TileStore
 
-    ctx = create_context()
-    gl = describe(ctx)
-    ctx.release()
-    load = os.getloadavg()[0]
+    gl, load = describe_gl()
 
     # cold: fresh processes
     colds = []

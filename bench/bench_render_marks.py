@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from _server import REPO, terrain_tileset
+from _server import REPO, describe_gl, terrain_tileset
 
 sys.path.insert(0, str(REPO / "server"))
 
@@ -70,13 +70,9 @@ def main() -> None:
     folder = terrain_tileset(a.triangles)
     name = folder.name
 
-    from isohypse.render.context import create_context, describe
     from isohypse.render.service import RenderService
 
-    ctx = create_context()
-    gl = describe(ctx)
-    ctx.release()
-    load = os.getloadavg()[0]
+    gl, load = describe_gl()
     sets = {n: marks(folder, n) for n in COUNTS}
     rows: dict[tuple[str, int], tuple[float, float]] = {}
     with RenderService(workers=1) as svc:

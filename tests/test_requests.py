@@ -14,6 +14,7 @@ import errno
 import os
 import re
 import socket
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,7 +25,7 @@ import pytest
 from sqlalchemy import update
 
 from conftest import free_port
-from isohypse.api.listing import PageCache, decode_cursor, etag_matches
+from isohypse.api.listing import CoalescedRead, ListingGate, PageCache, decode_cursor, etag_matches
 from isohypse.api.upload import FIELD_LIMIT, MAX_PARTS
 from isohypse.errors import InvalidParameter
 from isohypse.store import open_stores
@@ -468,6 +469,84 @@ def test_a_slow_listing_does_not_hold_up_the_event_loop(tmp_path: Path) -> None:
         assert (await listing).status_code == 200
 
     run_with_client(settings, check)
+
+
+def test_a_revoked_key_lists_nothing_at_once(tmp_path: Path) -> None:
+    settings = test_settings(tmp_path, public=False)
+
+    async def check(client: httpx.AsyncClient, _app: object) -> None:
+        up = await client.post("/api/datasets", files={"file": ("t.obj", OBJ)})
+        ds, owner = up.json()["id"], {"X-Isohypse-Key": up.json()["owner_key"]}
+        made = await client.post(f"/api/datasets/{ds}/shares", headers=owner,
+                                 json={"role": "view", "label": "colleague"})
+        assert made.status_code == 201, made.text
+        viewer = {"X-Isohypse-Key": made.json()["key"]}
+        listed = await client.get("/api/datasets", headers=viewer)
+        assert [(d["id"], d["role"]) for d in listed.json()["datasets"]] == [(ds, "view")]
+        revoked = await client.delete(f"/api/datasets/{ds}/shares/{made.json()['id']}", headers=owner)
+        assert revoked.status_code == 204
+        # the listing's roles are reused for a second, but a revocation here clears them
+        again = await client.get("/api/datasets", headers={
+            **viewer, "If-None-Match": listed.headers["etag"]})
+        assert again.status_code == 200 and again.json()["datasets"] == []
+
+    run_with_client(settings, check)
+
+
+def test_a_coalesced_read_is_shared_and_never_older_than_the_ask() -> None:
+    release = threading.Event()
+    reads: list[int] = []
+
+    def read() -> str:
+        reads.append(len(reads) + 1)
+        n = len(reads)
+        if n == 3:
+            raise RuntimeError("the database went away")
+        release.wait(10)
+        return str(n)
+
+    async def main() -> None:
+        token = CoalescedRead(read)
+        first = [asyncio.create_task(token.get()) for _ in range(10)]
+        await asyncio.sleep(0.1)  # read 1 under way (blocked); the nine others asked after it began
+        later = [asyncio.create_task(token.get()) for _ in range(10)]
+        await asyncio.sleep(0.1)
+        release.set()
+        assert await asyncio.gather(*first) == ["1"] + ["2"] * 9
+        assert await asyncio.gather(*later) == ["2"] * 10  # read 2 began after they asked
+        asks = [asyncio.create_task(token.get()) for _ in range(3)]
+        failed, *after = await asyncio.gather(*asks, return_exceptions=True)
+        assert isinstance(failed, RuntimeError), failed  # the read's error, to its caller
+        assert after == ["4", "4"]  # and the next read goes on
+
+    asyncio.run(main())
+    assert reads == [1, 2, 3, 4]
+
+
+def test_the_listing_gate_lets_few_listings_in_and_everything_else_through() -> None:
+    inside = {"listing": 0, "other": 0}
+    most = dict(inside)
+
+    def app_for(kind: str) -> Any:
+        async def app(_scope: Any, _receive: Any, _send: Any) -> None:
+            inside[kind] += 1
+            most[kind] = max(most[kind], inside[kind])
+            await asyncio.sleep(0.02)
+            inside[kind] -= 1
+        return app
+
+    async def main() -> None:
+        listing = {"type": "http", "path": "/api/datasets", "method": "GET"}
+        gate = ListingGate(app_for("listing"), slots=3)
+        await asyncio.gather(*(gate(listing, None, None) for _ in range(20)))  # type: ignore[arg-type]
+        others = ListingGate(app_for("other"), slots=3)
+        scopes = [{"type": "http", "path": "/tiles/x/tileset.json", "method": "GET"},
+                  {"type": "http", "path": "/api/datasets", "method": "POST"}]
+        await asyncio.gather(*(others(scopes[i % 2], None, None)  # type: ignore[arg-type]
+                               for i in range(20)))
+
+    asyncio.run(main())
+    assert most == {"listing": 3, "other": 20}
 
 
 def test_page_cache_and_helpers_are_bounded() -> None:
