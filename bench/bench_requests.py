@@ -16,10 +16,16 @@ growth, and what was left behind (open descriptors, ``.partial`` files).
   answer, how many descriptors and ``.partial`` files the server still holds.
 - ``disk``: an upload while free space is below the margin (the margin is
   set above the free space of the data directory's disk).
-- ``list``: ``GET /api/datasets`` with ``--datasets`` ready datasets, by
-  ``wrk`` at 64 connections for ``--seconds`` (plain, then with the answer's
-  ETag in ``If-None-Match``), while ``/api/health`` is probed every 50 ms to
-  show whether the event loop stalls. Requests per second, p99, timeouts.
+- ``list``: ``GET /api/datasets`` with ``--datasets`` ready datasets (the
+  first page of 100 is 103 KB) and one small built dataset, by ``wrk`` at 64
+  connections for ``--seconds`` (plain, then with the answer's ETag in
+  ``If-None-Match``, then ``/api/health`` as the floor any request costs),
+  while that dataset's cached tiles are fetched in turn and ``/api/health``
+  probed, each every 50 ms, to show whether tiles and the event loop wait
+  behind the listing (the tiles also alone first, for comparison).
+  Requests per second, p50/p99, timeouts, the server's CPU milliseconds
+  per request (user and system, all threads: what the machine's load
+  inflates least), and the probes' p50/p99.
 
 Prints a markdown table per part, for BENCHMARKS.md ("Requests").
 """
@@ -338,10 +344,12 @@ def case_list(tmp: Path, code: Path | None, n: int, seconds: int) -> list[str]:
         t.join()
         rows.append(f"| no listing load | {code_label(code)} | {n + 1} | {size} | - | - | - | - | - | "
                     f"- | {p50_p99_ms(quiet)} | - |")
-        runs: list[tuple[str, list[str]]] = [("plain", [])]
+        runs: list[tuple[str, str, list[str]]] = [("plain", "/api/datasets", [])]
         if etag:
-            runs.append(("If-None-Match (304)", [f"If-None-Match: {etag}"]))
-        for label, headers in runs:
+            runs.append(("If-None-Match (304)", "/api/datasets", [f"If-None-Match: {etag}"]))
+        # what any request costs this server: the floor of the listing's figures
+        runs.append(("`/api/health` instead (the floor)", "/api/health", []))
+        for label, url, headers in runs:
             stop = threading.Event()
             health: list[float] = []
             tile_lat: list[float] = []
@@ -350,7 +358,7 @@ def case_list(tmp: Path, code: Path | None, n: int, seconds: int) -> list[str]:
             for t in probes:
                 t.start()
             cpu0 = srv.cpu_s()
-            res = wrk(f"{srv.base}/api/datasets", seconds, headers)
+            res = wrk(f"{srv.base}{url}", seconds, headers)
             cpu_ms = (srv.cpu_s() - cpu0) * 1000 / max(1, res["requests"])
             stop.set()
             for t in probes:
