@@ -13,10 +13,11 @@ slowed cached tiles to 70-720 ms. Now
   aggregate query, as every write of a dataset row sets ``updated_at``), the
   caller's roles and the page asked for. The token is read in a worker
   thread, once for all the requests waiting at that moment
-  (:class:`CoalescedRead`), so a polled listing costs about what
-  ``/api/health`` costs: a matching ``If-None-Match`` is answered 304 and an
-  unchanged page from a small cache of encoded pages, both on the event
-  loop without a thread of their own;
+  (:class:`CoalescedRead`, never on the event loop: a pooled connection
+  may have to wait), so a polled listing costs a fraction of a millisecond
+  of server CPU whatever the page's size: a matching ``If-None-Match`` is
+  answered 304 and an unchanged page from a small cache of encoded pages,
+  both on the event loop;
 - only a page not in the cache is read and encoded, in a worker thread, at
   most :data:`LISTING_SLOTS` at once (each holds the GIL while it works;
   more of them would starve the event loop, and the tiles it serves, as
