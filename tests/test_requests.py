@@ -25,7 +25,14 @@ import pytest
 from sqlalchemy import update
 
 from conftest import free_port
-from isohypse.api.listing import CoalescedRead, ListingGate, PageCache, decode_cursor, etag_matches
+from isohypse.api.listing import (
+    CoalescedRead,
+    ListingGate,
+    Page,
+    PageCache,
+    decode_cursor,
+    etag_matches,
+)
 from isohypse.api.upload import FIELD_LIMIT, MAX_PARTS
 from isohypse.errors import InvalidParameter
 from isohypse.store import open_stores
@@ -428,6 +435,26 @@ def test_listing_answers_304_to_its_etag_until_something_changes(tmp_path: Path)
     run_with_client(settings, check)
 
 
+def test_a_change_on_another_page_keeps_the_304(tmp_path: Path) -> None:
+    settings = test_settings(tmp_path)
+    ids = seed(settings, 3)
+
+    async def check(client: httpx.AsyncClient, app: Any) -> None:
+        first = await client.get("/api/datasets", params={"limit": "1"})
+        assert [d["id"] for d in first.json()["datasets"]] == [ids[-1]]
+        repo = app.state.services.stores.datasets
+        token = await asyncio.to_thread(repo.change_token)
+        with repo.engine.begin() as conn:  # the oldest, on the last page, as a build's progress
+            conn.execute(update(DatasetRow).where(DatasetRow.id == ids[0])
+                         .values(stage="tiles", updated_at=utc_now()))
+        assert await asyncio.to_thread(repo.change_token) != token  # so the page is built again
+        again = await client.get("/api/datasets", params={"limit": "1"},
+                                 headers={"If-None-Match": first.headers["etag"]})
+        assert again.status_code == 304  # ... into the same bytes, the same ETag
+
+    run_with_client(settings, check)
+
+
 def test_listing_etag_depends_on_the_callers_keys(tmp_path: Path) -> None:
     settings = test_settings(tmp_path, public=False)
 
@@ -551,15 +578,21 @@ def test_the_listing_gate_lets_few_listings_in_and_everything_else_through() -> 
 
 def test_page_cache_and_helpers_are_bounded() -> None:
     cache = PageCache(pages=2, max_bytes=10)
-    cache.put("a", b"1234")
-    cache.put("b", b"5678")
-    assert cache.get("a") == b"1234"
-    cache.put("c", b"90")  # more than 2 pages: the least recently used (b) goes
-    assert cache.get("b") is None and cache.get("a") == b"1234" and cache.get("c") == b"90"
-    cache.put("d", b"123456")  # more than 10 bytes together: a goes
-    assert cache.get("a") is None
-    cache.put("huge", b"x" * 11)  # larger than the whole cache: not kept
-    assert cache.get("huge") is None
+
+    def body(key: str) -> bytes | None:
+        page = cache.get(key)
+        return None if page is None else page.body
+
+    cache.put("a", Page.of(b"1234"))
+    cache.put("b", Page.of(b"5678"))
+    assert body("a") == b"1234"
+    cache.put("c", Page.of(b"90"))  # more than 2 pages: the least recently used (b) goes
+    assert body("b") is None and body("a") == b"1234" and body("c") == b"90"
+    cache.put("d", Page.of(b"123456"))  # more than 10 bytes together: a goes
+    assert body("a") is None
+    cache.put("huge", Page.of(b"x" * 11))  # larger than the whole cache: not kept
+    assert body("huge") is None
+    assert Page.of(b"1").etag == Page.of(b"1").etag != Page.of(b"2").etag
     assert etag_matches('"1", "2"', '"2"') and etag_matches("*", '"3"')
     assert not etag_matches(None, '"1"') and not etag_matches('"1"', '"2"')
     assert decode_cursor(None) is None

@@ -8,11 +8,13 @@ slowed cached tiles to 70-720 ms. Now
   the caller's keys in the database; ``next_cursor`` continues after the
   page's last dataset (``created_at``, ``id``), stable while datasets come
   and go;
-- the ETag hashes the datasets' change token
+- encoded pages are cached by the datasets' change token
   (:meth:`~isohypse.store.datasets.DatasetRepository.change_token`: one
   aggregate query, as every write of a dataset row sets ``updated_at``), the
-  caller's roles and the page asked for. The token is read in a worker
-  thread, once for all the requests waiting at that moment
+  caller's roles and the page asked for; the ETag is a digest of the page's
+  bytes, so a change to a dataset on another page costs one rebuild, not
+  the clients' 304s. The token is read in a worker thread, once for all
+  the requests waiting at that moment
   (:class:`CoalescedRead`, never on the event loop: a pooled connection
   may have to wait), so a polled listing costs a fraction of a millisecond
   of server CPU whatever the page's size: a matching ``If-None-Match`` is
@@ -38,6 +40,7 @@ import hashlib
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
+from dataclasses import dataclass
 from datetime import datetime
 
 from ..errors import InvalidParameter
@@ -53,7 +56,7 @@ from .models import DatasetList, DatasetOut
 PAGE, MAX_PAGE = 100, 500
 #: Listings built at once, and listing requests in the app at once (the module docstring).
 LISTING_SLOTS, LISTING_REQUESTS = 2, 4
-#: Encoded pages kept, by ETag: how many, and how many bytes together.
+#: Encoded pages kept: how many, and how many bytes together.
 CACHE_PAGES, CACHE_BYTES = 64, 8 << 20
 
 
@@ -85,34 +88,46 @@ def etag_matches(if_none_match: str | None, etag: str) -> bool:
     return "*" in tags or etag in tags
 
 
+@dataclass(frozen=True)
+class Page:
+    """One encoded page and its ETag (a digest of the bytes: strong, per representation)."""
+
+    etag: str
+    body: bytes
+
+    @classmethod
+    def of(cls, body: bytes) -> Page:
+        return cls('"' + hashlib.blake2b(body, digest_size=16).hexdigest() + '"', body)
+
+
 class PageCache:
-    """Encoded pages by ETag, least recently used dropped first; thread-safe."""
+    """Encoded pages by their key, least recently used dropped first; thread-safe."""
 
     def __init__(self, pages: int = CACHE_PAGES, max_bytes: int = CACHE_BYTES) -> None:
         self.pages = pages
         self.max_bytes = max_bytes
-        self._entries: OrderedDict[str, bytes] = OrderedDict()
+        self._entries: OrderedDict[str, Page] = OrderedDict()
         self._bytes = 0
         self._lock = threading.Lock()
 
-    def get(self, etag: str) -> bytes | None:
+    def get(self, key: str) -> Page | None:
         with self._lock:
-            body = self._entries.get(etag)
-            if body is not None:
-                self._entries.move_to_end(etag)
-            return body
+            page = self._entries.get(key)
+            if page is not None:
+                self._entries.move_to_end(key)
+            return page
 
-    def put(self, etag: str, body: bytes) -> None:
-        if len(body) > self.max_bytes:
+    def put(self, key: str, page: Page) -> None:
+        if len(page.body) > self.max_bytes:
             return
         with self._lock:
-            old = self._entries.pop(etag, None)
-            self._bytes -= len(old) if old is not None else 0
-            self._entries[etag] = body
-            self._bytes += len(body)
+            old = self._entries.pop(key, None)
+            self._bytes -= len(old.body) if old is not None else 0
+            self._entries[key] = page
+            self._bytes += len(page.body)
             while len(self._entries) > self.pages or self._bytes > self.max_bytes:
                 _, dropped = self._entries.popitem(last=False)
-                self._bytes -= len(dropped)
+                self._bytes -= len(dropped.body)
 
 
 class CoalescedRead:
@@ -183,45 +198,45 @@ def listings(services: Services) -> Listings:
     return found
 
 
-def page_etag(token: str, roles: dict[str, str] | None, limit: int, cursor: str | None) -> str:
-    """The ETag of a page: the change token, the caller's roles and the page asked for."""
+def page_key(token: str, roles: dict[str, str] | None, limit: int, cursor: str | None) -> str:
+    """What a cached page is found by: the change token, the caller's roles, the page asked for."""
     seen = None if roles is None else sorted(roles.items())
-    return '"' + hashlib.sha256(repr((token, seen, limit, cursor)).encode()).hexdigest()[:32] + '"'
+    return hashlib.blake2b(repr((token, seen, limit, cursor)).encode(), digest_size=16).hexdigest()
 
 
 def encode_page(services: Services, roles: dict[str, str] | None, limit: int,
-                after: tuple[datetime, str] | None) -> bytes:
+                after: tuple[datetime, str] | None) -> Page:
     """One page read from the database and encoded as JSON (call in a worker thread)."""
     ids = None if roles is None else roles.keys()
     rows, more = services.stores.datasets.list_page(limit, after=after, ids=ids)
     page = DatasetList(datasets=[DatasetOut.of(d, listed_role(roles, d.id)) for d in rows],
                        next_cursor=encode_cursor(rows[-1]) if more and rows else None)
-    return page.model_dump_json().encode()
+    return Page.of(page.model_dump_json().encode())
 
 
 async def listing_page(services: Services, principal: Principal, limit: int, cursor: str | None,
                        if_none_match: str | None) -> tuple[bytes | None, str]:
     """One page as JSON bytes (None when ``if_none_match`` names it), and its ETag.
 
-    The token is read before the page: a change in between leaves the ETag
-    older than the body, which only costs a full answer on the next ask,
-    never a wrong 304.
+    The token is read after the request came and before its page is: a
+    cached page is at least as new as the request, so a 304 is never wrong
+    (a change in between is only answered again on the next ask).
     """
     after = decode_cursor(cursor)
     roles = await listing_roles_cached(services, principal)
     state = listings(services)
-    etag = page_etag(await state.token.get(), roles, limit, cursor)
-    if etag_matches(if_none_match, etag):
-        return None, etag
-    body = state.pages.get(etag)
-    if body is None:
+    key = page_key(await state.token.get(), roles, limit, cursor)
+    page = state.pages.get(key)
+    if page is None:
         async with state.slots:
             # whoever waited here for the same page finds it built
-            body = state.pages.get(etag)
-            if body is None:
-                body = await asyncio.to_thread(encode_page, services, roles, limit, after)
-                state.pages.put(etag, body)
-    return body, etag
+            page = state.pages.get(key)
+            if page is None:
+                page = await asyncio.to_thread(encode_page, services, roles, limit, after)
+                state.pages.put(key, page)
+    if etag_matches(if_none_match, page.etag):
+        return None, page.etag
+    return page.body, page.etag
 
 
 class ListingGate:
