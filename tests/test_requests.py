@@ -14,6 +14,7 @@ import errno
 import os
 import re
 import socket
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,7 +25,14 @@ import pytest
 from sqlalchemy import update
 
 from conftest import free_port
-from isohypse.api.listing import PageCache, decode_cursor, etag_matches
+from isohypse.api.listing import (
+    CoalescedRead,
+    ListingGate,
+    Page,
+    PageCache,
+    decode_cursor,
+    etag_matches,
+)
 from isohypse.api.upload import FIELD_LIMIT, MAX_PARTS
 from isohypse.errors import InvalidParameter
 from isohypse.store import open_stores
@@ -427,6 +435,26 @@ def test_listing_answers_304_to_its_etag_until_something_changes(tmp_path: Path)
     run_with_client(settings, check)
 
 
+def test_a_change_on_another_page_keeps_the_304(tmp_path: Path) -> None:
+    settings = test_settings(tmp_path)
+    ids = seed(settings, 3)
+
+    async def check(client: httpx.AsyncClient, app: Any) -> None:
+        first = await client.get("/api/datasets", params={"limit": "1"})
+        assert [d["id"] for d in first.json()["datasets"]] == [ids[-1]]
+        repo = app.state.services.stores.datasets
+        token = await asyncio.to_thread(repo.change_token)
+        with repo.engine.begin() as conn:  # the oldest, on the last page, as a build's progress
+            conn.execute(update(DatasetRow).where(DatasetRow.id == ids[0])
+                         .values(stage="tiles", updated_at=utc_now()))
+        assert await asyncio.to_thread(repo.change_token) != token  # so the page is built again
+        again = await client.get("/api/datasets", params={"limit": "1"},
+                                 headers={"If-None-Match": first.headers["etag"]})
+        assert again.status_code == 304  # ... into the same bytes, the same ETag
+
+    run_with_client(settings, check)
+
+
 def test_listing_etag_depends_on_the_callers_keys(tmp_path: Path) -> None:
     settings = test_settings(tmp_path, public=False)
 
@@ -470,17 +498,101 @@ def test_a_slow_listing_does_not_hold_up_the_event_loop(tmp_path: Path) -> None:
     run_with_client(settings, check)
 
 
+def test_a_revoked_key_lists_nothing_at_once(tmp_path: Path) -> None:
+    settings = test_settings(tmp_path, public=False)
+
+    async def check(client: httpx.AsyncClient, _app: object) -> None:
+        up = await client.post("/api/datasets", files={"file": ("t.obj", OBJ)})
+        ds, owner = up.json()["id"], {"X-Isohypse-Key": up.json()["owner_key"]}
+        made = await client.post(f"/api/datasets/{ds}/shares", headers=owner,
+                                 json={"role": "view", "label": "colleague"})
+        assert made.status_code == 201, made.text
+        viewer = {"X-Isohypse-Key": made.json()["key"]}
+        listed = await client.get("/api/datasets", headers=viewer)
+        assert [(d["id"], d["role"]) for d in listed.json()["datasets"]] == [(ds, "view")]
+        revoked = await client.delete(f"/api/datasets/{ds}/shares/{made.json()['id']}", headers=owner)
+        assert revoked.status_code == 204
+        # the listing's roles are reused for a second, but a revocation here clears them
+        again = await client.get("/api/datasets", headers={
+            **viewer, "If-None-Match": listed.headers["etag"]})
+        assert again.status_code == 200 and again.json()["datasets"] == []
+
+    run_with_client(settings, check)
+
+
+def test_a_coalesced_read_is_shared_and_never_older_than_the_ask() -> None:
+    release = threading.Event()
+    reads: list[int] = []
+
+    def read() -> str:
+        reads.append(len(reads) + 1)
+        n = len(reads)
+        if n == 3:
+            raise RuntimeError("the database went away")
+        release.wait(10)
+        return str(n)
+
+    async def main() -> None:
+        token = CoalescedRead(read)
+        first = [asyncio.create_task(token.get()) for _ in range(10)]
+        await asyncio.sleep(0.1)  # read 1 under way (blocked); the nine others asked after it began
+        later = [asyncio.create_task(token.get()) for _ in range(10)]
+        await asyncio.sleep(0.1)
+        release.set()
+        assert await asyncio.gather(*first) == ["1"] + ["2"] * 9
+        assert await asyncio.gather(*later) == ["2"] * 10  # read 2 began after they asked
+        asks = [asyncio.create_task(token.get()) for _ in range(3)]
+        failed, *after = await asyncio.gather(*asks, return_exceptions=True)
+        assert isinstance(failed, RuntimeError), failed  # the read's error, to its caller
+        assert after == ["4", "4"]  # and the next read goes on
+
+    asyncio.run(main())
+    assert reads == [1, 2, 3, 4]
+
+
+def test_the_listing_gate_lets_few_listings_in_and_everything_else_through() -> None:
+    inside = {"listing": 0, "other": 0}
+    most = dict(inside)
+
+    def app_for(kind: str) -> Any:
+        async def app(_scope: Any, _receive: Any, _send: Any) -> None:
+            inside[kind] += 1
+            most[kind] = max(most[kind], inside[kind])
+            await asyncio.sleep(0.02)
+            inside[kind] -= 1
+        return app
+
+    async def main() -> None:
+        listing = {"type": "http", "path": "/api/datasets", "method": "GET"}
+        gate = ListingGate(app_for("listing"), slots=3)
+        await asyncio.gather(*(gate(listing, None, None) for _ in range(20)))  # type: ignore[arg-type]
+        others = ListingGate(app_for("other"), slots=3)
+        scopes = [{"type": "http", "path": "/tiles/x/tileset.json", "method": "GET"},
+                  {"type": "http", "path": "/api/datasets", "method": "POST"}]
+        await asyncio.gather(*(others(scopes[i % 2], None, None)  # type: ignore[arg-type]
+                               for i in range(20)))
+
+    asyncio.run(main())
+    assert most == {"listing": 3, "other": 20}
+
+
 def test_page_cache_and_helpers_are_bounded() -> None:
     cache = PageCache(pages=2, max_bytes=10)
-    cache.put("a", b"1234")
-    cache.put("b", b"5678")
-    assert cache.get("a") == b"1234"
-    cache.put("c", b"90")  # more than 2 pages: the least recently used (b) goes
-    assert cache.get("b") is None and cache.get("a") == b"1234" and cache.get("c") == b"90"
-    cache.put("d", b"123456")  # more than 10 bytes together: a goes
-    assert cache.get("a") is None
-    cache.put("huge", b"x" * 11)  # larger than the whole cache: not kept
-    assert cache.get("huge") is None
+
+    def body(key: str) -> bytes | None:
+        page = cache.get(key)
+        return None if page is None else page.body
+
+    cache.put("a", Page.of(b"1234"))
+    cache.put("b", Page.of(b"5678"))
+    assert body("a") == b"1234"
+    cache.put("c", Page.of(b"90"))  # more than 2 pages: the least recently used (b) goes
+    assert body("b") is None and body("a") == b"1234" and body("c") == b"90"
+    cache.put("d", Page.of(b"123456"))  # more than 10 bytes together: a goes
+    assert body("a") is None
+    cache.put("huge", Page.of(b"x" * 11))  # larger than the whole cache: not kept
+    assert body("huge") is None
+    assert Page.of(b"1").etag == Page.of(b"1").etag != Page.of(b"2").etag
     assert etag_matches('"1", "2"', '"2"') and etag_matches("*", '"3"')
     assert not etag_matches(None, '"1"') and not etag_matches('"1"', '"2"')
     assert decode_cursor(None) is None

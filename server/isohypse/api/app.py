@@ -27,6 +27,7 @@ from .content import ContentCache
 from .deps import Services
 from .guard import Guard
 from .limits import BodyTimeout
+from .listing import ListingGate
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
 from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
 
@@ -47,12 +48,17 @@ ROUTERS = [
 ]
 
 
-def create_app(settings: Settings) -> FastAPI:
-    """The Isohypse service configured by ``settings``."""
+def create_app(settings: Settings, *, stores_checked: bool = False) -> FastAPI:
+    """The Isohypse service configured by ``settings``.
+
+    ``stores_checked``: the database was checked and migrated before
+    (``isohypse serve`` runs :func:`isohypse.store.startup.check_stores`
+    before it listens), so the start-up does neither again.
+    """
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        stores = await asyncio.to_thread(open_stores, settings, run_migrations=True)
+        stores = await asyncio.to_thread(open_stores, settings, run_migrations=not stores_checked)
         # Before any upload or build of ours: what is there was left by a killed process.
         swept = await asyncio.to_thread(stores.files.sweep)
         if swept.entries:
@@ -89,6 +95,8 @@ def create_app(settings: Settings) -> FastAPI:
         lifespan=lifespan,
     )
     errors.install(app)
+    # polled listings queue before routing, so that they cannot crowd the tiles out
+    app.add_middleware(ListingGate)
     # a body that stops arriving ends its request (408) instead of holding it forever
     app.add_middleware(BodyTimeout, seconds=settings.request_timeout_s)
     app.add_middleware(Guard, allowed_hosts=settings.host_names,  # type: ignore[arg-type]
