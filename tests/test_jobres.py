@@ -3,6 +3,7 @@ warm workers, a bounded share of the queue per client, the CLI on SIGTERM."""
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
 import struct
@@ -271,6 +272,20 @@ def test_quick_failures_reuse_the_warm_worker_and_one_client_is_bounded(tmp_path
         # One warm process took them all: no process start per job.
         assert jobs.worker_pids == pids
         assert time.perf_counter() - t < 30
+
+    run_with_client(settings, check)
+
+
+def test_uploads_sent_at_once_cannot_pass_the_bound_together(tmp_path: Path) -> None:
+    """Six uploads at once from one client: the share check sees those still arriving."""
+    settings = test_settings(tmp_path, max_queued_per_client=3)
+    junk = b"ply\nnonsense\n"
+
+    async def check(client: httpx.AsyncClient, app: object) -> None:
+        answers = await asyncio.gather(*(_upload(client, f"at_once{i}.ply", junk) for i in range(6)))
+        codes = sorted(r.status_code for r in answers)
+        assert codes.count(202) <= 3 and codes.count(429) >= 3, codes
+        assert set(codes) <= {202, 429}, codes
 
     run_with_client(settings, check)
 

@@ -11,7 +11,7 @@ from fastapi.responses import JSONResponse
 from ...errors import InsufficientStorage
 from ..access import PrincipalDep, forget_access, principal_of, requires
 from ..deps import ServicesDep
-from ..fairness import check_queue_share, client_of
+from ..fairness import UploadsInFlight, check_queue_share, client_of
 from ..listing import MAX_PAGE, PAGE, listing_page
 from ..models import DatasetList, DatasetOut, UploadOut
 from ..upload import UPLOAD_OPENAPI, receive_upload
@@ -39,10 +39,13 @@ async def upload_dataset(request: Request, services: ServicesDep,
     """
     settings = services.settings
     client = client_of(request, principal)
-    await asyncio.to_thread(check_queue_share, services.stores, settings, principal, client)
-    ds = await receive_upload(request, services.stores, settings.max_upload_bytes,
-                              disk=settings.data_dir, min_free=settings.min_free_disk_bytes,
-                              job_memory=settings.job_memory_bytes, client=client)
+    in_flight: UploadsInFlight = services.extensions.setdefault("uploads_in_flight", UploadsInFlight())
+    with in_flight.arriving(client):
+        await asyncio.to_thread(check_queue_share, services.stores, settings, principal, client,
+                                in_flight.others(client))
+        ds = await receive_upload(request, services.stores, settings.max_upload_bytes,
+                                  disk=settings.data_dir, min_free=settings.min_free_disk_bytes,
+                                  job_memory=settings.job_memory_bytes, client=client)
     _share, key = await asyncio.to_thread(
         services.stores.shares.create, ds.id, role="owner", label="owner")
     services.jobs.wake()
