@@ -9,6 +9,7 @@ import {
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type PickResult } from "./pick";
+import { horizontalError, type QuantisationMeta } from "../core/readoff";
 import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
@@ -18,7 +19,7 @@ import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from 
 import { baseIntervalSource, initialVisibleBase, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
-export interface TilesetMeta extends DatasetMeta {
+export interface TilesetMeta extends DatasetMeta, QuantisationMeta {
   version?: number;
   levels?: number;
   leafTriangles?: number;
@@ -136,7 +137,7 @@ export class Viewer {
     });
     this.scene.add(tiles.group);
     this.tiles = tiles;
-    this.picker = new Picker(tiles.group, (p) => this.rig.fromWorld(p));
+    this.picker = new Picker(tiles.group, (p) => this.rig.fromWorld(p), horizontalError(meta));
     this.applyParams();
     this.resize();
     return meta;

@@ -73,7 +73,8 @@ export class NorthArrow {
 }
 
 export function describePick(p: PickResult, units = "m"): string {
-  return `x ${p.x.toFixed(2)}  y ${p.y.toFixed(2)}\nz ${formatValue(p.z)} ${units}  h ${formatValue(p.h)} ${units}`;
+  return `x ${p.x.toFixed(2)}  y ${p.y.toFixed(2)}\nz ${formatValue(p.z)} ${units}  h ${formatValue(p.h)} ${units}`
+    + `\n± ${formatValue(p.error)} ${units} (level ${p.level})`;
 }
 
 export interface Pin {
