@@ -54,13 +54,41 @@ def sample_mesh(positions: F64, triangles: npt.NDArray[np.int64], xy: F64) -> F6
     -------
     (k,) float64
         The z of the triangle containing each position, interpolated
-        linearly; NaN where no triangle contains it. A uniform grid over the
-        mesh narrows each position to a few candidate triangles.
+        linearly; NaN where no triangle contains it.
     """
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     out = np.full(xy.shape[0], np.nan)
+    pts, tri, w = locate_mesh(positions, triangles, xy)
+    t = triangles[tri]
+    z = positions[:, 2]
+    out[pts] = w[:, 0] * z[t[:, 0]] + w[:, 1] * z[t[:, 1]] + w[:, 2] * z[t[:, 2]]
+    return out
+
+
+def locate_mesh(positions: F64, triangles: npt.NDArray[np.int64],
+                xy: F64) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], F64]:
+    """The triangle under each horizontal position, and its barycentric weights there.
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+    triangles : (m, 3) int64
+    xy : (k, 2) float64
+
+    Returns
+    -------
+    points : (j,) int64
+        Positions inside some triangle (indices into ``xy``).
+    tris : (j,) int64
+        The first triangle containing each (on a shared edge both give the same z).
+    weights : (j, 3) float64
+        Barycentric weights of the triangle's corners. A uniform grid over
+        the mesh narrows each position to a few candidate triangles.
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
     if triangles.shape[0] == 0 or xy.shape[0] == 0:
-        return out
+        return none
     # Work near the origin: projected coordinates reach 1e7 m.
     origin = positions[:, :2].min(axis=0)
     p2 = positions[:, :2] - origin
@@ -91,7 +119,7 @@ def sample_mesh(positions: F64, triangles: npt.NDArray[np.int64], xy: F64) -> F6
     inside_grid = np.all((q >= -size) & (q <= extent + size), axis=1)
     pts = np.flatnonzero(inside_grid & np.isfinite(q).all(axis=1))
     if pts.size == 0:
-        return out
+        return none
     pc = cell_of(q[pts])
     pcell = pc[:, 1] * cells + pc[:, 0]
     n_cand = starts[pcell + 1] - starts[pcell]
@@ -110,15 +138,11 @@ def sample_mesh(positions: F64, triangles: npt.NDArray[np.int64], xy: F64) -> F6
     wa = 1.0 - wb - wc
     hit = ok & (wa >= -_EPS) & (wb >= -_EPS) & (wc >= -_EPS)
     if not hit.any():
-        return out
+        return none
     hit_idx = np.flatnonzero(hit)
-    # First containing triangle per position (on a shared edge both give the same z).
     first_pt, first = np.unique(pt_of[hit_idx], return_index=True)
     j = hit_idx[first]
-    t = triangles[cand[j]]
-    z = positions[:, 2]
-    out[first_pt] = wa[j] * z[t[:, 0]] + wb[j] * z[t[:, 1]] + wc[j] * z[t[:, 2]]
-    return out
+    return first_pt.astype(np.int64), cand[j].astype(np.int64), np.c_[wa[j], wb[j], wc[j]]
 
 
 class HeightSampler:

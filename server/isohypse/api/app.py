@@ -28,7 +28,18 @@ from .deps import Services
 from .guard import Guard
 from .limits import BodyTimeout
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
-from .routes import changes, datasets, events, health, shares, thumbnails, tiles, views, web
+from .routes import (
+    changes,
+    datasets,
+    events,
+    health,
+    measure,
+    shares,
+    thumbnails,
+    tiles,
+    views,
+    web,
+)
 
 log = logging.getLogger("isohypse.api")
 
@@ -40,6 +51,7 @@ ROUTERS = [
     events.router,
     tiles.router,
     thumbnails.router,
+    measure.router,
     annotation_routes.router,
     views.router,
     changes.router,
