@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+
+UTM = {"kind": "projected", "epsg": 32615}
+ORIGIN = (780000.123, 3260000.456)
 
 
 def grid_mesh(n: int, size: float, fz, origin: tuple[float, float] = (0.0, 0.0),
@@ -53,3 +57,24 @@ def cone(sides: int, radius: float, height: float, origin: tuple[float, float] =
 def polygon_area(sides: int, radius: float) -> float:
     """Area of the regular polygon inscribed in a circle."""
     return 0.5 * sides * radius * radius * math.sin(2 * math.pi / sides)
+
+
+def steep_surface(n: int = 64, cell: float = 0.5, seed: int = 3) -> Any:
+    """A 1.5:1 slope with ridges and hollows on an irregular 0.5 m grid (swissALTI3D spacing), off the origin.
+
+    The 6.9 cm quantisation grid moves every vertex, so heights read from
+    the tiles differ from the source by up to 4.9 cm times the slope.
+    """
+    from isohypse.surface import Surface
+
+    rng = np.random.default_rng(seed)
+    s = np.arange(n) * cell
+    u, v = np.meshgrid(s, s)
+    u = u + rng.uniform(-0.1, 0.1, u.shape)
+    v = v + rng.uniform(-0.1, 0.1, v.shape)
+    z = 1.5 * u + 6 * np.sin(u / 2.1) * np.cos(v / 1.7) + 500.0037
+    verts = np.c_[u.ravel() + ORIGIN[0], v.ravel() + ORIGIN[1], z.ravel()]
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.r_[np.c_[a, b, c], np.c_[a, c, d]].astype(np.int64)
+    return Surface(vertices=verts, faces=faces, name="steep", crs=UTM).validate()

@@ -26,25 +26,8 @@ from isohypse.readoff.fullres import FullResolution, MeasureLimits
 from isohypse.store import open_stores
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
-from readoff_support import grid_mesh
+from readoff_support import ORIGIN, UTM, grid_mesh, steep_surface
 from service_support import run_with_client, test_settings
-
-UTM = {"kind": "projected", "epsg": 32615}
-ORIGIN = (780000.123, 3260000.456)
-
-
-def steep_surface(n: int = 64, cell: float = 0.5, seed: int = 3) -> Surface:
-    rng = np.random.default_rng(seed)
-    s = np.arange(n) * cell
-    u, v = np.meshgrid(s, s)
-    u = u + rng.uniform(-0.1, 0.1, u.shape)
-    v = v + rng.uniform(-0.1, 0.1, v.shape)
-    z = 1.5 * u + 6 * np.sin(u / 2.1) * np.cos(v / 1.7) + 500.0037
-    verts = np.c_[u.ravel() + ORIGIN[0], v.ravel() + ORIGIN[1], z.ravel()]
-    idx = np.arange(n * n).reshape(n, n)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
-    faces = np.r_[np.c_[a, b, c], np.c_[a, c, d]].astype(np.int64)
-    return Surface(vertices=verts, faces=faces, name="steep", crs=UTM).validate()
 
 
 def plane_surface() -> Surface:

@@ -21,6 +21,7 @@ import { annotationsApi, type AnnotationsApi } from "./collab/automation";
 import { flyToView } from "./collab/fly";
 import { CollabPanel } from "./ui/collab";
 import { inert } from "./core/inert";
+import { MeasureTool, type ReadoffApi } from "./ui/measure";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -39,6 +40,8 @@ export interface IsohypseApi {
   marksLayer?: MarksLayer;
   /** Marks, replies, saved views and the live stream (null without a dataset id: ?tileset= pages). */
   readonly annotations: AnnotationsApi | null;
+  /** Profiles and measurement on the drawn tiles (docs/viewer.md "Read-off"), once the tileset is in. */
+  readoff?: ReadoffApi;
 }
 
 declare global {
@@ -90,6 +93,7 @@ function main(): void {
   let hashWritten = "";
   let hashTimer = 0;
   let marks: MarksLayer | null = null;
+  let measure: MeasureTool | null = null;
 
   const viewer = new Viewer(canvas, {
     change: () => scheduleUi(),
@@ -104,6 +108,7 @@ function main(): void {
       scaleBar.update(viewer.rig.mpp, viewer.meta?.units ?? "m");
       north.update(viewer.rig.view.heading);
       marks?.frame();
+      measure?.frame();
     },
   });
 
@@ -254,6 +259,8 @@ function main(): void {
     $("#title").textContent = inert(meta.name ?? "Isohypse");
     document.title = `${inert(meta.name ?? "dataset")} · Isohypse`;
     pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
+    measure = new MeasureTool(viewer, $("#view"), canvas);
+    api.readoff = measure.api();
     legend = new Legend($("#legend"), meta);
     panel = new Panel($("#panel") as HTMLFormElement, {
       presets: Object.keys(LUT_PRESETS),

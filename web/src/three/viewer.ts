@@ -8,7 +8,7 @@ import {
 } from "../core/params";
 import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
-import { Picker, type PickResult } from "./pick";
+import { Picker, type DrawnSurface, type PickResult } from "./pick";
 import { horizontalError, type QuantisationMeta } from "../core/readoff";
 import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
 import { TerrainTiles } from "./tiles";
@@ -404,6 +404,11 @@ export class Viewer {
   pick(px: number, py: number): PickResult | null {
     if (!this.picker) return null;
     return this.picker.pick(this.ndc(px, py), this.rig.camera, this.params.seaLevel);
+  }
+
+  /** The drawn tiles for exact measurement over box [x0, x1] × [y0, y1] (tileset frame). */
+  drawnSurface(x0: number, y0: number, x1: number, y1: number): DrawnSurface | null {
+    return this.picker ? this.picker.drawnSurface(x0, y0, x1, y1) : null;
   }
 
   /** Canvas pixel (CSS px) of a projected-frame point, or null behind the camera. */
