@@ -18,9 +18,9 @@ import pytest
 from isohypse.annotations.heights import sample_mesh
 from isohypse.surface import Surface
 from isohypse.tiling import TilingOptions
+from readoff_support import ORIGIN, UTM, pyramid, steep_surface
 
 from .conftest import OUTPUT
-from readoff_support import ORIGIN, UTM, pyramid, steep_surface
 
 HALF, HEIGHT = 500.0, 300.0
 APEX = (ORIGIN[0] + 1000.0, ORIGIN[1] + 1000.0)
