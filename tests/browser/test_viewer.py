@@ -165,7 +165,10 @@ def test_pick_returns_a_known_vertex_within_a_millimetre(viewer, terrain, terrai
     px = viewer.js("(p) => window.isohypse.project(...p)", [xd, yd, zd])
     r = viewer.js("([a, b]) => window.isohypse.pick(a, b)", px)
     assert r is not None
-    assert r["error"] < 0.002, f"picked a coarse tile (level {r['level']}, error {r['error']} m)"
+    vertical = r["readoff"]["vertical"]
+    assert vertical < 0.002, f"picked a coarse tile (level {r['level']}, vertical error {vertical} m)"
+    # the stated bound adds the horizontal quantisation times the slope there
+    assert r["error"] >= vertical and abs(r["z"] - z) <= r["error"]
     assert abs(r["x"] - xd) < 1e-4 and abs(r["y"] - yd) < 1e-4
     # float64 all the way: the decoded vertex to 0.1 mm (float32 of 3,260,000 m: 0.25 m)
     assert abs(r["z"] - zd) < 1e-4, f"read {r['z']!r}, decoded vertex {zd!r}"

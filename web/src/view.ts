@@ -50,6 +50,9 @@ declare global {
   }
 }
 
+/** Property of the polyline mark that keeps a profile with a saved view. */
+const PROFILE_MARK = "isohypse:profile";
+
 const $ = <T extends HTMLElement>(sel: string) => document.querySelector(sel) as T;
 
 /** The dataset of a /view/<id> page (null for ?tileset=<url>). */
@@ -153,6 +156,9 @@ function main(): void {
     collabPanel?.list.clearFilters();
     session?.store.setFilter({ categories: null, authors: null, ids: v.marks ? new Set(v.marks) : null });
     collabPanel?.views.setCurrent(v.id);
+    // a profile saved with the view is one of its marks (see extraViewMarks)
+    const profile = v.marks?.map((m) => session?.store.marks.get(m)).find((m) => m?.properties?.[PROFILE_MARK] === true);
+    if (profile) void viewer.ready().then(() => measure?.profile(profile.coordinates.map(([x, y]) => [x, y])));
   };
   const openSavedView = (viewId: string) => {
     session?.savedView(viewId).then(openView, (e: Error) => showError(errorEl, `Cannot open the saved view: ${e.message}`));
@@ -179,6 +185,12 @@ function main(): void {
         // on a phone the panel is a drawer over the map: out of the way to look, back to type
         showMap: () => drawer.setOpen(false, false),
         showPanel: () => drawer.setOpen(true, false),
+        extraViewMarks: async () => {
+          const path = measure?.profilePath();
+          if (!path) return [];
+          const m = await s.createMark({ kind: "polyline", coordinates: path, title: "Profile", properties: { [PROFILE_MARK]: true } });
+          return [m.id];
+        },
       }, marks, $("#view"));
       $("#side").insertBefore(collabPanel.el, $("#panel"));
       resolveSession(s);
@@ -259,7 +271,7 @@ function main(): void {
     $("#title").textContent = inert(meta.name ?? "Isohypse");
     document.title = `${inert(meta.name ?? "dataset")} · Isohypse`;
     pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
-    measure = new MeasureTool(viewer, $("#view"), canvas);
+    measure = new MeasureTool(viewer, $("#view"), canvas, $("#side"));
     api.readoff = measure.api();
     legend = new Legend($("#legend"), meta);
     panel = new Panel($("#panel") as HTMLFormElement, {

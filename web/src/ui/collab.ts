@@ -20,6 +20,8 @@ export interface CollabPanelHost {
   showMap?(): void;
   /** Make the panel visible (the editor opens in it). */
   showPanel?(): void;
+  /** Marks a saved view must show besides the listed ones (SavedViewsHost.extraMarks). */
+  extraViewMarks?(): Promise<string[]>;
 }
 
 const ROLE_TEXT: Record<string, string> = {
@@ -75,6 +77,7 @@ export class CollabPanel {
       },
       open: (v) => host.openView(v),
       askName: () => this.askName(),
+      extraMarks: host.extraViewMarks ? () => host.extraViewMarks!() : undefined,
     });
     this.el = h("section", { id: "collab", "aria-label": "marks and saved views" },
       h("div", { class: "collab-head" }, h("h2", {}, "Marks"), this.liveEl),

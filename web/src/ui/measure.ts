@@ -60,9 +60,17 @@ export class MeasureTool {
   /** A profile was shown or closed (saved views keep it). */
   onProfile: (path: XY[] | null) => void = () => undefined;
 
-  constructor(private readonly viewer: Viewer, host: HTMLElement, private readonly canvas: HTMLCanvasElement) {
-    this.bar = document.createElement("div");
+  /**
+   * @param host  the map's container: the drawing, the marker and the profile chart go over it
+   * @param side  where the tool buttons and the area results go (the side panel: nothing new over the map until used)
+   */
+  constructor(private readonly viewer: Viewer, host: HTMLElement, private readonly canvas: HTMLCanvasElement, side: HTMLElement) {
+    this.bar = document.createElement("section");
     this.bar.id = "measure-tools";
+    this.bar.setAttribute("aria-label", "measure");
+    const heading = document.createElement("h3");
+    heading.textContent = "Measure";
+    this.bar.append(heading);
     const tool = (kind: MeasureKind, label: string, title: string) => {
       const b = document.createElement("button");
       b.type = "button";
@@ -92,7 +100,9 @@ export class MeasureTool {
     this.dot = document.createElement("div");
     this.dot.id = "measure-marker";
     this.dot.hidden = true;
-    host.append(this.svg, this.dot, this.bar, this.box);
+    host.append(this.svg, this.dot);
+    this.bar.append(this.box);
+    side.insertBefore(this.bar, side.querySelector("#panel"));
     this.chart = new ProfileChart(host);
     this.chart.onHover = (p) => { this.mapMarker = p; this.frame(); };
     this.chart.onClose = () => this.clear();
@@ -258,6 +268,13 @@ export class MeasureTool {
     const at = m ? this.viewer.project(m.x, m.y, m.z) : null;
     this.dot.hidden = !at;
     if (at) { this.dot.style.left = `${at[0]}px`; this.dot.style.top = `${at[1]}px`; }
+  }
+
+  /** The shown profile's path with the profile's heights at its vertices, or null. */
+  profilePath(): [number, number, number][] | null {
+    if (this.shownKind !== "profile" || !this.shownPath) return null;
+    const z0 = this.viewer.params.seaLevel;
+    return this.shownPath.map(([x, y]) => [x, y, this.heightAt(x, y) ?? z0]);
   }
 
   /** Height of a shown profile point (for drawing the path at the surface), else null. */

@@ -13,6 +13,8 @@ export interface SavedViewsHost {
   shownMarks(): string[] | null;
   open(v: SavedView): void;
   askName(): Promise<boolean>;
+  /** Marks the view must show besides those listed (a profile shown now, kept as a mark). */
+  extraMarks?(): Promise<string[]>;
 }
 
 /** The link that opens a saved view (the key is not in it: the receiver needs their own). */
@@ -61,7 +63,11 @@ export class SavedViews {
         if (!(await this.host.askName())) return;
         save.disabled = true;
         try {
-          const v = await this.session.saveView({ name: n, state: this.host.state(), marks: this.host.shownMarks() });
+          const extra = (await this.host.extraMarks?.()) ?? [];
+          let marks = this.host.shownMarks();
+          // "all marks" would leave the extra ones out of nothing: list them all with it
+          if (extra.length) marks = [...(marks ?? this.session.store.visible().map((m) => m.id).filter((id) => !extra.includes(id))), ...extra];
+          const v = await this.session.saveView({ name: n, state: this.host.state(), marks });
           name.value = "";
           this.current = v.id;
           this.render();
