@@ -595,3 +595,48 @@ def test_on_a_phone_the_list_is_in_the_drawer_and_fly_to_shows_the_map(service, 
     p.page.wait_for_timeout(400)  # the drawer slides out
     p.page.screenshot(path=str(OUTPUT / "collab_phone_flown.png"))
     service.api("DELETE", f"/annotations/{m['id']}?version=1", edit["key"])
+
+
+def test_a_profile_is_saved_with_a_view_and_the_server_measures_the_same(service, pages) -> None:
+    """The profile shown when a view is saved comes back with the view; ``/measure`` agrees with the page."""
+    edit = service.share("edit", "surveyor")
+    p = pages().open(_link(edit))
+    p.js("() => window.isohypse.annotations.setUser('Surveyor')")
+    p.js("() => window.isohypse.ready")
+    path = [[x, y] for x, y, _ in _geometry("polyline")]
+    shown = p.js("(q) => window.isohypse.readoff.profile(q)", path)
+    assert shown is not None and len(shown["runs"]) == 1
+    p.page.locator("#collab input[name=view-name]").fill("profile over the bump")
+    p.page.locator("#collab button[name=view-save]").click()
+    item = p.page.locator("#collab li.view", has_text="profile over the bump")
+    item.wait_for()
+    vid = item.get_attribute("data-id")
+    saved = service.api("GET", f"/views/{vid}", edit["key"]).json()
+    marks = {m["id"]: m for m in service.api("GET", "/annotations", edit["key"]).json()["annotations"]}
+    kept = [marks[i] for i in saved["marks"] if marks[i]["properties"].get("isohypse:profile") is True]
+    assert len(kept) == 1 and kept[0]["kind"] == "polyline"
+    assert np.allclose([c[:2] for c in kept[0]["coordinates"]], path)
+
+    # the server, at full resolution, measures the same line as the page on its tiles
+    import json as _json
+
+    r = service.api("GET", "/measure", edit["key"],
+                    params={"geometry": _json.dumps({"type": "LineString", "coordinates": path}), "frame": "projected"},
+                    timeout=120)  # the first measurement may compile the kernels (numba, cached on disk after)
+    assert r.status_code == 200, r.text
+    server = r.json()
+    assert abs(server["horizontal"] - shown["horizontal"]) < 1e-9 * shown["horizontal"]
+    assert abs(server["surface"] - shown["surface"]) <= 1e-6 * shown["surface"] + shown["error"]["bound"]
+    assert server["error"]["bound"] > 0 and server["error"]["level"] >= shown["finest"]
+
+    # another person opens the view's link: the profile is there again
+    view = service.share("view", "reader")
+    q = pages().open(_link(view))
+    q.page.goto("about:blank")
+    q.page.goto(f"{service.base}/view/{service.id}#sv={vid}")
+    q.page.wait_for_function("() => window.isohypse && window.isohypse.readoff && window.isohypse.readoff.path()")
+    assert np.allclose(q.js("() => window.isohypse.readoff.path()"), path)
+    assert not q.js("() => document.querySelector('#profile').hidden")
+    assert q.js("() => window.isohypse.readoff.csv()") == p.js("() => window.isohypse.readoff.csv()")
+    service.api("DELETE", f"/views/{vid}?version=1", edit["key"])
+    service.api("DELETE", f"/annotations/{kept[0]['id']}?version=1", edit["key"])

@@ -9,6 +9,10 @@ else projected; ``frame=projected`` forces the latter. Every answer states
 what it was read at and within what (``error``: level, vertical and
 horizontal error, slope and bound, see ``isohypse.readoff``). Bad geometry is
 422, too large a geometry or area 413, a dataset not built 409.
+
+The kernels are compiled by numba on the first measurement of an
+installation (tens of seconds on a busy machine) and loaded from its disk
+cache afterwards (under a second per process).
 """
 
 from __future__ import annotations
