@@ -81,6 +81,8 @@ def measure_line(mesh: MeshSet, path: F64) -> dict[str, Any]:
         x0, y0 = float(path[s, 0]) - ox, float(path[s, 1]) - oy
         x1, y1 = float(path[s + 1, 0]) - ox, float(path[s + 1, 1]) - oy
         length = math.hypot(x1 - x0, y1 - y0)
+        if length == 0.0:
+            continue  # a repeated vertex: nothing to read between
         cand = mesh.candidates(min(x0, x1) + ox, min(y0, y1) + oy, max(x0, x1) + ox, max(y0, y1) + oy)
         pieces = segment_pieces(mesh.positions, mesh.triangles, cand, ox, oy, x0, y0, x1, y1)
         pieces = pieces[np.lexsort((pieces[:, 1], pieces[:, 0]))]

@@ -181,6 +181,7 @@ export function measureLine(meshes: TriangleMesh[], path: XY[], index: Candidate
     const x0 = path[s][0] - ox, y0 = path[s][1] - oy;
     const x1 = path[s + 1][0] - ox, y1 = path[s + 1][1] - oy;
     const len = Math.hypot(x1 - x0, y1 - y0);
+    if (len === 0) continue; // a repeated vertex: nothing to read between
     const pieces: [number, number, number, number, number][] = [];
     index(Math.min(x0, x1) + ox, Math.min(y0, y1) + oy, Math.max(x0, x1) + ox, Math.max(y0, y1) + oy, (k, f) => {
       corners(meshes[k], f, ox, oy, c);
