@@ -84,32 +84,53 @@ export function triangleIndex(meshes: TriangleMesh[]): Candidates {
   const sx = Math.max(xmax - xmin, 1e-12) / cells, sy = Math.max(ymax - ymin, 1e-12) / cells;
   const cx = (x: number) => Math.min(cells - 1, Math.max(0, Math.floor((x - xmin) / sx)));
   const cy = (y: number) => Math.min(cells - 1, Math.max(0, Math.floor((y - ymin) / sy)));
-  const buckets: number[][] = Array.from({ length: cells * cells }, () => []);
+  // bucket lists in one array (counted, then filled): no per-cell arrays on a million triangles
   const base: number[] = [];
+  const start = new Int32Array(cells * cells + 1);
+  const span = (m: TriangleMesh, f: number): [number, number, number, number] => {
+    const p = m.positions, t = m.triangles;
+    const a = 3 * t[3 * f], b = 3 * t[3 * f + 1], c = 3 * t[3 * f + 2];
+    return [cx(Math.min(p[a], p[b], p[c])), cx(Math.max(p[a], p[b], p[c])),
+      cy(Math.min(p[a + 1], p[b + 1], p[c + 1])), cy(Math.max(p[a + 1], p[b + 1], p[c + 1]))];
+  };
+  for (const m of meshes) {
+    for (let f = 0; 3 * f + 2 < m.triangles.length; f++) {
+      const [i0, i1, j0, j1] = span(m, f);
+      for (let j = j0; j <= j1; j++) for (let i = i0; i <= i1; i++) start[j * cells + i + 1]++;
+    }
+  }
+  for (let k = 0; k < cells * cells; k++) start[k + 1] += start[k];
+  const fill = start.slice(0, cells * cells);
+  const items = new Int32Array(start[cells * cells]);
   let offset = 0;
   for (const m of meshes) {
     base.push(offset);
-    const p = m.positions, t = m.triangles;
-    for (let f = 0; 3 * f + 2 < t.length; f++) {
-      const a = 3 * t[3 * f], b = 3 * t[3 * f + 1], c = 3 * t[3 * f + 2];
-      const i0 = cx(Math.min(p[a], p[b], p[c])), i1 = cx(Math.max(p[a], p[b], p[c]));
-      const j0 = cy(Math.min(p[a + 1], p[b + 1], p[c + 1])), j1 = cy(Math.max(p[a + 1], p[b + 1], p[c + 1]));
-      for (let j = j0; j <= j1; j++) for (let i = i0; i <= i1; i++) buckets[j * cells + i].push(offset + f);
+    for (let f = 0; 3 * f + 2 < m.triangles.length; f++) {
+      const [i0, i1, j0, j1] = span(m, f);
+      for (let j = j0; j <= j1; j++) for (let i = i0; i <= i1; i++) items[fill[j * cells + i]++] = offset + f;
     }
-    offset += Math.floor(t.length / 3);
+    offset += Math.floor(m.triangles.length / 3);
   }
   const seen = new Uint32Array(total);
   let stamp = 0;
+  const meshOf = (g: number): number => {
+    let lo = 0, hi = base.length - 1;
+    while (lo < hi) {
+      const mid = (lo + hi + 1) >> 1;
+      if (base[mid] <= g) lo = mid; else hi = mid - 1;
+    }
+    return lo;
+  };
   return (x0, y0, x1, y1, visit) => {
     if (x1 < xmin || x0 > xmax || y1 < ymin || y0 > ymax) return;
     stamp++;
     for (let j = cy(y0); j <= cy(y1); j++) {
       for (let i = cx(x0); i <= cx(x1); i++) {
-        for (const g of buckets[j * cells + i]) {
+        for (let q = start[j * cells + i]; q < start[j * cells + i + 1]; q++) {
+          const g = items[q];
           if (seen[g] === stamp) continue;
           seen[g] = stamp;
-          let k = base.length - 1;
-          while (base[k] > g) k--;
+          const k = meshOf(g);
           visit(k, g - base[k]);
         }
       }
@@ -284,6 +305,59 @@ function clipHalf(p: number[], g: (x: number, y: number) => number): number[] {
   return out;
 }
 
+const INSIDE = 1, OUTSIDE = 0, BORDER = 2;
+
+/** Even-odd test of point (x, y) against a closed chain. */
+function insideChain(p: number[], x: number, y: number): boolean {
+  let inside = false;
+  const n = p.length / 2;
+  for (let i = 0, j = n - 1; i < n; j = i++) {
+    const xi = p[2 * i], yi = p[2 * i + 1], xj = p[2 * j], yj = p[2 * j + 1];
+    if ((yi > y) !== (yj > y) && x < ((xj - xi) * (y - yi)) / (yj - yi) + xi) inside = !inside;
+  }
+  return inside;
+}
+
+/**
+ * A 128 × 128 grid over the ring's box: cells its edges pass through (and their neighbours) are
+ * BORDER, the others wholly INSIDE or OUTSIDE (by their centre). The
+ * returned function says which a box is: INSIDE or OUTSIDE only when every
+ * cell under it is, and the same.
+ */
+function ringCells(chain: number[], x0: number, y0: number, x1: number, y1: number): (a: number, b: number, c: number, d: number) => number {
+  const g = 128;
+  const sx = Math.max(x1 - x0, 1e-300) / g, sy = Math.max(y1 - y0, 1e-300) / g;
+  const ci = (x: number) => Math.floor((x - x0) / sx), cj = (y: number) => Math.floor((y - y0) / sy);
+  const clampI = (i: number) => Math.min(g - 1, Math.max(0, i));
+  const state = new Uint8Array(g * g);
+  const n = chain.length / 2;
+  for (let k = 0; k < n; k++) {
+    const l = (k + 1) % n;
+    const ax = chain[2 * k], ay = chain[2 * k + 1], bx = chain[2 * l], by = chain[2 * l + 1];
+    // walk the edge in half-cell steps, marking each cell and its neighbours: the
+    // margin covers what the steps and rounding at a cell's edge could miss
+    const steps = Math.ceil(Math.max(Math.abs(bx - ax) / sx, Math.abs(by - ay) / sy) * 2) + 1;
+    for (let t = 0; t <= steps; t++) {
+      const i = ci(ax + ((bx - ax) * t) / steps), j = cj(ay + ((by - ay) * t) / steps);
+      for (let jj = clampI(j - 1); jj <= clampI(j + 1); jj++) for (let ii = clampI(i - 1); ii <= clampI(i + 1); ii++) state[jj * g + ii] = BORDER;
+    }
+  }
+  for (let j = 0; j < g; j++) {
+    for (let i = 0; i < g; i++) {
+      if (state[j * g + i] !== BORDER) state[j * g + i] = insideChain(chain, x0 + (i + 0.5) * sx, y0 + (j + 0.5) * sy) ? INSIDE : OUTSIDE;
+    }
+  }
+  return (a, b, c, d) => {
+    if (c < x0 || a > x1 || d < y0 || b > y1) return OUTSIDE;
+    const i0 = ci(a), i1 = ci(c), j0 = cj(b), j1 = cj(d);
+    if (i0 < 0 || j0 < 0 || i1 >= g || j1 >= g) return BORDER; // sticks out of the ring's box: clip it
+    const first = state[j0 * g + i0];
+    if (first === BORDER) return BORDER;
+    for (let j = j0; j <= j1; j++) for (let i = i0; i <= i1; i++) if (state[j * g + i] !== first) return BORDER;
+    return first;
+  };
+}
+
 /** A polygon ring as a closed counter-clockwise chain relative to its first vertex (last vertex dropped if it repeats the first). */
 function ringChain(ring: XY[]): { chain: number[]; ox: number; oy: number } {
   let n = ring.length;
@@ -319,14 +393,23 @@ export function measurePolygon(meshes: TriangleMesh[], ring: XY[], level: number
       y0 = Math.min(y0, chain[i + 1]); y1 = Math.max(y1, chain[i + 1]);
     }
     const c = new Float64Array(9);
-      index(x0 + ox, y0 + oy, x1 + ox, y1 + oy, (k, f) => {
+    const cellsOf = ringCells(chain, x0, y0, x1, y1);
+    index(x0 + ox, y0 + oy, x1 + ox, y1 + oy, (k, f) => {
       corners(meshes[k], f, ox, oy, c);
       const [a, b, cc, sign] = plane(c);
       if (sign === 0) return;
-      let piece = chain;
-      for (const [p, q] of EDGES) {
-        piece = clipHalf(piece, (x, y) => sign * edgeFn(c, p, q, x, y));
-        if (piece.length < 6) return;
+      // away from the ring's edges a triangle is wholly in or out: no clipping
+      const where = cellsOf(Math.min(c[0], c[3], c[6]), Math.min(c[1], c[4], c[7]), Math.max(c[0], c[3], c[6]), Math.max(c[1], c[4], c[7]));
+      if (where === OUTSIDE) return;
+      let piece: number[];
+      if (where === INSIDE) {
+        piece = sign > 0 ? [c[0], c[1], c[3], c[4], c[6], c[7]] : [c[0], c[1], c[6], c[7], c[3], c[4]];
+      } else {
+        piece = chain;
+        for (const [p, q] of EDGES) {
+          piece = clipHalf(piece, (x, y) => sign * edgeFn(c, p, q, x, y));
+          if (piece.length < 6) return;
+        }
       }
       const [pa] = moments(piece);
       if (pa <= 0) return;
