@@ -7,12 +7,15 @@ Routes get :class:`Services` through ``Depends(get_services)`` (it lives on
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
 
+from ..errors import Conflict, NotFound
 from ..jobs import JobRunner
 from ..settings import Settings
 from ..store import Stores
@@ -43,3 +46,14 @@ async def get_services(request: Request) -> Services:
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]
+
+
+async def ready_tileset(services: Services, dataset_id: str) -> Path:
+    """The folder of a ready dataset's tileset: 404 without the dataset or its files, 409 while not built."""
+    ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
+    if ds.status != "ready":
+        raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
+    folder = await asyncio.to_thread(services.stores.files.tileset_path, dataset_id)
+    if folder is None:
+        raise NotFound(f"dataset {dataset_id} has no local tileset")
+    return Path(folder)

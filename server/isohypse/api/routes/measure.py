@@ -23,11 +23,11 @@ from typing import Any
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse
 
-from ...errors import Conflict, InvalidParameter, NotFound
+from ...errors import InvalidParameter
 from ...readoff.fullres import FullResolution, MeasureLimits
 from ...readoff.geometry import parse_geometry
 from ..access import requires
-from ..deps import ServicesDep
+from ..deps import ServicesDep, ready_tileset
 
 router = APIRouter(tags=["read-off"])
 
@@ -57,12 +57,7 @@ async def measure(
     level: float | None = Query(None, description="reference height for volumes (m); default the sea level"),
     frame: str | None = Query(None, description="wgs84 (lon/lat) or projected; default wgs84 where the dataset has a CRS"),
 ) -> JSONResponse:
-    ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
-    if ds.status != "ready":
-        raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
-    folder = await asyncio.to_thread(services.stores.files.tileset_path, dataset_id)
-    if folder is None:
-        raise NotFound(f"dataset {dataset_id} has no local tileset")
+    folder = await ready_tileset(services, dataset_id)
     if level is not None and not (-1e7 < level < 1e7):
         raise InvalidParameter("level must be a finite height in metres")
     out = await asyncio.to_thread(_measure, folder, geometry, level, frame)

@@ -22,11 +22,10 @@ from typing import TYPE_CHECKING
 
 from fastapi import APIRouter, Query, Request, Response
 
-from ...errors import Conflict, NotFound
 from ...render.cache import CacheBudget, PngCache
 from ...render.views import resolve_view
 from ..access import PrincipalDep, requires
-from ..deps import Services, ServicesDep
+from ..deps import Services, ServicesDep, ready_tileset
 
 if TYPE_CHECKING:  # the GL stack loads on the first thumbnail, not at app start
     from ...render.service import RenderService
@@ -85,12 +84,7 @@ async def thumbnail(
     h: int = Query(240, description="height in pixels, 1..4096"),
     view: str | None = Query(None, description="view state (the viewer's URL hash, v1;...) or a saved view id"),
 ) -> Response:
-    ds = await asyncio.to_thread(services.stores.datasets.require, dataset_id)
-    if ds.status != "ready":
-        raise Conflict(f"dataset {dataset_id} is {ds.status}, not ready")
-    folder = await asyncio.to_thread(services.stores.files.tileset_path, dataset_id)
-    if folder is None:
-        raise NotFound(f"dataset {dataset_id} has no local tileset")
+    folder = await ready_tileset(services, dataset_id)
     state, marks = await asyncio.to_thread(resolve_view, services.stores.annotations, dataset_id, view)
     svc = render_service(services)
     job = await asyncio.to_thread(svc.job, folder, w, h, state, marks=marks)
