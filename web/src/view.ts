@@ -21,6 +21,7 @@ import { annotationsApi, type AnnotationsApi } from "./collab/automation";
 import { flyToView } from "./collab/fly";
 import { CollabPanel } from "./ui/collab";
 import { inert } from "./core/inert";
+import { MeasureTool, type ReadoffApi } from "./ui/measure";
 
 export interface IsohypseApi {
   /** Resolves once the tiles for the current view are in (see docs/viewer.md). */
@@ -39,6 +40,8 @@ export interface IsohypseApi {
   marksLayer?: MarksLayer;
   /** Marks, replies, saved views and the live stream (null without a dataset id: ?tileset= pages). */
   readonly annotations: AnnotationsApi | null;
+  /** Profiles and measurement on the drawn tiles (docs/viewer.md "Read-off"), once the tileset is in. */
+  readoff?: ReadoffApi;
 }
 
 declare global {
@@ -46,6 +49,9 @@ declare global {
     isohypse: IsohypseApi;
   }
 }
+
+/** Property of the polyline mark that keeps a profile with a saved view. */
+const PROFILE_MARK = "isohypse:profile";
 
 const $ = <T extends HTMLElement>(sel: string) => document.querySelector(sel) as T;
 
@@ -90,6 +96,7 @@ function main(): void {
   let hashWritten = "";
   let hashTimer = 0;
   let marks: MarksLayer | null = null;
+  let measure: MeasureTool | null = null;
 
   const viewer = new Viewer(canvas, {
     change: () => scheduleUi(),
@@ -104,6 +111,7 @@ function main(): void {
       scaleBar.update(viewer.rig.mpp, viewer.meta?.units ?? "m");
       north.update(viewer.rig.view.heading);
       marks?.frame();
+      measure?.frame();
     },
   });
 
@@ -148,6 +156,9 @@ function main(): void {
     collabPanel?.list.clearFilters();
     session?.store.setFilter({ categories: null, authors: null, ids: v.marks ? new Set(v.marks) : null });
     collabPanel?.views.setCurrent(v.id);
+    // a profile saved with the view is one of its marks (see extraViewMarks)
+    const profile = v.marks?.map((m) => session?.store.marks.get(m)).find((m) => m?.properties?.[PROFILE_MARK] === true);
+    if (profile) void viewer.ready().then(() => measure?.profile(profile.coordinates.map(([x, y]) => [x, y])));
   };
   const openSavedView = (viewId: string) => {
     session?.savedView(viewId).then(openView, (e: Error) => showError(errorEl, `Cannot open the saved view: ${e.message}`));
@@ -174,6 +185,12 @@ function main(): void {
         // on a phone the panel is a drawer over the map: out of the way to look, back to type
         showMap: () => drawer.setOpen(false, false),
         showPanel: () => drawer.setOpen(true, false),
+        extraViewMarks: async () => {
+          const path = measure?.profilePath();
+          if (!path) return [];
+          const m = await s.createMark({ kind: "polyline", coordinates: path, title: "Profile", properties: { [PROFILE_MARK]: true } });
+          return [m.id];
+        },
       }, marks, $("#view"));
       $("#side").insertBefore(collabPanel.el, $("#panel"));
       resolveSession(s);
@@ -254,6 +271,8 @@ function main(): void {
     $("#title").textContent = inert(meta.name ?? "Isohypse");
     document.title = `${inert(meta.name ?? "dataset")} · Isohypse`;
     pins = new Pins($("#pins"), (x, y, z) => viewer.project(x, y, z));
+    measure = new MeasureTool(viewer, $("#view"), canvas, $("#side"));
+    api.readoff = measure.api();
     legend = new Legend($("#legend"), meta);
     panel = new Panel($("#panel") as HTMLFormElement, {
       presets: Object.keys(LUT_PRESETS),
