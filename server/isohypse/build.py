@@ -34,9 +34,9 @@ from .tiling import TilingOptions, warm_up
 from .tiling.encode import encode_tile
 from .tiling.error import vertical_error
 from .tiling.partition import Partition, partition, unmorton
-from .tiling.quantise import Grid, make_grid
+from .tiling.quantise import Grid, make_grid, vertical_deviation
 from .tiling.shading import VertexShading, level_shading
-from .tiling.simplify import simplify_node
+from .tiling.simplify import index_dtype, simplify_node
 from .tiling.tileset import (
     TileRecord,
     base_interval,
@@ -146,7 +146,7 @@ _SHARED: dict[str, Any] = {}
 def _init_shared(shared: dict[str, Any]) -> None:
     _SHARED.clear()
     _SHARED.update(shared)
-    _SHARED["scratch"] = np.zeros(len(shared["decoded"]), dtype=np.int64)
+    _SHARED["scratch"] = np.zeros(len(shared["decoded"]), dtype=index_dtype(len(shared["decoded"])))
 
 
 def _init_pool_child(shared: dict[str, Any], parent_pid: int) -> None:
@@ -286,7 +286,15 @@ def _load(source: str | os.PathLike[str] | Surface, elevation_up: bool, name: st
 
 
 def _prepare(surface: Surface) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """Drop unused vertices and degenerate faces; merge coincident vertices of triangle soups."""
+    """Drop unused vertices and degenerate faces; merge coincident vertices of triangle soups.
+
+    Returns
+    -------
+    vertices : (n, 3) float64
+    faces : (m, 3) int32, or int64 past 2**31 vertices
+        Half the bytes of int64 for every face the rest of the build holds.
+    fields : dict of str to (n,) float
+    """
     v, f = surface.vertices, surface.faces
     fields = dict(surface.fields)
     if len(v) > len(f):
@@ -309,7 +317,7 @@ def _prepare(surface: Surface) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
         f = remap[f]
         v = v[used]
         fields = {k: a[used] for k, a in fields.items()}
-    return np.ascontiguousarray(v), np.ascontiguousarray(f, dtype=np.int64), fields
+    return np.ascontiguousarray(v), np.ascontiguousarray(f, dtype=index_dtype(len(v))), fields
 
 
 def _field_quantise(values: np.ndarray) -> tuple[np.ndarray, tuple[float, float], dict[str, Any]]:
@@ -392,7 +400,7 @@ def build(
     hi = vertices.max(axis=0)
     elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
-    decoded, source_local, vertical_dev, horizontal_dev = grid.decode_all(vertices)
+    decoded, source_local, vertical_max, horizontal_dev = grid.decode_all(vertices)
     del vertices
     q = _Integers(grid, decoded)
     field_names = list(fields)
@@ -412,6 +420,7 @@ def build(
     stages["partition"] = time.perf_counter() - t
     rep.finish("partition")
 
+    nodes = _node_tables(part)
     t = time.perf_counter()
     shade = None
     leaf_shading = None
@@ -442,7 +451,7 @@ def build(
     )
     try:
         t = time.perf_counter()
-        tiles, errors, records, stats = _pyramid(part, runner, vertical_dev, tmp, rep, worker_s, shade)
+        tiles, errors, records, stats = _pyramid(part.depth, nodes, runner, decoded, source_local, tmp, rep, worker_s, shade)
         stages["pyramid"] = time.perf_counter() - t
     except BaseException:
         runner.close()
@@ -462,7 +471,7 @@ def build(
             tiles=len(records),
             bytes=0,
             bytes_per_leaf_triangle=leaf_bytes / n_faces,
-            max_leaf_error_m=float(vertical_dev.max()),
+            max_leaf_error_m=vertical_max,
             seconds=0.0,
             elevation_min=zmin,
             elevation_max=zmax,
@@ -522,10 +531,58 @@ def build(
 _ERROR_CHUNK = 262144
 
 
+@dataclass
+class _Nodes:
+    """The quadtree's nodes, taken from a :class:`Partition` once.
+
+    Attributes
+    ----------
+    tiles : dict of (level, code) to (t, 3) faces
+        The leaves' faces (views of ``Partition.faces``).
+    kids : dict of (level, code) to list of (level, code)
+        Children of every node above the leaves.
+    vranges : dict of (level, code) to (start, end)
+        Range in ``Partition.vertex_order`` of a node's full-resolution vertices.
+    level_codes : dict of level to list of int
+    """
+
+    tiles: dict[tuple[int, int], np.ndarray]
+    kids: dict[tuple[int, int], list[tuple[int, int]]]
+    vranges: dict[tuple[int, int], tuple[int, int]]
+    level_codes: dict[int, list[int]]
+
+
+def _node_tables(part: Partition) -> _Nodes:
+    """Every node's faces and vertices; then the partition's per-face and per-vertex codes are dropped.
+
+    Done before the leaf shading, whose peak would otherwise hold the codes
+    too (24 bytes a node the rest of the build does not read).
+    """
+    depth = part.depth
+    nodes = _Nodes({}, {}, {}, {})
+    for level in range(depth + 1):
+        codes, start, end = part.nodes(level)
+        nodes.level_codes[level] = codes.tolist()
+        if level < depth:
+            vs, ve = part.vertex_ranges(level, codes)
+            for c, a, b in zip(codes.tolist(), vs.tolist(), ve.tolist(), strict=True):
+                nodes.vranges[(level, c)] = (a, b)
+        else:
+            for c, a, b in zip(codes.tolist(), start.tolist(), end.tolist(), strict=True):
+                nodes.tiles[(level, c)] = part.faces[a:b]
+        if level > 0:
+            for c in codes.tolist():
+                nodes.kids.setdefault((level - 1, c >> 2), []).append((level, c))
+    part.face_code = part.vertex_code = np.empty(0, dtype=np.int64)
+    return nodes
+
+
 def _pyramid(
-    part: Partition,
+    depth: int,
+    nodes: _Nodes,
     runner: _Runner,
-    vertical_dev: np.ndarray,
+    decoded: np.ndarray,
+    source_local: np.ndarray,
     tmp: Path,
     rep: _Reporter,
     worker_s: dict[str, float],
@@ -545,35 +602,17 @@ def _pyramid(
     simplified: the vertices on its border need the neighbours' triangles.
     The leaves' shading is shared with the workers already.
     """
-    depth = part.depth
-    tiles: dict[tuple[int, int], np.ndarray] = {}
+    tiles = nodes.tiles
+    kids = nodes.kids
+    vranges = nodes.vranges
+    level_codes = nodes.level_codes
     own: dict[tuple[int, int], float] = {}
     final: dict[tuple[int, int], float] = {}
     pending_chunks: dict[tuple[int, int], int] = {}
-    kids: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    vranges: dict[tuple[int, int], tuple[int, int]] = {}
-    level_codes: dict[int, list[int]] = {}
-    unsimplified: dict[int, int] = {}
-    unencoded: dict[int, int] = {}
+    unsimplified = {level: len(level_codes[level]) if level < depth else 0 for level in range(depth + 1)}
+    unencoded = dict(unsimplified)
     level_shade: dict[int, VertexShading] = {}
     waiting: dict[int, list[tuple[int, int]]] = {}
-    for level in range(depth + 1):
-        codes, start, end = part.nodes(level)
-        level_codes[level] = codes.tolist()
-        unsimplified[level] = unencoded[level] = len(codes) if level < depth else 0
-        if level < depth:
-            vs, ve = part.vertex_ranges(level, codes)
-            for c, a, b in zip(codes.tolist(), vs.tolist(), ve.tolist(), strict=True):
-                vranges[(level, c)] = (a, b)
-        else:
-            for c, a, b in zip(codes.tolist(), start.tolist(), end.tolist(), strict=True):
-                tiles[(level, c)] = part.faces[a:b]
-        if level > 0:
-            for c in codes.tolist():
-                kids.setdefault((level - 1, c >> 2), []).append((level, c))
-    # Every node's faces and vertices are known: the per-face and per-vertex
-    # codes (24 bytes a node) are not needed again by this build.
-    part.face_code = part.vertex_code = np.empty(0, dtype=np.int64)
     n_tasks = len(kids) * 2 + len(kids) + len(tiles)
     records: list[TileRecord] = []
     stats: list[dict[str, Any]] = []
@@ -625,7 +664,7 @@ def _pyramid(
         runner.submit((0, -key[0]), _simplify_task, key[0], key[1], parts, max(1, count // 4))
 
     for key, f in tiles.items():
-        own[key] = float(vertical_dev[f].max())
+        own[key] = float(vertical_deviation(decoded[f], source_local[f]).max())
         final[key] = own[key]
         encode(key)
     for key in kids:
@@ -652,7 +691,7 @@ def _pyramid(
                 parent = (level - 1, code >> 2)
                 try_simplify(parent)
             if pending_chunks[key] == 0:
-                own[key] = float(vertical_dev[result].max())
+                own[key] = float(vertical_deviation(decoded[result], source_local[result]).max())
                 try_final(key)
         elif kind == "error":
             worker_s["error"] += seconds

@@ -144,7 +144,7 @@ def orient_ccw(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int
     x = np.ascontiguousarray(vertices[:, 0])
     y = np.ascontiguousarray(vertices[:, 1])
     cw = np.empty(faces.shape[0], dtype=bool)
-    step = 1 << 20
+    step = 1 << 16
     with np.errstate(over="ignore", invalid="ignore"):  # huge coordinates: judged by the error checks
         for lo in range(0, faces.shape[0], step):
             f = faces[lo : lo + step]

@@ -27,10 +27,14 @@ def warm_up() -> None:
     from .error import warm_up as error_warm_up
     from .partition import partition
     from .quantise import make_grid
+    from .shading import level_shading
 
     error_warm_up()
     v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
-    partition(v, np.array([[0, 1, 2]]), 16)
+    for dtype in (np.int32, np.int64):  # the build's faces, and a coarse level's local ones
+        f = np.array([[0, 1, 2]], dtype=dtype)
+        partition(v, f, 16)
+        level_shading(v, f, np.ones(3), 16, every_vertex=True)
     make_grid(v, 0.1, 0.001).quantise_all(v)
     make_grid(v, 0.1, 0.001).decode_all(v)
 

@@ -14,20 +14,25 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .simplify import index_dtype
+
 MAX_DEPTH = 14
 
 
-def morton(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
+def morton(ix: np.ndarray, iy: np.ndarray, dtype: type[np.signedinteger] = np.int64) -> np.ndarray:
     """Interleave the bits of cell indices (x in even bits, y in odd bits).
 
     Parameters
     ----------
     ix, iy : (m,) int64
         Cell indices, each below 2**16.
+    dtype : int64 or int32
+        Of the codes; int32 holds the codes of cells below 2**15 (a
+        partition's, at most :data:`MAX_DEPTH` levels deep).
 
     Returns
     -------
-    (m,) int64
+    (m,) dtype
     """
 
     def spread(v: np.ndarray) -> np.ndarray:
@@ -40,8 +45,8 @@ def morton(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
 
     # In blocks: the shifts' temporaries of all faces at once were the
     # partition's largest peak.
-    out = np.empty(len(ix), dtype=np.int64)
-    step = 1 << 20
+    out = np.empty(len(ix), dtype=dtype)
+    step = 1 << 16
     for lo in range(0, len(ix), step):
         out[lo : lo + step] = spread(ix[lo : lo + step]) | (spread(iy[lo : lo + step]) << 1)
     return out
@@ -72,14 +77,14 @@ class Partition:
         Level of the leaves (root is level 0).
     x0, y0, side : float
         South-west corner and side (m, tileset-local frame) of the root square.
-    faces : (m, 3) int64
-        The surface's faces, reordered so that each node is a range.
-    face_code : (m,) int64
+    faces : (m, 3) int32 or int64
+        The surface's faces (their index type), reordered so that each node is a range.
+    face_code : (m,) int32
         Morton code of each reordered face's leaf cell (non-decreasing).
-    vertex_code : (n,) int64
+    vertex_code : (n,) int32
         Leaf cell of one face around each vertex; vertices sorted by it make
         each node a range of vertices too (see ``vertex_order``).
-    vertex_order : (n,) int64
+    vertex_order : (n,) int32, or int64 past 2**31 vertices
         Vertices sorted by ``vertex_code``.
     """
 
@@ -97,7 +102,7 @@ class Partition:
 
         Returns
         -------
-        codes : (k,) int64
+        codes : (k,) int32
             Morton code of each node at that level.
         start, end : (k,) int64
             Face range of each node in :attr:`faces`.
@@ -184,23 +189,48 @@ def choose_depth(ix: np.ndarray, iy: np.ndarray, tile_triangles: int) -> int:
     while m / 4**depth > tile_triangles and depth < MAX_DEPTH:
         depth += 1
     while depth < MAX_DEPTH:
-        shift = MAX_DEPTH - depth
-        k = 1 << depth
-        cell = (ix >> shift).astype(np.int64)
-        cell *= k  # in place: one (m,) int64 temporary, not three
-        cell += iy >> shift
-        fullest = np.bincount(cell).max()
-        del cell
-        if fullest <= 2 * tile_triangles:
+        if _fullest_cell(ix, iy, MAX_DEPTH - depth, 1 << depth) <= 2 * tile_triangles:
             break
         depth += 1
     return depth
 
 
+@numba.njit(cache=True, nogil=True)
+def _fullest_cell(ix: np.ndarray, iy: np.ndarray, shift: int, k: int) -> int:  # pragma: no cover - compiled
+    # Most faces in one cell of a k x k level: bincount's answer without its
+    # (m,) int64 copy of the cell numbers.
+    count = np.zeros(k * k, dtype=np.int32)
+    fullest = 0
+    for t in range(ix.shape[0]):
+        c = (ix[t] >> shift) * k + (iy[t] >> shift)
+        count[c] += 1
+        fullest = max(fullest, count[c])
+    return fullest
+
+
+@numba.njit(cache=True, nogil=True)
+def _counting_order(keys: np.ndarray, top: int, order: np.ndarray) -> None:  # pragma: no cover - compiled
+    # The stable order of keys in 0..top-1 (argsort kind="stable"'s, which is unique).
+    start = np.zeros(top + 1, dtype=np.int64)
+    for i in range(keys.shape[0]):
+        start[keys[i] + 1] += 1
+    for c in range(top):
+        start[c + 1] += start[c]
+    for i in range(keys.shape[0]):
+        order[start[keys[i]]] = i
+        start[keys[i]] += 1
+
+
 def _stable_order(keys: np.ndarray, top: int) -> np.ndarray:
-    """Stable argsort of non-negative keys below ``top``; 16-bit keys sort by radix."""
-    if top <= 65535:
-        return np.argsort(keys.astype(np.uint16), kind="stable")
+    """Stable argsort of non-negative int32 keys below ``top``, as int32 where it fits.
+
+    A counting sort where ``top`` is no more than the keys (a partition's
+    cells are), in ``index_dtype`` (half of argsort's int64); else argsort.
+    """
+    if top <= max(len(keys), 1 << 16):
+        order = np.empty(len(keys), dtype=index_dtype(len(keys)))
+        _counting_order(keys, top, order)
+        return order
     return np.argsort(keys, kind="stable")
 
 
@@ -212,11 +242,11 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int, *,
     ----------
     vertices : (n, 3) float64
         Tileset-local positions (m).
-    faces : (m, 3) int64
+    faces : (m, 3) int32 or int64
     tile_triangles : int
         Target triangles per tile (see :class:`~isohypse.tiling.TilingOptions`).
     in_place : bool
-        Reorder ``faces`` itself (C-contiguous int64) rather than a copy:
+        Reorder ``faces`` itself (C-contiguous int32 or int64) rather than a copy:
         the build has no other use for it, and a second copy of every face
         was its largest peak.
     """
@@ -229,23 +259,25 @@ def partition(vertices: np.ndarray, faces: np.ndarray, tile_triangles: int, *,
     # A hair larger so the north/east edge falls inside the last cell.
     side *= 1.0 + 1e-9
     x0, y0 = float(lo[0]), float(lo[1])
-    fx, fy = _fine_cells(np.ascontiguousarray(vertices), np.ascontiguousarray(faces, dtype=np.int64), x0, y0, side)
+    if faces.dtype not in (np.int32, np.int64):
+        faces = faces.astype(np.int64)
+    fx, fy = _fine_cells(np.ascontiguousarray(vertices), np.ascontiguousarray(faces), x0, y0, side)
     depth = choose_depth(fx, fy, tile_triangles)
     shift = MAX_DEPTH - depth
-    code = morton(fx >> shift, fy >> shift)
+    code = morton(fx >> shift, fy >> shift, np.int32)  # 2 * 14 bits
     del fx, fy
     order = _stable_order(code, 4**depth)
-    if in_place and faces.dtype == np.int64 and faces.flags.c_contiguous:
+    if in_place and faces.flags.c_contiguous:
         for k in range(3):  # one column of temporaries at a time
             faces[:, k] = faces[order, k]
     else:
         faces = faces[order]
     code = code[order]
     del order
-    vertex_code = np.full(len(vertices), -1, dtype=np.int64)
+    vertex_code = np.full(len(vertices), -1, dtype=np.int32)
     # In blocks of faces, in order, so a shared vertex keeps the code of its
     # last face as before, without a (3 m,) temporary.
-    step = 1 << 20
+    step = 1 << 16
     for lo in range(0, len(faces), step):
         vertex_code[faces[lo : lo + step].ravel()] = np.repeat(code[lo : lo + step], 3)
     # Unused vertices (code -1) sort first and fall outside every node range.

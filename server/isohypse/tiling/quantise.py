@@ -57,16 +57,21 @@ class Grid:
         """
         return np.rint(local / self.step).astype(np.int64)
 
-    def decode_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """:meth:`quantise_all` without the integers (24 bytes a vertex the build need not hold).
+    def decode_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """:meth:`quantise_all` without the integers and the per-vertex deviations.
+
+        The build holds neither (24 and 8 bytes a vertex): a tile's integers
+        come from its decoded positions (:meth:`integers`), a vertex's
+        deviation is ``|decoded z - source z|`` again.
 
         Returns
         -------
         decoded, source_local : (n, 3) float64
-        vertical_dev : (n,) float64
-        horizontal_max : float
+        vertical_max, horizontal_max : float
+            Largest vertical and horizontal distance between decoded and source.
         """
-        return _decode_all(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step)
+        _, dec, src, vmax, hmax = _grid_pass(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step, False)
+        return dec, src, vmax, hmax
 
     def quantise_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         """Everything the build needs from the grid, in one compiled pass.
@@ -89,29 +94,43 @@ class Grid:
         horizontal_max : float
             Largest horizontal distance between decoded and source.
         """
-        return _quantise_all(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step)
+        q, dec, src, _, hmax = _grid_pass(np.ascontiguousarray(vertices, dtype=np.float64), self.origin, self.step, True)
+        return q, dec, src, vertical_deviation(dec, src), hmax
+
+
+def vertical_deviation(decoded: np.ndarray, source_local: np.ndarray) -> np.ndarray:
+    """``|decoded z - source z|`` of some vertices: (k, 3) float64 each -> (k,) float64.
+
+    What :meth:`Grid.quantise_all` returns for every vertex, and the grid
+    pass's ``vertical_max`` is the largest of.
+    """
+    return np.abs(decoded[..., 2] - source_local[..., 2])
 
 
 @numba.njit(cache=True, nogil=True)
-def _quantise_all(v: np.ndarray, origin: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled
+def _grid_pass(v: np.ndarray, origin: np.ndarray, step: np.ndarray, with_q: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:  # pragma: no cover - compiled
+    # The one rounding of positions to the grid: with_q False leaves the
+    # integers out (an empty q), so the build's pass and quantise_all's
+    # cannot round differently.
     n = v.shape[0]
-    q = np.empty((n, 3), dtype=np.int64)
+    q = np.empty((n if with_q else 0, 3), dtype=np.int64)
     dec = np.empty((n, 3))
     src = np.empty((n, 3))
-    vdev = np.empty(n)
+    vmax = 0.0
     hmax = 0.0
     for i in range(n):
         for k in range(3):
             s = v[i, k] - origin[k]
             qi = np.rint(s / step[k])
-            q[i, k] = np.int64(qi)
+            if with_q:
+                q[i, k] = np.int64(qi)
             dec[i, k] = qi * step[k]
             src[i, k] = s
-        vdev[i] = abs(dec[i, 2] - src[i, 2])
+        vmax = max(vmax, abs(dec[i, 2] - src[i, 2]))
         dx = dec[i, 0] - src[i, 0]
         dy = dec[i, 1] - src[i, 1]
         hmax = max(hmax, np.sqrt(dx * dx + dy * dy))
-    return q, dec, src, vdev, hmax
+    return q, dec, src, vmax, hmax
 
 
 def make_grid(vertices: np.ndarray, horizontal_step: float, vertical_step: float) -> Grid:
@@ -213,24 +232,3 @@ def decode_tile(tq: TileQuantisation) -> np.ndarray:
         a = a / UINT16_SPAN
     g = tq.translation + tq.scale * a
     return np.column_stack([g[:, 0], -g[:, 2], g[:, 1]])
-
-
-@numba.njit(cache=True, nogil=True)
-def _decode_all(v: np.ndarray, origin: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:  # pragma: no cover - compiled
-    # The rounding of _quantise_all, to the bit.
-    n = v.shape[0]
-    dec = np.empty((n, 3))
-    src = np.empty((n, 3))
-    vdev = np.empty(n)
-    hmax = 0.0
-    for i in range(n):
-        for k in range(3):
-            s = v[i, k] - origin[k]
-            qi = np.rint(s / step[k])
-            dec[i, k] = qi * step[k]
-            src[i, k] = s
-        vdev[i] = abs(dec[i, 2] - src[i, 2])
-        dx = dec[i, 0] - src[i, 0]
-        dy = dec[i, 1] - src[i, 1]
-        hmax = max(hmax, np.sqrt(dx * dx + dy * dy))
-    return dec, src, vdev, hmax

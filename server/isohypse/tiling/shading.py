@@ -27,11 +27,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from ..render.normals import max_incident_slope, smooth_normals
+from ..render.normals import MAX_SLOPE, SLIVER_SHARE
 from . import meshopt
-from .simplify import compact
+from .simplify import compact, index_dtype
+
+#: Faces, and vertices, per block of the numpy arithmetic: its temporaries
+#: are a few tens of bytes an element, so a block keeps them at some 20 MiB.
+_BLOCK = 1 << 16
 
 #: ``angle = SLOPE_ANGLE[0] * _SLOPE + SLOPE_ANGLE[1]`` (radians, ``_SLOPE`` normalized to 0..1).
 SLOPE_ANGLE = (math.pi / 2.0, 0.0)
@@ -126,9 +131,106 @@ def level_shading(
     ids = None
     pos = decoded
     if not every_vertex:
-        ids, faces = compact(faces)
+        # numbered by scatters (4 bytes a vertex of scratch), not by np.unique's sorts of every corner
+        ids, faces = compact(faces, np.zeros(len(decoded), dtype=index_dtype(len(decoded))))
         pos = decoded[ids]
-    normals = smooth_normals(pos, faces)
-    slopes = max_incident_slope(pos, faces)
-    rows = meshopt.encode_filter_oct(attribute_normals(normals, step), bits)
-    return VertexShading(ids, rows, encode_slopes(slopes))
+    faces = np.ascontiguousarray(faces)
+    n = len(pos)
+    # What smooth_normals and max_incident_slope (isohypse.render.normals)
+    # give, to the bit (tests/test_tiling_shading.py), in a pass that holds
+    # only per-vertex sums: those functions' per-face and per-vertex float64
+    # temporaries of a whole leaf level were the build's largest peak.
+    acc = _normal_sums(pos, faces)
+    rows = np.empty((n, 4 if bits <= 8 else 8), dtype=np.uint8)
+    for lo in range(0, n, _BLOCK):
+        rows[lo : lo + _BLOCK] = meshopt.encode_filter_oct(
+            attribute_normals(_unit(acc[lo : lo + _BLOCK]), step), bits
+        )
+    del acc
+    slope = _incident_slopes(pos, faces)
+    codes = np.empty(n, dtype=np.uint16)
+    for lo in range(0, n, _BLOCK):
+        codes[lo : lo + _BLOCK] = encode_slopes(np.minimum(slope[lo : lo + _BLOCK], MAX_SLOPE).astype(np.float32))
+    return VertexShading(ids, rows, codes)
+
+
+@numba.njit(cache=True, nogil=True)
+def _corner_sum(p: np.ndarray, faces: np.ndarray, k: int, d: int, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    # out[faces[t, k]] += component d of face t's cross product, t in order:
+    # numpy.bincount's loop (weights summed from 0.0 in face order), with
+    # face_cross's products (b - a) x (c - a) computed as it does.
+    for t in range(faces.shape[0]):
+        i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
+        ax, ay, az = p[i0, 0], p[i0, 1], p[i0, 2]
+        bx, by, bz = p[i1, 0] - ax, p[i1, 1] - ay, p[i1, 2] - az
+        cx, cy, cz = p[i2, 0] - ax, p[i2, 1] - ay, p[i2, 2] - az
+        if d == 0:
+            w = by * cz - bz * cy
+        elif d == 1:
+            w = bz * cx - bx * cz
+        else:
+            w = bx * cy - by * cx
+        out[faces[t, k]] += w
+
+
+@numba.njit(cache=True, nogil=True)
+def _normal_sums(p: np.ndarray, faces: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    # smooth_normals' acc[:, d] = 0 + bincount(corner 0) + bincount(corner 1)
+    # + bincount(corner 2): the same sums in the same order, 8 bytes a vertex
+    # of scratch instead of three components of every face.
+    n = p.shape[0]
+    acc = np.zeros((n, 3))
+    part = np.empty(n)
+    for d in range(3):
+        for k in range(3):
+            part[:] = 0.0
+            _corner_sum(p, faces, k, d, part)
+            for i in range(n):
+                acc[i, d] += part[i]
+    return acc
+
+
+def _unit(acc: np.ndarray) -> np.ndarray:
+    """smooth_normals' normalisation of some vertices' sums: (v, 3) float64 -> (v, 3) float32."""
+    length = np.linalg.norm(acc, axis=1)
+    ok = length > 0
+    out = np.zeros_like(acc)
+    out[ok] = acc[ok] / length[ok, None]
+    out[~ok] = (0.0, 0.0, 1.0)
+    return out.astype(np.float32)
+
+
+def _face_slopes(p: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """max_incident_slope's per-face values of a block of faces: (twice the map area, slope), (b,) float64 each."""
+    a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+    fn = np.cross(b - a, c - a)
+    del a, b, c
+    r = np.abs(fn[:, 2])
+    rise = np.hypot(fn[:, 0], fn[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sb = np.where(rise < MAX_SLOPE * r, rise / r, MAX_SLOPE)
+    return r, np.where(rise > 0, sb, 0.0)
+
+
+def _incident_slopes(p: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """max_incident_slope before its clip and float32 cast: (n,) float64.
+
+    Two passes over blocks of faces (the largest incident map area, then the
+    slopes of the faces that are not slivers) recompute the per-face values
+    rather than holding two float64 per face: a maximum does not depend on
+    the order it is taken in, so blocks give the same result to the bit.
+    """
+    largest = np.zeros(len(p))
+    for lo in range(0, len(faces), _BLOCK):
+        f = faces[lo : lo + _BLOCK]
+        run, _ = _face_slopes(p, f)
+        for k in range(3):
+            np.maximum.at(largest, f[:, k], run)
+    out = np.zeros(len(p))
+    for lo in range(0, len(faces), _BLOCK):
+        f = faces[lo : lo + _BLOCK]
+        run, s = _face_slopes(p, f)
+        for k in range(3):
+            keep = run >= SLIVER_SHARE * largest[f[:, k]]
+            np.maximum.at(out, f[keep, k], s[keep])
+    return out

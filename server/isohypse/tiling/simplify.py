@@ -16,14 +16,23 @@ import numpy as np
 from . import meshopt
 
 
+def index_dtype(n: int) -> type[np.signedinteger]:
+    """The narrowest face index type for ``n`` vertices: int32 below 2**31, else int64.
+
+    The build holds every face (and a per-vertex scratch) in it: int32 halves
+    the largest arrays of a build (bench/bench_jobres.py).
+    """
+    return np.int32 if n < 2**31 else np.int64
+
+
 def compact(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Local numbering of the vertices a set of faces uses.
 
     Parameters
     ----------
-    faces : (t, 3) int64
+    faces : (t, 3) int32 or int64
         Global vertex indices.
-    scratch : (n,) int64, optional
+    scratch : (n,) int32 or int64, optional
         All zeros, at least as long as the vertex count; left all zeros. With
         it a large set is numbered by scatters instead of a sort.
 
@@ -31,7 +40,7 @@ def compact(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.nd
     -------
     used : (v,) int64
         Global index of each local vertex (sorted).
-    local : (t, 3) int64
+    local : (t, 3) int64, or the scratch's type
         The faces in local numbering.
     """
     if scratch is None or faces.size * 16 < len(scratch):
@@ -55,15 +64,15 @@ def simplify_node(
     ----------
     positions : (n, 3) float64
         Tileset-local positions of all vertices (decoded grid positions).
-    faces : (t, 3) int64
+    faces : (t, 3) int32 or int64
         The node's input triangles (its children's), global indices.
     target_triangles : int
-    scratch : (n,) int64, optional
+    scratch : (n,) int32 or int64, optional
         See :func:`compact`.
 
     Returns
     -------
-    (t', 3) int64
+    (t', 3) faces' type
         Surviving triangles, global indices; the node's border edges are
         those of the input, so the neighbours' borders still match.
     """
@@ -73,4 +82,4 @@ def simplify_node(
     p = positions[used]
     p = (p - p.min(axis=0)).astype(np.float32)
     out = meshopt.simplify(local, p, target_triangles)
-    return used[out.astype(np.int64)]
+    return used.astype(faces.dtype, copy=False)[out]
