@@ -17,11 +17,16 @@ line of stderr (the message a user sees), wall seconds, peak resident memory
 - ``upload``: the 4999 x 4999 file uploaded to an in-process app with the
   default settings (status, message, seconds to answer);
 - ``bytes/node``: GeoTIFF grids of 1 and 4 M nodes built in a fresh
-  process: (peak RSS - RSS of an idle process with the pipeline imported and
-  its kernels loaded) / nodes.
+  process: (peak RSS - baseline) / nodes. The baseline is a process with the
+  pipeline imported, its kernels loaded and a 16 x 16 GeoTIFF built, so that
+  what every GeoTIFF build loads once (tifffile and its codecs, some 40 MiB)
+  is not counted per node; the older baseline (imports only, the figures in
+  BENCHMARKS.md before the int32 work) is printed beside it. With
+  ``--stages`` each grid is built once more with RSS sampled every 2 ms
+  (``bench/_rss_stages.py``): the peak per stage of ``build()``.
 
     .venv/bin/python bench/bench_jobres.py [--limit-mb 4096] [--cases tif4999,tif2500,npz-unused,nodes]
-        [--nodes 1000,2000] [--cli-memory-mb 4096]
+        [--nodes 1000,2000] [--cli-memory-mb 4096] [--stages]
 
 ``ISOHYPSE`` below is the ``isohypse`` beside this Python: run it with another
 checkout's ``.venv/bin/python`` to measure that checkout.
@@ -198,6 +203,7 @@ def main() -> None:
     ap.add_argument("--nodes", default="1000,2000")
     ap.add_argument("--cli-memory-mb", type=int, default=None,
                     help="pass --memory-mb to isohypse build (checkouts that have it)")
+    ap.add_argument("--stages", action="store_true", help="also the peak per build stage (nodes case)")
     args = ap.parse_args()
     cases = args.cases.split(",")
     with tempfile.TemporaryDirectory(prefix="bench-jobres-") as tmp_s:
@@ -226,17 +232,29 @@ def main() -> None:
             print(f"{case:<12} {kb:>8.0f}KB {rc:>5} {seconds:>8.1f} {peak / 2**20:>9.0f}  {left or '-'} | {last[:150]}")
         if "nodes" in cases:
             base_code = "import isohypse.build, isohypse.readers\nfrom isohypse.tiling import warm_up\nwarm_up()\n"
+            _, _, _, base_imports = run_limited([PY, "-c", base_code], args.limit_mb, tmp)
+            tiny = write_tif(tmp / "grid16.tif", 16)
+            base_code += f"from isohypse.build import build\nbuild({str(tiny)!r}, {str(tmp / 'g16')!r}, workers=1)\n"
             _, _, _, base = run_limited([PY, "-c", base_code], args.limit_mb, tmp)
-            print(f"\nbaseline (pipeline imported, kernels loaded): {base / 2**20:.0f} MiB")
-            print(f"{'grid':<12} {'nodes':>10} {'seconds':>8} {'peak MiB':>9} {'B/node':>7}")
+            print(f"\nbaseline: {base / 2**20:.0f} MiB (pipeline imported, kernels loaded, a 16 x 16 GeoTIFF built); "
+                  f"imports only: {base_imports / 2**20:.0f} MiB")
+            print(f"{'grid':<12} {'nodes':>10} {'seconds':>8} {'peak MiB':>9} {'B/node':>7} {'(imports-only baseline)':>24}")
             for n in [int(s) for s in args.nodes.split(",")]:
                 src = write_tif(tmp / f"grid{n}.tif", n)
-                code = (base_code + f"from isohypse.build import build\nbuild({str(src)!r}, {str(tmp / f'g{n}')!r}, workers=1)\n")
+                code = (base_code + f"build({str(src)!r}, {str(tmp / f'g{n}')!r}, workers=1)\n")
                 rc, last, seconds, peak = run_limited([PY, "-c", code], args.limit_mb, tmp)
                 if rc != 0:
                     print(f"{n}x{n:<7} failed: {last[:150]}")
                     continue
-                print(f"{f'{n}x{n}':<12} {n * n:>10,} {seconds:>8.1f} {peak / 2**20:>9.0f} {(peak - base) / (n * n):>7.0f}")
+                print(f"{f'{n}x{n}':<12} {n * n:>10,} {seconds:>8.1f} {peak / 2**20:>9.0f} {(peak - base) / (n * n):>7.0f}"
+                      f" {(peak - base_imports) / (n * n):>24.0f}")
+                if args.stages:
+                    code = (base_code + f"import sys\nsys.path.insert(0, {str(REPO / 'bench')!r})\n"
+                            "from _rss_stages import profiled_build, rss\n"
+                            f"profiled_build({str(src)!r}, {str(tmp / f's{n}')!r}, rss())\n")
+                    proc = subprocess.run([PY, "-c", code], cwd=tmp, capture_output=True, text=True,
+                                          env={**os.environ, "NUMBA_CACHE_DIR": str(REPO / "bench" / "out" / "numba")})
+                    print(proc.stdout.rstrip() or proc.stderr.strip()[-300:])
 
 
 if __name__ == "__main__":

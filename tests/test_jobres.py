@@ -357,3 +357,32 @@ def test_cli_build_refuses_an_input_over_its_memory_budget(tmp_path: Path) -> No
     assert r.stderr.strip() == (f"isohypse: error: grid.tif: 1000 x 1000 grid needs about {need} "
                                 "to build, the limit is 100 MiB (--memory-mb)")
     assert list(tmp_path.glob("*out*")) == []
+
+
+
+def test_a_build_fits_the_budget_its_estimate_admits(tmp_path: Path) -> None:
+    """A 1000 x 1000 grid under an OS limit of just its estimate (BYTES_PER_NODE a node): it builds.
+
+    BYTES_PER_NODE is a measured peak with a margin, over a process that
+    has built before (bench/bench_jobres.py: what the first read of a format
+    loads once is not per node): such a process, limited by ``job_limits``
+    as a worker's job is, must build the grid, with two workers forked
+    inside the limit. Were the build to grow past the figure, the limit
+    would stop it here.
+    """
+    small, big = ramp_tif(tmp_path / "small.tif", 16, 16), ramp_tif(tmp_path / "big.tif", 1000, 1000)
+    code = f"""
+from isohypse.build import build
+from isohypse.limits import job_limits
+from isohypse.readers import estimate
+from isohypse.tiling import warm_up
+warm_up()
+build({str(small)!r}, {str(tmp_path / "small")!r}, workers=1)
+e = estimate(__import__("pathlib").Path({str(big)!r}))
+assert e.bytes == 1000 * 1000 * {BYTES_PER_NODE}, e
+with job_limits(e.bytes, None):
+    build({str(big)!r}, {str(tmp_path / "big")!r}, workers=2)
+"""
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-800:]
+    assert (tmp_path / "big" / "tileset.json").is_file()

@@ -70,3 +70,13 @@ def test_depth_bounds_root_and_fullest_leaf() -> None:
     k = 1 << d
     cells = np.bincount((cluster[:, 0] * k).astype(int) * k + (cluster[:, 1] * k).astype(int))
     assert d > 2 and cells.max() <= 20_000
+
+
+def test_counting_order_is_the_stable_argsort() -> None:
+    from isohypse.tiling.partition import _stable_order
+
+    rng = np.random.default_rng(3)
+    for top in (1, 7, 4096, 1 << 17, 1 << 20):  # the last one past the counting sort
+        keys = rng.integers(0, top, 200000).astype(np.int32)
+        order = _stable_order(keys, top)
+        assert np.array_equal(order, np.argsort(keys, kind="stable"))

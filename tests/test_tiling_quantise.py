@@ -95,3 +95,7 @@ def test_quantise_all_is_rint_of_the_offset_over_the_step_to_the_bit() -> None:
     assert np.array_equal(source_local, v - grid.origin)
     assert np.array_equal(vertical_dev, np.abs(decoded[:, 2] - source_local[:, 2]))
     assert horizontal_max == float(np.hypot(*(decoded - source_local)[:, :2].T).max())
+    # The build's pass (no integers kept) is the same kernel: the same positions to the bit.
+    dec2, src2, vertical_max, h2 = grid.decode_all(v)
+    assert np.array_equal(dec2, decoded) and np.array_equal(src2, source_local)
+    assert vertical_max == float(vertical_dev.max()) and h2 == horizontal_max

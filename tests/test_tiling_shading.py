@@ -224,3 +224,45 @@ def test_eight_bit_normals_take_four_bytes_and_still_decode(plane: Surface, tmp_
     assert 0.05 < worst < 5.0, worst  # coarser than 16 bits, and still the same normals
     report = node_js("validate_glb.mjs", str(glb))
     assert all(r["errors"] == 0 and r["warnings"] == 0 for r in report.values()), report
+
+
+@pytest.mark.parametrize("every_vertex", [True, False])
+@pytest.mark.parametrize("dtype", [np.int32, np.int64])
+def test_level_shading_is_the_renderers_functions_to_the_bit(every_vertex: bool, dtype: type) -> None:
+    """The build's low-memory pass stores exactly what smooth_normals / max_incident_slope give.
+
+    A jittered Delaunay mesh with folded triangles (reversed), degenerate
+    ones (a repeated corner), vertical ones (coincident x, y) and, for a
+    coarse level, only a third of the faces (its own vertices compacted).
+    """
+    from scipy.spatial import Delaunay
+
+    from isohypse.tiling import meshopt
+    from isohypse.tiling.shading import attribute_normals, encode_slopes, level_shading
+    from isohypse.tiling.simplify import compact
+
+    rng = np.random.default_rng(7)
+    xy = rng.random((30000, 2)) * 1000.0
+    z = rng.random(30000) * 50.0
+    faces = Delaunay(xy).simplices.astype(np.int64)
+    fold = rng.choice(len(faces), len(faces) // 50, replace=False)
+    faces[fold] = faces[fold][:, ::-1]
+    faces = np.vstack([faces, np.c_[faces[:100, 0], faces[:100, 0], faces[:100, 1]]])
+    step = np.array([0.01, 0.01, 0.001])
+    decoded = np.rint(np.c_[xy, z] / step) * step
+    decoded[:300, :2] = decoded[300:600, :2]
+    if not every_vertex:
+        faces = faces[: len(faces) // 3]
+    for bits in (8, 16):
+        got = level_shading(decoded, faces.astype(dtype), step, bits, every_vertex=every_vertex)
+        ids, local, pos = None, faces, decoded
+        if not every_vertex:
+            ids, local = compact(faces)
+            pos = decoded[ids]
+        rows = meshopt.encode_filter_oct(attribute_normals(smooth_normals(pos, local), step), bits)
+        slope = encode_slopes(max_incident_slope(pos, local))
+        assert (got.ids is None) == every_vertex
+        if ids is not None:
+            assert np.array_equal(got.ids, ids)
+        assert np.array_equal(got.normal, rows)
+        assert np.array_equal(got.slope, slope)

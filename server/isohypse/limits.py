@@ -26,10 +26,11 @@ from dataclasses import dataclass
 from .errors import LimitExceeded
 
 #: Peak bytes a build takes per node of a grid-like surface (two triangles
-#: per node), reader included, over an idle worker: measured by
-#: ``bench/bench_jobres.py`` (the "bytes/node" table: 464 for a 1000 x 1000
-#: GeoTIFF, the leaf level's normals and slopes being the peak) and rounded up.
-BYTES_PER_NODE = 480
+#: per node), reader included, over a worker that has built before: measured
+#: by ``bench/bench_jobres.py --cases nodes`` (113 for a 1000 x 1000 GeoTIFF,
+#: 122 for 2000 x 2000; int32 faces, the leaf shading as per-vertex sums),
+#: with some 15 % to spare.
+BYTES_PER_NODE = 140
 
 
 def human_bytes(n: float) -> str:
