@@ -98,7 +98,7 @@ def refuse_over(estimate: Estimate | None, limit_bytes: int | None, *, setting: 
     Raises
     ------
     LimitExceeded
-        ``"4999 x 4999 grid needs about 3.7 GiB to build, the limit is 2.0 GiB"``.
+        ``"4999 x 4999 grid needs about 3.3 GiB to build, the limit is 2.0 GiB"``.
     """
     if estimate is None or limit_bytes is None or estimate.bytes <= limit_bytes:
         return
