@@ -206,6 +206,12 @@ def limited_build(source: Surface | PathLike, out: PathLike, *, memory_mb: int |
     if budget is not None and isinstance(source, str | os.PathLike):
         # A Surface in memory has no header to estimate from; the limit below still holds.
         _refuse_over_budget(Path(source), budget, setting)
+    if budget is not None:
+        from .tiling import warm_up
+
+        # Before the limit: numba's first dispatch imports scipy's BLAS, whose
+        # start-up spins for ever, rather than fails, when it cannot map its buffers.
+        warm_up()
     with job_limits(budget, None) if budget is not None else nullcontext():
         return run_build(source, out, **kwargs)
 

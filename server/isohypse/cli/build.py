@@ -60,12 +60,6 @@ def build(input_path: Path, out: Path, sea_level: float | None, elevation_up: bo
 
     # build() removes its temporary folder and shuts its pool down on any
     # exception; SIGTERM (kill, timeout, systemd) becomes one, like SIGINT.
-    if budget is not None:
-        from ..tiling import warm_up
-
-        # Before the limit: numba's first dispatch imports scipy's BLAS, whose
-        # start-up spins for ever, rather than fails, when it cannot map its buffers.
-        warm_up()
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         summary = limited_build(input_path, out, memory_mb=memory_mb, setting="--memory-mb",
