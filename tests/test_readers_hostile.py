@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
@@ -26,139 +25,31 @@ import tifffile  # noqa: F401
 import trimesh  # noqa: F401
 from pxr import Usd  # noqa: F401
 
+from hostile.writers import (
+    GOOD_F,
+    GOOD_V,
+    HUGE,
+    NODES,
+    TRI,
+    fort14,
+    glb,
+    gltf_doc,
+    nc_all_fill,
+    nc_truncated,
+    npy_huge,
+    ply,
+    ply_header,
+    stl,
+    tiff_huge,
+    tiff_real,
+    usda,
+    usdc_truncated,
+)
 from isohypse.cli import main
 from isohypse.errors import InputError
 from isohypse.readers import read
 
-HUGE = 10**12
 PEAK_LIMIT = 64 << 20
-
-
-def ply_header(nv: int, nf: int, fmt: str = "binary_little_endian") -> bytes:
-    return (
-        f"ply\nformat {fmt} 1.0\nelement vertex {nv}\nproperty float x\nproperty float y\n"
-        f"property float z\nelement face {nf}\nproperty list uchar int vertex_indices\nend_header\n"
-    ).encode()
-
-
-def ply(v: list[list[float]], f: list[list[int]]) -> bytes:
-    body = np.asarray(v, dtype="<f4").tobytes()
-    for tri in f:
-        body += struct.pack("<B", len(tri)) + np.asarray(tri, dtype="<i4").tobytes()
-    return ply_header(len(v), len(f)) + body
-
-
-GOOD_V = [[0, 0, 0], [1, 0, 0], [1, 1, 1], [0, 1, 1]]
-GOOD_F = [[0, 1, 2], [0, 2, 3]]
-
-
-def stl(tris: np.ndarray, claimed: int | None = None) -> bytes:
-    rec = np.zeros(len(tris), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
-    rec["v"] = tris
-    n = len(tris) if claimed is None else claimed
-    return b"\0" * 80 + struct.pack("<I", n) + rec.tobytes()
-
-
-TRI = np.array([[[0, 0, 0], [1, 0, 0], [1, 1, 1]]], dtype=np.float32)
-
-
-def fort14(
-    nodes: list[str], elems: list[str], ne: int | None = None, nn: int | None = None
-) -> bytes:
-    ne = len(elems) if ne is None else ne
-    nn = len(nodes) if nn is None else nn
-    return (f"hostile\n{ne} {nn}\n" + "\n".join(nodes + elems) + "\n").encode()
-
-
-NODES = ["1 0 0 1", "2 10 0 1", "3 10 10 1"]
-
-
-def tiff_huge() -> bytes:
-    # A hand-made little-endian TIFF header: 10^6 x 10^6 float32 pixels, 8 bytes of data.
-    entries = [(256, 4, 1, 10**6), (257, 4, 1, 10**6), (258, 3, 1, 32), (259, 3, 1, 1),
-               (262, 3, 1, 1), (273, 4, 1, 8), (277, 3, 1, 1), (278, 4, 1, 10**6),
-               (279, 4, 1, 8), (339, 3, 1, 3)]  # fmt: skip
-    ifd_at = 16
-    out = b"II*\x00" + struct.pack("<I", ifd_at) + b"\0" * 8
-    out += struct.pack("<H", len(entries))
-    for tag, typ, count, value in entries:
-        out += (
-            struct.pack("<HHII", tag, typ, count, value)
-            if typ == 4
-            else struct.pack("<HHIHH", tag, typ, count, value, 0)
-        )
-    return out + struct.pack("<I", 0)
-
-
-def npy_huge() -> bytes:
-    header = "{'descr': '<f8', 'fortran_order': False, 'shape': (1000000, 1000000), }"
-    header += " " * (-(len(header) + 11) % 64) + "\n"
-    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode() + b"\0" * 64
-
-
-def usda(points: str, indices: str, counts: str = "[3]") -> bytes:
-    return (
-        '#usda 1.0\n(\n    upAxis = "Z"\n    metersPerUnit = 1\n)\n\n'
-        f'def Mesh "M"\n{{\n    int[] faceVertexCounts = {counts}\n'
-        f"    int[] faceVertexIndices = {indices}\n    point3f[] points = {points}\n}}\n"
-    ).encode()
-
-
-def glb(doc: dict, binary: bytes, total: int | None = None) -> bytes:
-    js = json.dumps(doc).encode()
-    js += b" " * (-len(js) % 4)
-    length = 28 + len(js) + len(binary) if total is None else total
-    return (struct.pack("<III", 0x46546C67, 2, length) + struct.pack("<II", len(js), 0x4E4F534A)
-            + js + struct.pack("<II", len(binary), 0x004E4942) + binary)  # fmt: skip
-
-
-def gltf_doc(count: int, uri: str | None = None) -> dict:
-    buf: dict = {"byteLength": 36}
-    if uri:
-        buf["uri"] = uri
-    return {
-        "asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "scene": 0, "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "buffers": [buf],
-        "bufferViews": [{"buffer": 0, "byteLength": 36}],
-        "accessors": [{"bufferView": 0, "componentType": 5126, "count": count, "type": "VEC3",
-                       "min": [0, 0, 0], "max": [1, 1, 1]}],
-    }  # fmt: skip
-
-
-def write_nc_all_fill(path: Path) -> None:
-
-    with netCDF4.Dataset(path, "w", format="NETCDF3_CLASSIC") as ds:
-        ds.createDimension("x", 3)
-        ds.createDimension("y", 3)
-        ds.createVariable("x", "f8", ("x",))[:] = [0, 1, 2]
-        ds.createVariable("y", "f8", ("y",))[:] = [0, 1, 2]
-        v = ds.createVariable("z", "f4", ("y", "x"), fill_value=np.float32(-1))
-        v[:] = np.ma.masked_all((3, 3))
-
-
-def write_nc_truncated(path: Path) -> None:
-
-    with netCDF4.Dataset(path, "w", format="NETCDF4") as ds:
-        ds.createDimension("x", 50)
-        ds.createDimension("y", 50)
-        ds.createVariable("z", "f4", ("y", "x"))[:] = np.ones((50, 50))
-    data = path.read_bytes()
-    path.write_bytes(data[: len(data) // 2])
-
-
-def write_usdc_truncated(path: Path) -> None:
-    from pxr import UsdGeom
-
-    full = path.with_name("full.usdc")
-    st = Usd.Stage.CreateNew(str(full))
-    m = UsdGeom.Mesh.Define(st, "/M")
-    m.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (1, 1, 1)] * 100)
-    m.GetFaceVertexCountsAttr().Set([3])
-    m.GetFaceVertexIndicesAttr().Set([0, 1, 2])
-    st.GetRootLayer().Save()
-    data = full.read_bytes()
-    full.unlink()
-    path.write_bytes(data[: len(data) // 2])
 
 
 def fifo(tmp: Path, name: str) -> Path:
@@ -295,7 +186,7 @@ CASES: list[Case] = [
         lambda t: b'#usda 1.0\ndef Mesh "M" {\n  int[] faceVertexCounts = [3\n',
         "USD",
     ),
-    ("usd-truncated-crate", "m.usdc", lambda t: write_usdc_truncated(t / "m.usdc"), "USD"),
+    ("usd-truncated-crate", "m.usdc", lambda t: usdc_truncated(), "USD"),
     (
         "usd-sublayer-fifo",
         "m.usda",
@@ -322,10 +213,10 @@ CASES: list[Case] = [
     ),
     # Grids
     ("tiff-huge", "m.tif", lambda t: tiff_huge(), "node limit"),
-    ("tiff-truncated", "m.tif", lambda t: tiff_bytes()[:300], "TIFF"),
-    ("tiff-lzw-truncated", "m.tif", lambda t: tiff_bytes("lzw")[:2000], "cannot read TIFF"),
-    ("nc-all-fill", "m.nc", lambda t: write_nc_all_fill(t / "m.nc"), "valid nodes"),
-    ("nc-truncated", "m.nc", lambda t: write_nc_truncated(t / "m.nc"), "NetCDF"),
+    ("tiff-truncated", "m.tif", lambda t: tiff_real()[:300], "TIFF"),
+    ("tiff-lzw-truncated", "m.tif", lambda t: tiff_real("lzw")[:2000], "cannot read TIFF"),
+    ("nc-all-fill", "m.nc", lambda t: nc_all_fill(), "valid nodes"),
+    ("nc-truncated", "m.nc", lambda t: nc_truncated(), "NetCDF"),
     (
         "asc-huge",
         "m.asc",
@@ -346,15 +237,6 @@ CASES: list[Case] = [
     # Empty
     ("empty", "m.ply", lambda t: b"", "empty"),
 ]
-
-
-def tiff_bytes(compression: str | None = None) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    z = np.random.default_rng(0).normal(size=(64, 64)).astype(np.float32)
-    tifffile.imwrite(buf, z, compression=compression, rowsperstrip=8)
-    return buf.getvalue()
 
 
 @pytest.mark.timeout(5)

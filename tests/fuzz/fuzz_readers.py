@@ -22,32 +22,66 @@ same process); the fuzzer so starts from real headers, not from nothing.
 
 from __future__ import annotations
 
+import hashlib
+import importlib
 import os
 import sys
 import tempfile
+import traceback
 import warnings
 from pathlib import Path
 
 import atheris
 
-with atheris.instrument_imports(include=["isohypse"]):
+# Every reader module is imported here, inside the hook: a module imported
+# later (the readers load lazily) would run uninstrumented, and the fuzzer,
+# blind to its branches, would shrink the corpus to a few tiny inputs.
+# tifffile is pure Python: instrumenting it lets mutations find their way
+# through TIFF headers.
+with atheris.instrument_imports(include=["isohypse", "tifffile"]):
+    import tifffile  # noqa: F401
+
     from isohypse.errors import InputError, UnsupportedFormat
     from isohypse.readers import read
     from isohypse.readers.formats import FORMATS
 
-# Import the readers' libraries up front: importing is not what is fuzzed.
+    for _fmt in FORMATS:
+        importlib.import_module(f"isohypse.readers.{_fmt.module}")
+
+# The other libraries are imported up front: importing is not what is fuzzed.
 import netCDF4  # noqa: E402, F401
-import tifffile  # noqa: E402, F401
 import trimesh  # noqa: E402, F401
 from pxr import Usd  # noqa: E402, F401
 
-EXTENSIONS = [f.extensions[0] for f in FORMATS]
+#: ``ISOHYPSE_FUZZ_FORMATS=usd,netcdf`` fuzzes only those formats' readers.
+ONLY = [k for k in os.environ.get("ISOHYPSE_FUZZ_FORMATS", "").split(",") if k]
+EXTENSIONS = [f.extensions[0] for f in FORMATS if not ONLY or f.key in ONLY]
 SCRATCH = Path(tempfile.mkdtemp(prefix="isohypse-fuzz-"))
+
+
+#: ``ISOHYPSE_FUZZ_KEEP_GOING=DIR``: a Python-level finding (an exception
+#: other than InputError, a long message) is written to DIR as ``py-<sha1>``
+#: with its traceback beside it, and fuzzing goes on; only a native crash (a
+#: signal), a timeout or running out of memory stops the run. For hunting
+#: native crashes past shallower findings.
+KEEP_GOING = os.environ.get("ISOHYPSE_FUZZ_KEEP_GOING")
 
 
 def test_one_input(data: bytes) -> None:
     if not data:
         return
+    if KEEP_GOING:
+        try:
+            _one_input(data)
+        except Exception:  # noqa: BLE001 - recorded, not raised: see KEEP_GOING
+            name = Path(KEEP_GOING) / f"py-{hashlib.sha1(data).hexdigest()}"
+            name.write_bytes(data)
+            name.with_suffix(".txt").write_text(traceback.format_exc()[-3000:])
+        return
+    _one_input(data)
+
+
+def _one_input(data: bytes) -> None:
     ext = EXTENSIONS[data[0] % len(EXTENSIONS)]
     path = SCRATCH / ("fort" + ext if ext == ".14" else "f" + ext)
     path.write_bytes(data[1:])

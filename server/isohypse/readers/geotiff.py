@@ -28,7 +28,7 @@ from ..errors import InputError
 from ..limits import Estimate, grid_estimate
 from ..surface import Surface
 from ._base import default_name, file_size, finish
-from .grid import check_grid_size, floor_hint, grid_mesh
+from .grid import MAX_GRID_NODES, check_grid_size, floor_hint, grid_mesh
 from .projected import axis_unit, metric_crs
 from .units import METRE, US_FOOT, Length, epsg_length, parse_length, units_note
 
@@ -37,6 +37,8 @@ _COLOUR = {2: "RGB", 3: "palette (colour-mapped)", 5: "CMYK", 6: "RGB (as YCbCr)
            9: "ICCLab", 10: "ITULab"}  # fmt: skip
 _JPEG = {6, 7, 33007, 34892}  # old JPEG, JPEG, alternative JPEG, lossy JPEG (DNG)
 _USER_DEFINED = 32767
+#: Samples (rows x cols x bands x planes) a page may decode: four bands of the largest grid.
+MAX_SAMPLES = 4 * MAX_GRID_NODES
 
 
 def _refuse_pictures(page: Any) -> None:
@@ -371,9 +373,17 @@ def _read_page(path: Path) -> _Raster:
             _refuse_pictures(page)
             rows, cols = int(page.imagelength), int(page.imagewidth)
             check_grid_size(rows, cols)
+            # Every band and plane is decoded before band 0 is kept: 374 bytes
+            # claiming 7721 samples per pixel asked for 60 GB (found by tests/fuzz).
+            samples = int(np.prod(page.shape, dtype=np.float64))
+            if samples > MAX_SAMPLES:
+                raise InputError(
+                    f"TIFF image of shape {tuple(page.shape)} holds {samples:,} samples, "
+                    f"over the {MAX_SAMPLES:,} read (a DEM is one band)"
+                )
             # An uncompressed raster cannot be larger than the file.
             itemsize = np.dtype(page.dtype).itemsize if page.dtype is not None else 1
-            if page.compression == 1 and rows * cols * itemsize > size:
+            if page.compression == 1 and samples * itemsize > size:
                 raise InputError(
                     f"TIFF claims {cols} x {rows} uncompressed pixels but the file has {size} bytes"
                 )

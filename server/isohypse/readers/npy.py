@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,8 @@ def _npz_headers(zf: zipfile.ZipFile, label: str) -> dict[str, tuple[tuple[int, 
         if not info.filename.endswith(".npy"):
             continue
         key = info.filename[:-4]
+        if info.flag_bits & 0x1:  # zipfile would raise RuntimeError (found by tests/fuzz)
+            raise InputError(f"npz member {key[:60]!r} is encrypted")
         with zf.open(info) as fh:
             shape, dtype = _header(fh, info.file_size, f"{label}:{key}")
         out[key] = (shape, dtype, info)
@@ -111,7 +114,7 @@ def _load_npz(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
                 with zf.open(info) as fh, warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     out[key] = np.asarray(np.lib.format.read_array(fh, allow_pickle=False))
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError):
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, zlib.error):
         raise InputError("npz archive is corrupt or uses an unsupported compression") from None
     except (ValueError, OSError, EOFError) as exc:
         raise InputError(f"cannot read .npz member: {str(exc).splitlines()[0][:120]}") from None

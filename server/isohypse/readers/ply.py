@@ -25,6 +25,8 @@ PLY_TYPES = {
     "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }  # fmt: skip
 # Vertex properties that describe appearance, not the terrain.
+#: Longest element or property name read (names in real files are words).
+MAX_NAME = 40
 NOT_FIELDS = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "alpha",
               "r", "g", "b", "a", "diffuse_red", "diffuse_green", "diffuse_blue",
               "texture_u", "texture_v", "texture_s", "texture_t", "s", "t"}  # fmt: skip
@@ -49,6 +51,18 @@ class _Element:
         self.props: list[_Prop] = []
 
 
+def _check_name(name: str, what: str, taken: list[str]) -> None:
+    """Refuse a name declared twice or unfit for a one-line message (found by tests/fuzz).
+
+    Two elements (or properties) of one name would mix their columns, and a
+    name of 8 KB of control bytes would be quoted into every message about it.
+    """
+    if len(name) > MAX_NAME or not name.isprintable():
+        raise InputError(f"PLY {what} name {name[:MAX_NAME]!r} is too long or not printable")
+    if name in taken:
+        raise InputError(f"PLY {what} {name!r} is declared twice")
+
+
 def _ply_header(data: bytes) -> tuple[str, list[_Element], int, list[str]]:
     end = data.find(b"end_header", 0, MAX_HEADER)
     if not data.startswith(b"ply") or end < 0:
@@ -70,15 +84,17 @@ def _ply_header(data: bytes) -> tuple[str, list[_Element], int, list[str]]:
                 "binary_little_endian",
                 "binary_big_endian",
             ):
-                raise InputError(f"PLY format {' '.join(parts[1:2])!r} not recognised")
+                raise InputError(f"PLY format {' '.join(parts[1:2])[:MAX_NAME]!r} not recognised")
             fmt = parts[1]
         elif key == "element":
             if len(parts) != 3:
                 raise InputError(f"PLY element line malformed: {raw.strip()[:60]!r}")
+            _check_name(parts[1], "element", [e.name for e in elements])
             elements.append(_Element(parts[1], parse_int(parts[2], f"{parts[1]} count")))
         elif key == "property":
             if not elements:
                 raise InputError("PLY property before any element")
+            _check_name(parts[-1], "property", [p.name for p in elements[-1].props])
             if len(parts) == 5 and parts[1] == "list":
                 if parts[2] not in PLY_TYPES or parts[3] not in PLY_TYPES:
                     raise InputError(f"PLY property type unknown: {raw.strip()[:60]!r}")
