@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +16,7 @@ from isohypse.render.marks import (
     MarkPainter,
     MarkStyle,
     _clip_ranges,
+    _label_text,
     label_anchor,
     mark_from_record,
 )
@@ -211,6 +214,21 @@ def test_a_title_with_markup_is_drawn_as_its_characters(folder: Path, renderer: 
     rows = np.nonzero((changed(untitled, two) & np.all(two[..., :3] < 90, axis=2)).any(axis=1))[0]
     assert rows.max() - rows.min() <= STYLE.label_font_px + 2
 
+
+
+def test_bidi_and_control_characters_in_a_title_are_drawn_inert(folder: Path, renderer: TerrainRenderer) -> None:
+    # As the viewer's overlay shows them (tests/vectors/inert.json): "[U+202E]" is drawn, and
+    # the override cannot reverse the rest, so the label is the picture of its literal codes.
+    for case in json.loads((Path(__file__).parent / "vectors" / "inert.json").read_text("utf-8"))["cases"]:
+        assert _label_text(case["text"], 200) == re.sub(r"[\t\n\r]", " ", case["label"]), case
+    assert _label_text(" \u202egpj.exe\t", 3) == "[U+202E]gp"  # the limit counts the title's characters
+    ts = Tileset(folder)
+    p = on_hill(60, 500)
+    _, img = draw(renderer, ts, [mark("point", [p], "report\u202egpj.exe\x1b")])
+    _, literal = draw(renderer, ts, [mark("point", [p], "report[U+202E]gpj.exe[U+001B]")])
+    _, plain = draw(renderer, ts, [mark("point", [p], "reportgpj.exe")])
+    assert np.array_equal(img, literal)
+    assert changed(img, plain).sum() > 30
 
 # ----------------------------------------------------------------------------- 3D
 

@@ -47,6 +47,7 @@ import numpy.typing as npt
 
 from ..annotations.facts import SCHEMA_PATH, load_facts
 from ..errors import InvalidParameter
+from ..shading.inert import inert, js_trim
 from .camera import Camera
 
 #: DejaVu Sans of Debian's ``fonts-dejavu-core`` (the ``labelFont`` of the schema).
@@ -70,7 +71,8 @@ JOIN_COS = math.cos(math.radians(15))
 BAND_PIXELS = 1 << 22
 
 _HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]+")
+#: What a canvas's fillText draws as a space (ASCII whitespace; U+000C is shown inert first).
+_CANVAS_SPACE = re.compile(r"[\t\n\r]")
 
 Heights = Callable[[npt.NDArray[np.float64]], npt.NDArray[np.float64]]
 RGB = tuple[int, int, int]
@@ -518,8 +520,13 @@ def label_anchor(kind: str, c: npt.NDArray[np.float64]) -> npt.NDArray[np.float6
 
 
 def _label_text(title: str, limit: int) -> str:
-    """One line of at most ``limit`` characters: control characters (newlines too) become spaces."""
-    return _CONTROL.sub(" ", title).strip()[:limit]
+    """A title as the viewer's overlay shows it, on one line, from at most ``limit`` characters.
+
+    Trimmed as JavaScript trims, bidi controls and control characters shown
+    as their codes (:func:`~isohypse.shading.inert.inert`: U+202E cannot
+    reverse a label), tabs and line breaks drawn as spaces, as a canvas does.
+    """
+    return _CANVAS_SPACE.sub(" ", inert(js_trim(title)[:limit]))
 
 
 # --------------------------------------------------------------------------- painting
