@@ -41,8 +41,9 @@ import atheris
 with atheris.instrument_imports(include=["isohypse", "tifffile"]):
     import tifffile  # noqa: F401
 
-    from isohypse.errors import InputError, UnsupportedFormat
-    from isohypse.readers import read
+    from isohypse.errors import InputError, LimitExceeded, UnsupportedFormat
+    from isohypse.limits import refuse_over
+    from isohypse.readers import estimate, read
     from isohypse.readers.formats import FORMATS
 
     for _fmt in FORMATS:
@@ -53,6 +54,8 @@ import netCDF4  # noqa: E402, F401
 import trimesh  # noqa: E402, F401
 from pxr import Usd  # noqa: E402, F401
 
+#: Job memory budget an input is estimated against before it is read (bytes).
+JOB_BUDGET = 1 << 30
 #: ``ISOHYPSE_FUZZ_FORMATS=usd,netcdf`` fuzzes only those formats' readers.
 ONLY = [k for k in os.environ.get("ISOHYPSE_FUZZ_FORMATS", "").split(",") if k]
 EXTENSIONS = [f.extensions[0] for f in FORMATS if not ONLY or f.key in ONLY]
@@ -88,8 +91,11 @@ def _one_input(data: bytes) -> None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            # As the service and the CLI do before a job: a 330-byte TIFF of
+            # 16384 x 1024 nodes is a fair grid, refused by the budget, not a bug.
+            refuse_over(estimate(path), JOB_BUDGET)
             read(path)
-    except (InputError, UnsupportedFormat) as exc:
+    except (InputError, UnsupportedFormat, LimitExceeded) as exc:
         message = str(exc)
         if "\n" in message or len(message) > 400:
             raise AssertionError(f"not one short line: {message[:1000]!r}") from None

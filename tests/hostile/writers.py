@@ -285,3 +285,46 @@ def asc_good() -> bytes:
 def obj_latin1() -> bytes:
     return ("# M\xe9lange de sommets\nv 0 0 0\nv 1 0 0\nv 1 1 1\nv 0 1 1\n"
             "f 1 2 3\nf 1 3 4\n").encode("latin-1")
+
+
+#: Found by tests/fuzz (minimised): a classic NetCDF header claiming 67,108,864
+#: dimensions in 21 bytes. netCDF-C 4.10.1 took 4.9 GB and 33 s to refuse the
+#: fuzzer's 60-byte original, and under an address-space limit crashed the
+#: process (SIGSEGV in NC_hashmapadd).
+NC_CLASSIC_DIMS_BOMB = b"CDF\x01" + bytes(4) + b"\0\0\0\x0a" + b"\x04\0\0\0" + b"\0\0\0\xff\x87"
+
+
+def tiff_samples(samples: int = 7721) -> bytes:
+    """A deflate TIFF of 64 x 16384 pixels of ``samples`` float32 bands each (60 GB decoded)."""
+    row = zlib.compress(b"\0" * 64, 9)
+    entries = [(256, 4, 1, 64), (257, 4, 1, 16384), (258, 3, 1, 32), (259, 3, 1, 8),
+               (262, 3, 1, 1), (273, 4, 1, 0), (277, 3, 1, samples), (278, 4, 1, 16384),
+               (279, 4, 1, len(row)), (284, 3, 1, 1), (339, 3, 1, 3)]  # fmt: skip
+    data_at = 8 + 2 + 12 * len(entries) + 4
+    out = b"II*\x00" + struct.pack("<I", 8) + struct.pack("<H", len(entries))
+    for tag, typ, count, value in entries:
+        value = data_at if tag == 273 else value
+        out += (struct.pack("<HHII", tag, typ, count, value) if typ == 4
+                else struct.pack("<HHIHH", tag, typ, count, value, 0))
+    return out + struct.pack("<I", 0) + row
+
+
+def ply_element_twice() -> bytes:
+    """Two ``vertex`` elements: the second's columns would have replaced the first's."""
+    head = ply_header(4, 2).replace(b"element face", b"element vertex 4\nproperty float x\n"
+                                    b"element face")
+    return head + np.zeros(12 + 4, "<f4").tobytes()
+
+
+def ply_name_of_controls() -> bytes:
+    """An element named by 4000 control bytes (quoted into every message about it)."""
+    return ply_header(4, 2).replace(b"element face", b"element " + b"\x19" * 4000 + b" 1\n"
+                                    b"property float q\nelement face")
+
+
+def npz_encrypted() -> bytes:
+    """An npz whose member is flagged encrypted (zipfile raises RuntimeError for it)."""
+    data = bytearray(npz({"z.npy": npy_bytes(np.ones((4, 4), np.float32))}))
+    struct.pack_into("<H", data, data.find(b"PK\x03\x04") + 6, 1)
+    struct.pack_into("<H", data, data.rfind(b"PK\x01\x02") + 8, 1)
+    return bytes(data)

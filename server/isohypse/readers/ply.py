@@ -58,7 +58,7 @@ def _check_name(name: str, what: str, taken: list[str]) -> None:
     name of 8 KB of control bytes would be quoted into every message about it.
     """
     if len(name) > MAX_NAME or not name.isprintable():
-        raise InputError(f"PLY {what} name {name[:MAX_NAME]!r} is too long or not printable")
+        raise InputError(f"PLY {what} name of {len(name)} characters is too long or not printable")
     if name in taken:
         raise InputError(f"PLY {what} {name!r} is declared twice")
 

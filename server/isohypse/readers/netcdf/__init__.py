@@ -28,6 +28,7 @@ from ..grid import floor_hint, grid_mesh
 from ..projected import axis_unit, metric_crs
 from ..units import units_note
 from .cf import grid_mapping, read_cf
+from .classic import check_classic_header
 from .common import DEPTH_STANDARD, Layout, attr, declared_nodata, pick_height, text_attr
 from .gmt import is_gmt_layout, read_gmt
 
@@ -35,6 +36,10 @@ from .gmt import is_gmt_layout, read_gmt
 def _open(path: Path) -> Any:
     import netCDF4
 
+    with open(path, "rb") as fh:
+        classic = fh.read(3) == b"CDF"
+    if classic:  # netCDF-C trusts a classic header's counts: see .classic
+        check_classic_header(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
