@@ -238,7 +238,7 @@ SCENARIOS: list[Scenario] = [
     Scenario("scratch-swept-at-start", "disk", True, "disk",
              ".tileset.tmp-* left by a killed build is removed at start"),
     Scenario("thumbnail-cache-bound", "disk", True, "disk",
-             "the thumbnail cache has a size setting (ISOHYPSE_THUMBNAIL_CACHE_MB)"),
+             "distinct thumbnails asking 3x ISOHYPSE_THUMBNAIL_CACHE_MB=1: the cache stays under 1 MiB"),
     Scenario("db-corrupt", "database", True, "database",
              "a corrupt SQLite file: one line naming it, exit 2"),
     Scenario("db-foreign", "database", True, "database",
@@ -263,6 +263,12 @@ SCENARIOS: list[Scenario] = [
              "view=v1;t:-1e308,1e308,0: a 4xx with the reason, not a 500"),
     Scenario("aborted-upload-log", "errors", True, "hostile",
              "an upload aborted by the client: at most one log line, no traceback"),
+    Scenario("render-queue-full", "errors", True, "hostile",
+             "120 thumbnails at once, past the render queue: 503 with Retry-After at once, the rest drawn"),
+    Scenario("egl-missing", "errors", True, "hostile",
+             "libEGL cannot be loaded: thumbnail 503, one line of JSON, no path; isohypse render exit 2"),
+    Scenario("bidi-names-browser", "pages", True, "hostile",
+             "a dataset named with U+202E: start page and viewer title show [U+202E], no CSP violation"),
 ]
 
 

@@ -52,7 +52,7 @@ ANSWER_S = 30.0
 class Server:
     """``isohypse serve`` under ``prlimit --as``; ``base`` is its URL."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, env: dict[str, str] | None = None) -> None:
         self.root = root
         self.data = root / "data"
         self.port = free_port()
@@ -64,7 +64,8 @@ class Server:
                "--public", "--no-demo", "--workers", "1"]
         self._fh = open(self.log, "wb")  # noqa: SIM115 - closed in stop
         self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=self._fh, stderr=subprocess.STDOUT,
-                                     env={**os.environ, **ENV, "ISOHYPSE_WEB_DIR": str(web)},
+                                     env={**os.environ, **ENV, "ISOHYPSE_WEB_DIR": str(web),
+                                          **(env or {})},
                                      start_new_session=True)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -102,18 +103,29 @@ class Server:
 
 
 class PeakSampler:
-    """The highest VmHWM of the server's children while a ``with`` block runs (MiB)."""
+    """The highest VmHWM of the server's children while a ``with`` block runs (MiB).
 
-    def __init__(self, server: Server) -> None:
+    ``server_growth``: instead, how far the server process's own resident
+    size rose above what it was at the start of the block (thumbnails are
+    drawn in the server process, by its render threads).
+    """
+
+    def __init__(self, server: Server, server_growth: bool = False) -> None:
         self.server = server
+        self.server_growth = server_growth
+        self.base_kib = vm_kib("VmRSS", server.proc.pid) if server_growth else 0
         self.peak_kib = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            for pid in self.server.children():
-                self.peak_kib = max(self.peak_kib, vm_kib("VmHWM", pid))
+            if self.server_growth:
+                rss = vm_kib("VmRSS", self.server.proc.pid)
+                self.peak_kib = max(self.peak_kib, rss - self.base_kib)
+            else:
+                for pid in self.server.children():
+                    self.peak_kib = max(self.peak_kib, vm_kib("VmHWM", pid))
             self._stop.wait(0.02)
 
     def __enter__(self) -> PeakSampler:

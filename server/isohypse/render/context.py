@@ -9,6 +9,7 @@ offer). Only where a driver lacks it is the ``#version`` line swapped for
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import moderngl
@@ -17,6 +18,7 @@ from ..errors import Unavailable
 
 ES_VERSION = "#version 300 es"
 DESKTOP_VERSION = "#version 330"  # what a desktop core context compiles
+_DIRS = re.compile(r"(?<![\w.])/(?:[^\s/()'\"]+/)+")
 
 
 class RendererUnavailable(Unavailable, RuntimeError):
@@ -41,8 +43,11 @@ def create_context(device_index: int | None = None) -> moderngl.Context:
     try:
         ctx = moderngl.create_standalone_context(**kwargs)
     except Exception as exc:  # glcontext raises bare Exceptions
+        # Its text may name a library by path ("/usr/lib/.../libEGL.so.1 not
+        # loaded"): the answer keeps the file's name only, no server path.
+        reason = _DIRS.sub("", " ".join(str(exc).split()))[:160]
         raise RendererUnavailable(
-            f"no EGL OpenGL context ({exc}); install libegl1 libgl1-mesa-dri libegl-mesa0"
+            f"no EGL OpenGL context ({reason}); install libegl1 libgl1-mesa-dri libegl-mesa0"
         ) from None
     return ctx
 
