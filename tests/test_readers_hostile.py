@@ -214,7 +214,7 @@ CASES: list[Case] = [
     # Grids
     ("tiff-huge", "m.tif", lambda t: tiff_huge(), "node limit"),
     ("tiff-truncated", "m.tif", lambda t: tiff_real()[:300], "TIFF"),
-    ("tiff-lzw-truncated", "m.tif", lambda t: tiff_real("lzw")[:2000], "cannot read TIFF"),
+    ("tiff-lzw-truncated", "m.tif", lambda t: tiff_real("lzw")[:2000], "truncated"),
     ("nc-all-fill", "m.nc", lambda t: nc_all_fill(), "valid nodes"),
     ("nc-truncated", "m.nc", lambda t: nc_truncated(), "NetCDF"),
     (

@@ -10,6 +10,7 @@ reversing the text.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -17,6 +18,7 @@ import httpx
 import pytest
 
 from conftest import free_port
+from hostile.support import Outcome, record
 from service_support import server
 
 from .start_support import Page, small_grid
@@ -62,6 +64,8 @@ def test_pages_load_under_the_csp_and_show_overrides_inert(browser, private_serv
     csp = httpx.get(base + "/").headers["content-security-policy"]
     assert "frame-ancestors 'none'" in csp
     p = Page(browser, base)
+    t0 = time.monotonic()
+    shown: list[str] = []
     try:
         page = p.page
         page.add_init_script(WATCH_CSP)
@@ -71,21 +75,29 @@ def test_pages_load_under_the_csp_and_show_overrides_inert(browser, private_serv
             "(id) => document.querySelector(`li.dataset[data-id='${id}']`)?.dataset.status === 'ready'",
             arg=dataset_id, timeout=120_000)
         row = page.locator(f'li.dataset[data-id="{dataset_id}"]')
-        assert row.locator("a.title").inner_text() == SHOWN
+        shown.append(row.locator("a.title").inner_text())
+        assert shown[-1] == SHOWN
         row.locator(".thumb:not(.loading) img").wait_for(timeout=60_000)  # a blob: image
         assert page.evaluate("() => window.__csp") == []
 
         page.goto(f"{base}/view/{dataset_id}")
         page.wait_for_function("() => window.isohypse !== undefined", timeout=30_000)
         page.evaluate("() => window.isohypse.ready")
-        assert page.locator("#title").inner_text() == SHOWN
-        assert page.title().startswith(SHOWN)
+        shown += [page.locator("#title").inner_text(), page.title()]
+        assert shown[1] == SHOWN
+        assert shown[2].startswith(SHOWN)
         page.locator("#collab", has_text="mark[U+202E]enil").wait_for(timeout=30_000)
         # the category swatch gets its colour through the CSSOM (a style attribute is refused)
         swatch = page.locator("#collab i.swatch").first
         assert swatch.evaluate("(e) => getComputedStyle(e).backgroundColor") not in ("", "rgba(0, 0, 0, 0)")
         assert page.evaluate("() => window.isohypse.measureFrames(2)")["triangles"] > 0
-        assert page.evaluate("() => window.__csp") == []
+        csp_violations = page.evaluate("() => window.__csp")
+        # the corpus case (RELIABILITY.md): what the pages showed, how long they took, and
+        # what they left (CSP violations, page errors)
+        record(Outcome("bidi-names-browser", "api", 200, " | ".join(shown)[:200],
+                       round(time.monotonic() - t0, 3), None, csp_violations + p.problems),
+               issue=True)
+        assert csp_violations == []
     finally:
         p.close()  # fails on page errors and on console reports of the CSP
 

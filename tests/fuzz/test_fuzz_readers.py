@@ -10,17 +10,21 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
-#: Seconds of fuzzing in the test command: about one per reader.
-FUZZ_S = 10
+#: Inputs tried in the test command (a few seconds): a count, not a time, so that
+#: with the fixed seed every run tries the same inputs, on any machine.
+FUZZ_RUNS = 3000
+#: Seconds at most, should a slow machine not get through them.
+FUZZ_S = 100
 
 
 @pytest.mark.timeout(180)
 def test_readers_survive_fuzzing(tmp_path: Path) -> None:
     seeds = tmp_path / "seeds"
     proc = subprocess.run(
-        # A fixed seed: the test command's short run is the same every time; the
-        # long documented run explores (it found a native crash not yet fixed).
-        [sys.executable, str(HERE / "fuzz_readers.py"), f"-max_total_time={FUZZ_S}", "-seed=1",
+        # A fixed seed and count: the test command's short run is the same every
+        # time; the long documented run explores (see fuzz_readers.py).
+        [sys.executable, str(HERE / "fuzz_readers.py"), f"-runs={FUZZ_RUNS}",
+         f"-max_total_time={FUZZ_S}", "-seed=1",
          "-timeout=10", "-rss_limit_mb=2048", f"-artifact_prefix={tmp_path}/", str(seeds)],
         capture_output=True, text=True, timeout=150,
         env={**os.environ, "ISOHYPSE_FUZZ_SEEDS": str(seeds)})

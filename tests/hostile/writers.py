@@ -294,12 +294,17 @@ def obj_latin1() -> bytes:
 NC_CLASSIC_DIMS_BOMB = b"CDF\x01" + bytes(4) + b"\0\0\0\x0a" + b"\x04\0\0\0" + b"\0\0\0\xff\x87"
 
 
-def tiff_samples(samples: int = 7721) -> bytes:
+def tiff_strip_bomb() -> bytes:
+    """A TIFF whose one strip claims 4,278,976,512 bytes (tifffile allocated them to read it)."""
+    return tiff_samples(1, bytecount=4_278_976_512)
+
+
+def tiff_samples(samples: int = 7721, bytecount: int | None = None) -> bytes:
     """A deflate TIFF of 64 x 16384 pixels of ``samples`` float32 bands each (60 GB decoded)."""
     row = zlib.compress(b"\0" * 64, 9)
     entries = [(256, 4, 1, 64), (257, 4, 1, 16384), (258, 3, 1, 32), (259, 3, 1, 8),
                (262, 3, 1, 1), (273, 4, 1, 0), (277, 3, 1, samples), (278, 4, 1, 16384),
-               (279, 4, 1, len(row)), (284, 3, 1, 1), (339, 3, 1, 3)]  # fmt: skip
+               (279, 4, 1, bytecount or len(row)), (284, 3, 1, 1), (339, 3, 1, 3)]  # fmt: skip
     data_at = 8 + 2 + 12 * len(entries) + 4
     out = b"II*\x00" + struct.pack("<I", 8) + struct.pack("<H", len(entries))
     for tag, typ, count, value in entries:
@@ -328,3 +333,10 @@ def npz_encrypted() -> bytes:
     struct.pack_into("<H", data, data.find(b"PK\x03\x04") + 6, 1)
     struct.pack_into("<H", data, data.rfind(b"PK\x01\x02") + 8, 1)
     return bytes(data)
+
+
+def tiff_no_samples() -> bytes:
+    """A TIFF whose SamplesPerPixel tag has no value: tifffile raised TypeError reading its header."""
+    data = tiff(64, 64)
+    entry = struct.pack("<HHI", 277, 3, 1)
+    return data.replace(entry, struct.pack("<HHI", 277, 3, 0), 1)

@@ -204,8 +204,11 @@ def estimate(path: str | os.PathLike[str]) -> Estimate | None:
         return None
     try:
         result = _function(fmt, name)(p)
-    except (InputError, OSError, ValueError, MemoryError):
-        return None  # the read reports the problem in its own words
+    except Exception:  # noqa: BLE001 - the read reports the problem in its own words
+        # A header's libraries raise what they like (tifffile: a TypeError for
+        # a tuple of SamplesPerPixel, found by tests/fuzz); the estimate only
+        # refuses what it can read, and never answers an upload with a 500.
+        return None
     assert result is None or isinstance(result, Estimate)
     return result
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -38,13 +39,23 @@ def _header(data: bytes) -> tuple[dict[str, float], int]:
     return header, pos
 
 
+def _cells(header: dict[str, float], key: str) -> int:
+    """``ncols`` or ``nrows`` as a count: float() took "6e036008" as infinity (found by tests/fuzz)."""
+    if key not in header:
+        raise InputError(f"ASC header lacks {key}")
+    value = header[key]
+    if not math.isfinite(value) or value < 0 or value != math.floor(value):
+        raise InputError(f"ASC header {key} {value:g} is not a whole number of cells")
+    return int(value)
+
+
 def estimate_asc(path: Path) -> Estimate | None:
     """Cost of the grid its header declares (the values are not parsed)."""
     with open(path, "rb") as fh:
         header, _ = _header(fh.read(4096))
     if "ncols" not in header or "nrows" not in header:
         return None
-    rows, cols = int(header["nrows"]), int(header["ncols"])
+    rows, cols = _cells(header, "nrows"), _cells(header, "ncols")
     # The text is held while its values are parsed into float64.
     return grid_estimate(rows, cols, extra_bytes=file_size(path) + 8 * rows * cols)
 
@@ -63,10 +74,7 @@ def read_asc(path: Path, *, elevation_up: bool = False, name: str | None = None)
     with open(path, "rb") as fh:
         data = fh.read()
     header, pos = _header(data)
-    for key in ("ncols", "nrows"):
-        if key not in header:
-            raise InputError(f"ASC header lacks {key}")
-    cols, rows = int(header["ncols"]), int(header["nrows"])
+    cols, rows = _cells(header, "ncols"), _cells(header, "nrows")
     check_grid_size(rows, cols)
     check_count(rows * cols, 2, size - pos, "grid values")
     dx = header.get("dx", header.get("cellsize"))

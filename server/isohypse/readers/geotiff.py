@@ -381,6 +381,14 @@ def _read_page(path: Path) -> _Raster:
                     f"TIFF image of shape {tuple(page.shape)} holds {samples:,} samples, "
                     f"over the {MAX_SAMPLES:,} read (a DEM is one band)"
                 )
+            # tifffile reads a strip with fh.read(count), which allocates the
+            # count first: 4 GB claimed by a 168-byte file (found by tests/fuzz).
+            largest = max(page.databytecounts, default=0)
+            if largest > size:
+                raise InputError(
+                    f"TIFF claims a strip or tile of {largest:,} bytes in a file of {size:,}: "
+                    "corrupt or truncated"
+                )
             # An uncompressed raster cannot be larger than the file.
             itemsize = np.dtype(page.dtype).itemsize if page.dtype is not None else 1
             if page.compression == 1 and samples * itemsize > size:
