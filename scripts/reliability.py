@@ -124,9 +124,10 @@ def write(out: Path, target: Path) -> None:
         "- Fuzzing: " + ", ".join(f"{k} {'passed' if ok else 'FAILED: ' + why}"
                                   for k, (ok, why) in sorted(fuzz.items())),
         "",
-        "Longer runs, by hand: the readers "
-        "(`.venv/bin/python tests/fuzz/fuzz_readers.py -max_total_time=3600 -timeout=10 "
-        "-rss_limit_mb=2048 /tmp/fuzz-corpus`) and the API "
+        "Longer runs, by hand: the readers, under an address-space limit and with several seeds "
+        "(`ISOHYPSE_FUZZ_SEEDS=/tmp/fuzz-1 prlimit --as=4000000000 .venv/bin/python "
+        "tests/fuzz/fuzz_readers.py -max_total_time=600 -seed=1 -timeout=10 -rss_limit_mb=2048 "
+        "/tmp/fuzz-1`, see its docstring) and the API "
         "(`.venv/bin/st run http://127.0.0.1:8000/openapi.json "
         "-c not_a_server_error,response_schema_conformance -n 500`).",
         "",

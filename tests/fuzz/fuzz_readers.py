@@ -5,15 +5,22 @@ reader of :data:`isohypse.readers.formats.FORMATS`); the rest is the file.
 A crash is any other exception, a message of more than one line, or an
 input that takes more than ``-timeout`` seconds or ``-rss_limit_mb``.
 
-Short run (the test command runs this, about a few seconds per reader)::
+Short run (the test command runs this: 3000 inputs from seed 1, a few seconds)::
 
-    .venv/bin/python tests/fuzz/fuzz_readers.py -max_total_time=30 -timeout=10 \
+    .venv/bin/python tests/fuzz/fuzz_readers.py -runs=3000 -seed=1 -timeout=10 \
         -rss_limit_mb=2048 tests/fuzz/seeds-tmp
 
-Longer run (by hand, an hour; crashes are written as ``crash-*`` files)::
+Longer run (by hand; crashes are written as ``crash-*`` files). Run it under an
+address-space limit, as a job runs, and with several seeds: the native crash
+this found (netCDF-C, see ``readers/netcdf/classic.py``) only showed as a
+SIGSEGV where an allocation failed::
 
-    .venv/bin/python tests/fuzz/fuzz_readers.py -max_total_time=3600 -timeout=10 \
-        -rss_limit_mb=2048 -artifact_prefix=/tmp/fuzz- /tmp/fuzz-corpus
+    for s in 1 2 3 4; do ISOHYPSE_FUZZ_SEEDS=/tmp/fuzz-$s prlimit --as=4000000000 \
+        .venv/bin/python tests/fuzz/fuzz_readers.py -max_total_time=600 -seed=$s \
+        -timeout=10 -rss_limit_mb=2048 -artifact_prefix=/tmp/fuzz-$s- /tmp/fuzz-$s; done
+
+Each input is first estimated against :data:`JOB_BUDGET`, as the service and
+the CLI do, then read.
 
 ``--seeds DIR`` writes one seed per format (from the hostile corpus) into
 DIR and exits (``ISOHYPSE_FUZZ_SEEDS=DIR`` does it before fuzzing, in the
