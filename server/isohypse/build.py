@@ -33,6 +33,7 @@ from .surface import Surface
 from .tiling import TilingOptions, warm_up
 from .tiling.encode import encode_tile
 from .tiling.error import vertical_error
+from .tiling.georef import frame_grid, georef_extras, georeference
 from .tiling.partition import Partition, partition, unmorton
 from .tiling.quantise import Grid, make_grid, vertical_deviation
 from .tiling.shading import VertexShading, level_shading
@@ -88,6 +89,7 @@ class BuildSummary:
     field_bytes: int = 0
     normal_bytes: int = 0
     slope_bytes: int = 0
+    height_bytes: int = 0
     workers: int = 1
     stage_seconds: dict[str, float] = field(default_factory=dict)
     worker_seconds: dict[str, float] = field(default_factory=dict)
@@ -213,11 +215,12 @@ def _encode_task(
         {"level": level, "x": x, "y": y, "geometricError": float(error)},
         _SHARED["scratch"],
         shading,
+        _SHARED.get("frame"),
     )
     Path(path).write_bytes(enc.glb)
     rel = f"tiles/{level}/{x}_{y}.glb"
     rec = TileRecord(level, code, x, y, float(error), enc.local_min, enc.local_max, rel, enc.triangles, len(enc.glb),
-                     median_slope(_SHARED["decoded"], faces))
+                     median_slope(_SHARED["decoded"], faces), enc.frame_min, enc.frame_max)
     stats = {
         "kind": enc.kind,
         "position_bytes": enc.position_bytes,
@@ -225,6 +228,7 @@ def _encode_task(
         "field_bytes": enc.field_bytes,
         "normal_bytes": enc.normal_bytes,
         "slope_bytes": enc.slope_bytes,
+        "height_bytes": enc.height_bytes,
     }
     return "encode", level, code, (rec, stats), time.process_time() - t0
 
@@ -401,6 +405,8 @@ def build(
     elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
     decoded, source_local, vertical_max, horizontal_dev = grid.decode_all(vertices)
+    geo = georeference(vertices, surface_crs, grid.origin) if opts.georeference else None
+    frame = None if geo is None else frame_grid(geo[1], grid)
     del vertices
     q = _Integers(grid, decoded)
     field_names = list(fields)
@@ -447,6 +453,7 @@ def build(
             "field_affines": faff,
             "leaf_level": part.depth,
             "leaf_shading": leaf_shading,
+            "frame": frame,
         },
     )
     try:
@@ -485,6 +492,7 @@ def build(
             field_bytes=sum(s["field_bytes"] for s in stats),
             normal_bytes=sum(s["normal_bytes"] for s in stats),
             slope_bytes=sum(s["slope_bytes"] for s in stats),
+            height_bytes=sum(s["height_bytes"] for s in stats),
             workers=workers,
             stage_seconds=stages,
             worker_seconds=worker_s,
@@ -505,10 +513,13 @@ def build(
             "leafTriangles": n_faces,
             "quantization": {"step": [float(s) for s in grid.step]},
         }
-        top_error = max(zmax - zmin, float(errors[(0, 0)]))
+        if geo is not None:
+            extras["georef"] = georef_extras(geo[0], surface_crs, frame)
+        # the error of drawing nothing: the whole surface is missing
+        top_error = max(float(np.hypot(hi[0] - lo[0], hi[1] - lo[1])), zmax - zmin, float(errors[(0, 0)]))
         # Size of tileset.json depends on the summary inside it: write twice.
         extras["summary"] = summary.to_dict()
-        doc = tileset_dict(records, grid.origin, extras, top_error)
+        doc = tileset_dict(records, grid.origin, extras, top_error, None if geo is None else geo[0].matrix())
         ts_bytes = write_tileset(tmp / "tileset.json", doc)
         summary.bytes = tile_bytes + ts_bytes
         summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces

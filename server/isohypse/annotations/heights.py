@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, InvalidParameter
 from ..render.glb import read_glb
-from ..render.tileset import TileNode, Tileset
+from ..render.tileset import TileNode, Tileset, projected_positions
 
 F64 = npt.NDArray[np.float64]
 
@@ -33,7 +33,7 @@ def _leaf_geometry(tileset: Tileset, node: TileNode) -> tuple[F64, npt.NDArray[n
     except OSError as exc:
         raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
     g = read_glb(data)
-    local = g.positions_local()
+    local = projected_positions(g, tileset.backmap)
     world = local @ node.transform[:3, :3].T + node.transform[:3, 3]
     return world, g.indices.astype(np.int64)
 

@@ -78,6 +78,10 @@ class GlbTile:
         ``NORMAL`` (n, 3) as stored (in the space of the stored positions).
     slope : Accessor or None
         ``_SLOPE`` (n, 1) as stored.
+    height : Accessor or None
+        ``_H`` (n, 1) as stored: elevation of a georeferenced tile, whose
+        ``POSITION`` is in the earth-centred frame (``hScale``, ``hOffset``
+        then apply to it).
     translation, scale : (3,) float64
         The node's TRS (glTF frame, y up); rotation must be identity.
     extras : dict
@@ -92,6 +96,7 @@ class GlbTile:
     extras: dict[str, Any] = field(default_factory=dict)
     normal: Accessor | None = None
     slope: Accessor | None = None
+    height: Accessor | None = None
 
     def positions_gltf(self) -> npt.NDArray[np.float64]:
         """Dequantised positions in the glTF frame of the tile (node TRS applied), (n, 3)."""
@@ -297,6 +302,11 @@ def read_glb(data: bytes) -> GlbTile:
         slope = r.accessor(int(attrs["_SLOPE"]))
         if slope.values.shape != (n, 1):
             raise InputError("glb: _SLOPE must be SCALAR with one value per vertex")
+    height = None
+    if "_H" in attrs:
+        height = r.accessor(int(attrs["_H"]))
+        if height.values.shape != (n, 1):
+            raise InputError("glb: _H must be SCALAR with one value per vertex")
     extras = node.get("extras", {}).get("isohypse", {})
     return GlbTile(
         position=position,
@@ -307,4 +317,5 @@ def read_glb(data: bytes) -> GlbTile:
         extras=dict(extras) if isinstance(extras, dict) else {},
         normal=normal,
         slope=slope,
+        height=height,
     )

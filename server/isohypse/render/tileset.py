@@ -32,10 +32,62 @@ Y_UP_TO_Z_UP = np.array(
 )
 
 
+def _ext(t: dict[str, Any]) -> dict[str, Any]:
+    e = (t.get("extras") or {}).get("isohypse") or {}
+    return e if isinstance(e, dict) else {}
+
+
 def _slope(t: dict[str, Any]) -> float:
     """``extras.isohypse.slope`` of a tile JSON object, 0 when absent or not a positive number."""
-    x = ((t.get("extras") or {}).get("isohypse") or {}).get("slope")
+    x = _ext(t).get("slope")
     return float(x) if isinstance(x, int | float) and math.isfinite(x) and x > 0 else 0.0
+
+
+def _vertical_error(t: dict[str, Any]) -> float:
+    """The tile's own vertical deviation: ``extras.isohypse.verticalError``, else ``geometricError`` (older tilesets)."""
+    x = _ext(t).get("verticalError")
+    if isinstance(x, int | float) and math.isfinite(x) and x >= 0:
+        return float(x)
+    return float(t.get("geometricError", 0.0))
+
+
+class BackMap:
+    """``asset.extras.isohypse.georef.backMap``: earth-centred frame F -> projected tileset-local x, y.
+
+    The polynomial of :func:`isohypse.tiling.georef.monomials`, evaluated in
+    float64 (the build measured its residual over every vertex).
+    """
+
+    def __init__(self, doc: Any) -> None:
+        try:
+            self.degree = int(doc["degree"])
+            self.unit = float(doc["unit"])
+            self.coef = np.column_stack([np.asarray(doc["x"], np.float64), np.asarray(doc["y"], np.float64)])
+        except (KeyError, TypeError, ValueError):
+            raise InputError("tileset: georef.backMap is malformed") from None
+        if not (1 <= self.degree <= 8 and self.unit > 0 and self.coef.shape[0] == (self.degree + 1) ** 2 and np.isfinite(self.coef).all()):
+            raise InputError("tileset: georef.backMap is malformed")
+
+    def apply(self, f: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        from ..tiling.georef import monomials
+
+        out: npt.NDArray[np.float64] = monomials(f, self.degree, self.unit) @ self.coef
+        return out
+
+
+def projected_positions(g: GlbTile, backmap: BackMap | None) -> npt.NDArray[np.float64]:
+    """A tile's vertices in the projected tileset-local frame (z up, metres), float64, (n, 3).
+
+    Georeferenced tiles (``_H`` stored) map their earth-centred positions back
+    through ``backmap`` and take elevation from ``_H``; others are projected already.
+    """
+    if g.height is None:
+        return g.positions_local()
+    if backmap is None:
+        raise InputError("tileset: a georeferenced tile needs asset.extras.isohypse.georef.backMap")
+    xy = backmap.apply(g.positions_local())
+    z = float(g.extras.get("hScale", 1.0)) * g.height.as_float()[:, 0] + float(g.extras.get("hOffset", 0.0))
+    return np.column_stack([xy, z])
 
 
 @dataclass
@@ -116,11 +168,17 @@ class Tileset:
         self.meta: dict[str, Any] = dict(doc.get("asset", {}).get("extras", {}).get("isohypse", {}))
         st = path.stat()
         self.identity = f"{st.st_size}:{st.st_mtime_ns}"
+        geo = self.meta.get("georef")
+        self.backmap = BackMap(geo["backMap"]) if isinstance(geo, dict) and "backMap" in geo else None
         self.root = self._node(doc.get("root") or {}, np.eye(4), 0)
 
     def _node(self, t: dict[str, Any], parent: npt.NDArray[np.float64], depth: int) -> TileNode:
-        transform = parent @ _matrix(t["transform"]) if "transform" in t else parent
-        box = t.get("boundingVolume", {}).get("box")
+        # Drawn in the projected frame: a georeferenced tile's box and
+        # transform there are in its extras (the standard ones are earth-centred).
+        ext = _ext(t)
+        tr = ext.get("transform", t.get("transform"))
+        transform = parent @ _matrix(tr) if tr is not None else parent
+        box = ext.get("box", t.get("boundingVolume", {}).get("box"))
         if box is None or len(box) != 12:
             raise InputError("tileset: every tile needs a boundingVolume.box")
         content = t.get("content", {}).get("uri") if isinstance(t.get("content"), dict) else None
@@ -132,7 +190,7 @@ class Tileset:
         node = TileNode(
             box=np.asarray(box, dtype=np.float64),
             transform=transform,
-            geometric_error=float(t.get("geometricError", 0.0)),
+            geometric_error=_vertical_error(t),
             content=content,
             depth=depth,
             refine=str(t.get("refine", "REPLACE")).upper(),
@@ -203,18 +261,35 @@ def node_matrix(g: GlbTile) -> npt.NDArray[np.float64]:
     return m
 
 
-def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
-    """Decode a GLB of ``node`` into a :class:`TileMesh`."""
+def decode_tile(data: bytes, node: TileNode, key: str = "", backmap: BackMap | None = None) -> TileMesh:
+    """Decode a GLB of ``node`` into a :class:`TileMesh`.
+
+    A georeferenced tile is rebuilt in the projected frame: float32 x, y
+    relative to the tile's corner (from the back-map, in float64) and ``_H``
+    as stored for y, under a node scale ``(1, hScale, 1)``, so that the
+    shader's ``h = hScale * a_position.y + hOffset`` is the stored affine.
+    """
     g = read_glb(data)
     model = node.transform @ Y_UP_TO_Z_UP @ node_matrix(g)
     pos = g.position.as_float().astype(np.float32)
+    normalized = g.position.normalized
+    projected = None
+    if g.height is not None:
+        projected = projected_positions(g, backmap)
+        hq = g.height.as_float()[:, 0]
+        t = np.array([projected[:, 0].min(), float(g.extras.get("hOffset", 0.0)), -projected[:, 1].max()])
+        pos = np.column_stack([projected[:, 0] - t[0], hq, -projected[:, 1] - t[2]]).astype(np.float32)
+        m = np.diag([1.0, float(g.extras.get("hScale", 1.0)), 1.0, 1.0])
+        m[:3, 3] = t
+        model = node.transform @ Y_UP_TO_Z_UP @ m
+        normalized = False
     # The tile's own NORMAL and _SLOPE (the whole level's, alike on both sides
     # of a tile border) where stored, else rebuilt from the tile alone.
     normal = g.stored_normals()
     slope = g.stored_slopes()
     if normal is None or slope is None:
         # Data-space positions (metres, the tile frame): float64 before any exaggeration.
-        world = g.positions_local()
+        world = projected if projected is not None else g.positions_local()
         if normal is None:
             normal = smooth_normals(world, g.indices)
         if slope is None:
@@ -222,7 +297,7 @@ def decode_tile(data: bytes, node: TileNode, key: str = "") -> TileMesh:
     err = float(g.extras.get("geometricError", node.geometric_error))
     return TileMesh(
         position=pos,
-        normalized=g.position.normalized,
+        normalized=normalized,
         normal=normal,
         slope=slope,
         fields=[(f.as_float()[:, 0].astype(np.float32), f.normalized) for f in g.fields],
@@ -296,7 +371,7 @@ class TileStore:
                 data = path.read_bytes()
             except OSError as exc:
                 raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
-            mesh = decode_tile(data, node, key)
+            mesh = decode_tile(data, node, key, tileset.backmap)
             with self._lock:
                 self._tiles[key] = mesh
                 self._bytes += mesh.nbytes

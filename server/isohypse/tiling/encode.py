@@ -27,7 +27,7 @@ from .glb import (
     View,
     glb_bytes,
 )
-from .quantise import Grid, TileQuantisation, decode_tile, quantise_tile
+from .quantise import UINT16_SPAN, Grid, TileQuantisation, decode_tile, quantise_tile
 from .shading import SLOPE_ANGLE, VertexShading
 from .simplify import compact
 
@@ -59,6 +59,9 @@ class EncodedTile:
     local_max: np.ndarray
     normal_bytes: int = 0
     slope_bytes: int = 0
+    frame_min: np.ndarray | None = None
+    frame_max: np.ndarray | None = None
+    height_bytes: int = 0
 
 
 def order_tile(faces: np.ndarray, scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -97,6 +100,34 @@ def position_view(tq: TileQuantisation) -> View:
     return View(meshopt.encode_vertices(m.view(np.uint8).reshape(n, 12)), n, 12, "ATTRIBUTES", "EXPONENTIAL")
 
 
+def height_view(qz: np.ndarray, grid: Grid) -> tuple[View, int, bool, float, float]:
+    """``_H``: a tile's elevations as grid integers (the projected grid's vertical ones).
+
+    Parameters
+    ----------
+    qz : (v,) int64
+        Vertical grid integers of the tile's vertices.
+    grid : Grid
+        The projected grid.
+
+    Returns
+    -------
+    view, component type, normalized, hScale, hOffset
+        ``z = hScale * _H + hOffset`` (``_H`` as the shader receives it):
+        unsigned short normalized when the tile spans at most 65535 steps,
+        else float32 integers under the EXPONENTIAL filter (exponent 0).
+    """
+    lo = int(qz.min())
+    a = qz - lo
+    sz = float(grid.step[2])
+    offset = lo * sz + float(grid.origin[2])
+    if int(a.max()) <= UINT16_SPAN:
+        return scalar_view(a.astype(np.uint16)), UNSIGNED_SHORT, True, sz * UINT16_SPAN, offset
+    m = a.astype(np.uint32)
+    view = View(meshopt.encode_vertices(m.view(np.uint8).reshape(len(a), 4)), len(a), 4, "ATTRIBUTES", "EXPONENTIAL")
+    return view, FLOAT, False, sz, offset
+
+
 def scalar_view(values: np.ndarray) -> View:
     """A u16 scalar attribute, padded to the 4-byte vertex stride."""
     a = np.zeros((len(values), 2), dtype=np.uint16)
@@ -113,6 +144,7 @@ def encode_tile(
     extras: dict[str, Any],
     scratch: np.ndarray | None = None,
     shading: VertexShading | None = None,
+    frame: tuple[np.ndarray, Grid] | None = None,
 ) -> EncodedTile:
     """Encode one tile.
 
@@ -135,9 +167,17 @@ def encode_tile(
     shading : VertexShading, optional
         The level's encoded normals and slopes, rows for (at least) the
         tile's vertices: stored as ``NORMAL`` and ``_SLOPE`` (none if absent).
+    frame : ((n, 3) int64, Grid), optional
+        Georeferenced tilesets (:mod:`.georef`): every vertex's integers on
+        the grid of the earth-centred frame F, and that grid. ``POSITION``
+        then holds F positions, elevation goes to ``_H`` and ``hScale``,
+        ``hOffset`` refer to it. The F grid's steps are the projected grid's
+        times one factor, so ``NORMAL`` (encoded under the projected steps)
+        reads alike under either scale.
     """
     verts, local = order_tile(faces, scratch)
-    tq = quantise_tile(q[verts], grid)
+    qt = q[verts]
+    tq = quantise_tile(qt if frame is None else frame[0][verts], grid if frame is None else frame[1])
     views = [position_view(tq)]
     span = tq.values.max(axis=0).astype(float).tolist()
     attributes = {
@@ -157,6 +197,13 @@ def encode_tile(
         field_bytes += len(v.data)
         views.append(v)
         attributes[f"_F{i}"] = Accessor(len(views) - 1, UNSIGNED_SHORT, "SCALAR", len(verts), normalized=True)
+    height_bytes = 0
+    h_scale, h_offset = float(tq.h_scale), float(tq.h_offset)
+    if frame is not None:
+        hv, htype, hnorm, h_scale, h_offset = height_view(qt[:, 2], grid)
+        views.append(hv)
+        height_bytes = len(hv.data)
+        attributes["_H"] = Accessor(len(views) - 1, htype, "SCALAR", len(verts), normalized=hnorm)
     normal_bytes = slope_bytes = 0
     if shading is not None:
         oct_rows, slope = shading.take(verts)
@@ -176,8 +223,8 @@ def encode_tile(
     node_extras = {
         "isohypse": {
             **extras,
-            "hScale": float(tq.h_scale),
-            "hOffset": float(tq.h_offset),
+            "hScale": h_scale,
+            "hOffset": h_offset,
             "fields": [[float(a), float(b)] for a, b in field_affines],
             **({"slopeAngle": [float(v) for v in SLOPE_ANGLE]} if shading is not None else {}),
         }
@@ -193,6 +240,12 @@ def encode_tile(
         ["KHR_mesh_quantization"] if tq.kind == "u16" or shading is not None else [],
     )
     decoded = decode_tile(tq)
+    # bounds in the projected tileset-local frame: what the tile decodes to there
+    local_min = decoded.min(axis=0) if frame is None else qt.min(axis=0) * grid.step
+    local_max = decoded.max(axis=0) if frame is None else qt.max(axis=0) * grid.step
+    if frame is not None:
+        local_min[2] += grid.origin[2]
+        local_max[2] += grid.origin[2]
     return EncodedTile(
         glb_bytes(tile),
         len(verts),
@@ -201,8 +254,11 @@ def encode_tile(
         len(views[0].data),
         len(iview.data),
         field_bytes,
-        decoded.min(axis=0),
-        decoded.max(axis=0),
+        local_min,
+        local_max,
         normal_bytes,
         slope_bytes,
+        decoded.min(axis=0) if frame is not None else None,
+        decoded.max(axis=0) if frame is not None else None,
+        height_bytes,
     )

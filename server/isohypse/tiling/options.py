@@ -36,6 +36,11 @@ class TilingOptions:
         grid step (35 by default), which multiplies its angular error
         on steep ground: 16 bits keep the true normal within about 0.05
         degrees (BENCHMARKS.md).
+    georeference : bool
+        Place a surface that has a CRS on the earth (:mod:`.georef`: tile
+        positions in an earth-centred frame, elevation in ``_H``); False
+        writes the projected-frame tiles of before. A surface without a CRS
+        stays local either way.
     """
 
     tile_triangles: int = 65536
@@ -43,6 +48,7 @@ class TilingOptions:
     horizontal_tolerance: float = 0.05
     vertex_shading: bool = True
     normal_bits: int = 16
+    georeference: bool = True
 
     def __post_init__(self) -> None:
         if self.tile_triangles < 16:

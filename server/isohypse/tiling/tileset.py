@@ -1,8 +1,19 @@
 """``tileset.json`` (3D Tiles 1.1) with ``asset.extras.isohypse``.
 
-Frame: metres of the surface's projected frame, z up; the root's
-``transform`` translates to the dataset origin so that every bounding box and
-tile content holds small numbers (docs/contracts.md, section 3).
+Frame (docs/contracts.md, section 3): for a surface with a CRS, the
+earth-centred frame F of :mod:`.georef` (the root's ``transform`` is F ->
+ECEF, bounding boxes are in F); for a local one, metres of the surface's
+frame, z up, the root translated to the dataset origin. Either way each tile
+also carries what Isohypse's readers draw in, the projected frame:
+``extras.isohypse.box`` (tileset-local, relative to the origin) and the
+vertical deviation ``verticalError``; the root's ``extras.isohypse.transform``
+is the translation to the origin.
+
+``geometricError`` has the specification's meaning: a tile's is the largest
+vertical deviation from full resolution of it and of every tile under it
+(skipping it to draw its children can only make the picture better, never
+worse: it never grows from parent to child), and the tileset's is the
+surface's horizontal diagonal (drawing nothing at all misses the whole surface).
 """
 
 from __future__ import annotations
@@ -31,7 +42,9 @@ class TileRecord:
     geometric_error : float
         Measured vertical error (m).
     local_min, local_max : (3,) float64
-        Bounds of the decoded content, tileset-local frame.
+        Bounds of the decoded content, tileset-local projected frame.
+    frame_min, frame_max : (3,) float64 or None
+        Bounds of the decoded content in frame F (georeferenced tilesets).
     uri : str
         Content path relative to the tileset.
     triangles, bytes : int
@@ -48,6 +61,8 @@ class TileRecord:
     triangles: int
     bytes: int
     slope: float = 0.0
+    frame_min: np.ndarray | None = None
+    frame_max: np.ndarray | None = None
 
 
 def base_interval(zmin: float, zmax: float) -> float:
@@ -124,7 +139,64 @@ def _box(lo: np.ndarray, hi: np.ndarray) -> list[float]:
     return [float(c[0]), float(c[1]), float(c[2]), float(h[0]), 0.0, 0.0, 0.0, float(h[1]), 0.0, 0.0, 0.0, float(h[2])]
 
 
-def tileset_dict(records: list[TileRecord], origin: np.ndarray, extras: dict[str, Any], top_error: float) -> dict[str, Any]:
+SCHEMA_ID = "isohypse"
+
+
+def metadata(georef: dict[str, Any] | None, crs: dict[str, Any], origin: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The 3D Tiles 1.1 ``schema`` and tileset ``metadata`` declaring the frame.
+
+    Parameters
+    ----------
+    georef : dict or None
+        ``asset.extras.isohypse.georef`` (None for a local surface).
+    crs : dict
+        ``Surface.crs``.
+    origin : (3,) float64
+        Projected-frame origin of the tileset.
+
+    Returns
+    -------
+    schema, metadata : dict
+    """
+    props: dict[str, Any] = {
+        "frame": {"type": "STRING", "description": "earth-centred (EPSG:4978), or local: placed nowhere on earth"},
+        "sourceCrs": {"type": "STRING", "description": "CRS of the source's horizontal coordinates"},
+        "projection": {"type": "STRING", "description": "CRS of Isohypse's map frame (projected metres)"},
+        "origin": {"type": "SCALAR", "componentType": "FLOAT64", "array": True, "count": 3,
+                   "description": "projected-frame origin of the tiles' map frame (m)"},
+        "verticalDatum": {"type": "STRING", "description": "what tile heights are measured from"},
+    }
+    values: dict[str, Any] = {"origin": [float(v) for v in origin]}
+    if georef is not None:
+        props["crsGeocentric"] = {"type": "STRING", "semantic": "TILESET_CRS_GEOCENTRIC"}
+        props["frameOrigin"] = {"type": "SCALAR", "componentType": "FLOAT64", "array": True, "count": 2,
+                                "description": "longitude, latitude (degrees) of the east-north-up frame of the tiles"}
+        values.update(
+            frame="earth-centred",
+            crsGeocentric="EPSG:4978",
+            sourceCrs=str(georef["sourceCrs"]),
+            projection=str(georef["projection"]),
+            frameOrigin=[float(v) for v in georef["lonlat"]],
+            verticalDatum=str(georef["verticalDatum"]),
+        )
+    else:
+        values.update(
+            frame="local",
+            sourceCrs=str(crs.get("kind", "local")),
+            projection="none",
+            verticalDatum="source heights, unknown datum",
+        )
+    schema = {"id": SCHEMA_ID, "classes": {"tileset": {"properties": props}}}
+    return schema, {"class": "tileset", "properties": values}
+
+
+def tileset_dict(
+    records: list[TileRecord],
+    origin: np.ndarray,
+    extras: dict[str, Any],
+    top_error: float,
+    frame_transform: list[float] | None = None,
+) -> dict[str, Any]:
     """The tileset document.
 
     Parameters
@@ -137,35 +209,60 @@ def tileset_dict(records: list[TileRecord], origin: np.ndarray, extras: dict[str
         ``asset.extras.isohypse``.
     top_error : float
         Tileset geometricError (error of drawing nothing).
+    frame_transform : list of 16 float, optional
+        F -> ECEF, column-major (georeferenced tilesets; records then carry
+        frame bounds).
     """
     by_key = {(r.level, r.code): r for r in records}
 
-    def node(r: TileRecord) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+    Bounds = tuple[np.ndarray, np.ndarray]
+
+    def grow(b: Bounds, lo: np.ndarray | None, hi: np.ndarray | None) -> Bounds:
+        assert lo is not None and hi is not None
+        return np.minimum(b[0], lo), np.maximum(b[1], hi)
+
+    def node(r: TileRecord) -> tuple[dict[str, Any], Bounds, Bounds, float]:
         keys = [(r.level + 1, 4 * r.code + k) for k in range(4)]
         kids = [node(by_key[k]) for k in keys if k in by_key]
-        # A tile's volume holds its content and its children's volumes.
-        lo, hi = r.local_min.copy(), r.local_max.copy()
-        for _, klo, khi in kids:
-            lo = np.minimum(lo, klo)
-            hi = np.maximum(hi, khi)
+        # A tile's volume holds its content and its children's volumes (in both frames).
+        local: Bounds = (r.local_min.copy(), r.local_max.copy())
+        frame: Bounds = (r.frame_min, r.frame_max) if frame_transform is not None else local  # type: ignore[assignment]
+        frame = (frame[0].copy(), frame[1].copy())
+        error = float(r.geometric_error)
+        for _, klocal, kframe, kerr in kids:
+            local = grow(local, *klocal)
+            frame = grow(frame, *kframe)
+            error = max(error, kerr)
+        ext: dict[str, Any] = {"verticalError": float(r.geometric_error)}
+        if r.slope > 0:
+            ext["slope"] = float(r.slope)
+        if frame_transform is not None:
+            ext["box"] = _box(*local)
         d: dict[str, Any] = {
-            "boundingVolume": {"box": _box(lo, hi)},
-            "geometricError": float(r.geometric_error),
+            "boundingVolume": {"box": _box(*frame)},
+            "geometricError": error,
             "refine": "REPLACE",
             "content": {"uri": r.uri},
+            "extras": {"isohypse": ext},
         }
-        if r.slope > 0:
-            d["extras"] = {"isohypse": {"slope": float(r.slope)}}
         if kids:
             d["children"] = [k[0] for k in kids]
-        return d, lo, hi
+        return d, local, frame, error
 
-    root = node(by_key[(0, 0)])[0]
+    root, _, _, root_error = node(by_key[(0, 0)])
     o = [float(v) for v in origin]
-    root["transform"] = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, o[0], o[1], o[2], 1.0]
+    translation = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, o[0], o[1], o[2], 1.0]
+    if frame_transform is not None:
+        root["transform"] = list(frame_transform)
+        root["extras"]["isohypse"]["transform"] = translation
+    else:
+        root["transform"] = translation
+    schema, meta = metadata(extras.get("georef"), extras.get("crs") or {}, origin)
     return {
         "asset": {"version": "1.1", "generator": "isohypse", "extras": {"isohypse": extras}},
-        "geometricError": float(top_error),
+        "schema": schema,
+        "metadata": meta,
+        "geometricError": max(float(top_error), root_error),
         "root": root,
     }
 
