@@ -8,6 +8,7 @@ import shutil
 import socket
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import pytest
 
@@ -82,3 +83,26 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     """
     browser_dir = Path(__file__).parent / "browser"
     items.sort(key=lambda item: Path(str(item.path)).is_relative_to(browser_dir))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def every_built_tileset_is_valid(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """At the end of the session, every tileset a test built (``tileset.json`` with a build
+    summary, under the session's temporary folder) passes the official 3D Tiles 1.1
+    schemas and the tree rules (tests/tileset_rules.py); hand-made or deliberately
+    broken tilesets of hostile tests carry no summary and are left alone."""
+    yield
+    import json
+
+    from tileset_rules import check_tileset
+
+    bad: list[str] = []
+    for path in Path(tmp_path_factory.getbasetemp()).rglob("tileset.json"):
+        try:
+            doc = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            continue
+        if not isinstance(doc, dict) or "summary" not in ((doc.get("asset") or {}).get("extras") or {}).get("isohypse", {}):
+            continue
+        bad += [f"{path.parent.name}: {e}" for e in check_tileset(path.parent, geometry=False)[:3]]
+    assert not bad, "built tilesets fail the 3D Tiles 1.1 checks:\n" + "\n".join(bad[:20])

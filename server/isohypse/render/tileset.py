@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError, NotFound
+from ..tiling.georef import monomials, n_terms
 from .glb import GlbTile, read_glb
 from .normals import max_incident_slope, smooth_normals
 
@@ -65,12 +66,11 @@ class BackMap:
             self.coef = np.column_stack([np.asarray(doc["x"], np.float64), np.asarray(doc["y"], np.float64)])
         except (KeyError, TypeError, ValueError):
             raise InputError("tileset: georef.backMap is malformed") from None
-        if not (1 <= self.degree <= 8 and self.unit > 0 and self.coef.shape[0] == (self.degree + 1) ** 2 and np.isfinite(self.coef).all()):
+
+        if not (1 <= self.degree <= 8 and self.unit > 0 and self.coef.shape[0] == n_terms(self.degree) and np.isfinite(self.coef).all()):
             raise InputError("tileset: georef.backMap is malformed")
 
     def apply(self, f: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        from ..tiling.georef import monomials
-
         out: npt.NDArray[np.float64] = monomials(f, self.degree, self.unit) @ self.coef
         return out
 

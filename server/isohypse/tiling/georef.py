@@ -46,7 +46,7 @@ GEOID_BOUND = 107.0
 # Largest residual of the map back to projected metres that a fit may keep
 # before trying a higher degree (m).
 BACKMAP_TOLERANCE = 0.001
-MAX_DEGREE = 6
+MAX_DEGREE = 8
 # F coordinates are divided by this before the polynomial (conditioning).
 BACKMAP_UNIT = 100_000.0
 
@@ -63,11 +63,12 @@ def enu_rotation(lon_deg: float, lat_deg: float) -> np.ndarray:
 def monomials(f: np.ndarray, degree: int, unit: float = BACKMAP_UNIT) -> np.ndarray:
     """Terms of the back-map polynomial, (n, k) float64.
 
-    ``u, v, w = F / BACKMAP_UNIT``; terms ``u^i v^j`` for ``i + j <= degree``
-    (ordered by total degree, then by falling power of ``u``), then the same
-    times ``w`` up to ``degree - 1``. Height enters linearly: a point's
-    horizontal place moves along its tilted normal in proportion to height.
-    Mirrored by ``web/src/core/georef.ts`` (same order, same arithmetic).
+    ``u, v, w = F / unit``; terms ``w^k u^i v^j`` for ``k = 0, 1, 2`` and
+    ``i + j <= degree - k`` (by ``k``, then total degree, then falling power
+    of ``u``). Height enters as low powers: a point's horizontal place moves
+    along its tilted normal with height, and F's own z holds the earth's
+    curvature drop (kilometres on a large surface), whose square still
+    matters. Mirrored by ``web/src/core/georef.ts`` (same order).
 
     Parameters
     ----------
@@ -79,16 +80,21 @@ def monomials(f: np.ndarray, degree: int, unit: float = BACKMAP_UNIT) -> np.ndar
 
     Returns
     -------
-    (n, (degree + 1) ** 2) float64
+    (n, n_terms(degree)) float64
     """
     u, v, w = (np.asarray(f, dtype=np.float64) / unit).T
     cols: list[np.ndarray] = []
-    for base in (np.ones_like(u), w):
-        top = degree if base is not w else degree - 1
-        for d in range(top + 1):
+    for k in range(3):
+        base = w**k
+        for d in range(degree - k + 1):
             for j in range(d + 1):
                 cols.append(base * u ** (d - j) * v**j)
     return np.stack(cols, axis=1)
+
+
+def n_terms(degree: int) -> int:
+    """Number of :func:`monomials` terms of a degree."""
+    return sum((degree - k + 1) * (degree - k + 2) // 2 for k in range(3) if degree - k >= 0)
 
 
 @dataclass(frozen=True)

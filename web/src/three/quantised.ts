@@ -2,7 +2,8 @@
 // them: smooth data-space normals and steepest slopes (stored by the pipeline
 // over the whole level, or rebuilt from the tile alone for older tilesets),
 // and exact elevation on a triangle.
-import type { BufferAttribute, InterleavedBufferAttribute, Mesh } from "three";
+import { Float32BufferAttribute, type BufferAttribute, type InterleavedBufferAttribute, type Mesh } from "three";
+import { applyBackMap, type BackMapJson } from "../core/georef";
 
 /** Node extras of a tile mesh (`userData.isohypse`, docs/contracts.md §3). */
 export interface TileRecord {
@@ -270,4 +271,49 @@ export function heightOnTriangle(
   const w2 = 1 - w0 - w1;
   const h = (i: number) => rec.hScale * qy(i) + rec.hOffset;
   return { z: w0 * h(a) + w1 * h(b) + w2 * h(c), w: [w0, w1, w2] };
+}
+
+/**
+ * Redraw a georeferenced tile (one that stores `_H`, docs/contracts.md §3)
+ * in the projected frame: its `POSITION` is in the earth-centred frame F, so
+ * x, y come from the tileset's back-map (float64) and y of the new position
+ * is `_H` as stored, under a mesh scale (1, hScale, 1) and translation
+ * (x0, hOffset, z0): everything that reads `position`, `mesh.scale` and
+ * `hScale * position.y + hOffset` then works as on a projected tile. Call it
+ * after reading the stored normals (they are decoded under the stored scale).
+ *
+ * @returns false when the tile is not georeferenced (nothing changed)
+ */
+export function reframeGeoreferenced(mesh: Mesh, map: BackMapJson | null, rec: TileRecord): boolean {
+  const geom = mesh.geometry;
+  const h = geom.getAttribute("_h") as AnyAttribute | undefined;
+  if (!h || !map) return false;
+  const g = localPositions(mesh);
+  const n = h.count;
+  const f = new Float64Array(n * 3);
+  for (let i = 0; i < n; i++) {
+    // glTF (x, y, z) = frame (X, Z, -Y)
+    f[3 * i] = g[3 * i]; f[3 * i + 1] = -g[3 * i + 2]; f[3 * i + 2] = g[3 * i + 1];
+  }
+  const xy = applyBackMap(map, f);
+  const hv = attributeValues(h);
+  let x0 = Infinity, y1 = -Infinity;
+  for (let i = 0; i < n; i++) {
+    x0 = Math.min(x0, xy[2 * i]);
+    y1 = Math.max(y1, xy[2 * i + 1]);
+  }
+  const out = new Float32Array(n * 3);
+  for (let i = 0; i < n; i++) {
+    out[3 * i] = xy[2 * i] - x0;
+    out[3 * i + 1] = hv[i];
+    out[3 * i + 2] = -xy[2 * i + 1] + y1;
+  }
+  geom.setAttribute("position", new Float32BufferAttribute(out, 3));
+  geom.deleteAttribute("_h");
+  geom.boundingBox = null;
+  geom.boundingSphere = null;
+  mesh.position.set(x0, rec.hOffset, -y1);
+  mesh.scale.set(1, rec.hScale, 1);
+  mesh.updateMatrix();
+  return true;
 }

@@ -56,6 +56,27 @@ export class TerrainTiles extends TilesRenderer {
     target.error = Math.max(target.error, this.refinementError(tile, target.distanceFromCamera));
   }
 
+  /**
+   * Isohypse draws in the projected frame: a georeferenced tile's box and
+   * transform there are in its `extras.isohypse` (the standard ones are
+   * earth-centred), and its vertical deviation, which refinement weighs
+   * against the contour tiers, is `extras.isohypse.verticalError`
+   * (`geometricError` also covers the tiles below it). docs/contracts.md §3.
+   */
+  preprocessNode(tile: Tile, tilesetDir: string, parentTile: Tile | null = null): void {
+    const t = tile as Tile & { extras?: { isohypse?: Record<string, unknown> }; transform?: number[] };
+    const ext = t.extras?.isohypse;
+    if (ext) {
+      const box = ext.box, transform = ext.transform, err = ext.verticalError;
+      if (Array.isArray(box) && box.length === 12) t.boundingVolume = { box: box as number[] };
+      if (Array.isArray(transform) && transform.length === 16) t.transform = transform as number[];
+      if (typeof err === "number" && Number.isFinite(err) && err >= 0) t.geometricError = err;
+    }
+    (TilesRenderer.prototype as unknown as {
+      preprocessNode(t: Tile, d: string, p: Tile | null): void;
+    }).preprocessNode.call(this, tile, tilesetDir, parentTile);
+  }
+
   get tileStats(): TileStats {
     return (this as unknown as { stats: TileStats }).stats;
   }

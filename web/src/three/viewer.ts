@@ -10,7 +10,8 @@ import { CameraRig } from "./camera";
 import { MapControls } from "./controls";
 import { Picker, type DrawnSurface, type PickResult } from "./pick";
 import { horizontalError, type QuantisationMeta } from "../core/readoff";
-import { attributeValues, localPositions, maxIncidentSlope, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
+import { attributeValues, localPositions, maxIncidentSlope, reframeGeoreferenced, smoothNormals, storedNormals, storedSlopes, tileRecord } from "./quantised";
+import { parseBackMap, type BackMapJson } from "../core/georef";
 import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
@@ -23,6 +24,8 @@ export interface TilesetMeta extends DatasetMeta, QuantisationMeta {
   version?: number;
   levels?: number;
   leafTriangles?: number;
+  /** Georeferenced tilesets: the earth-centred frame and the map back to the projected one. */
+  georef?: { backMap?: unknown };
 }
 
 export interface ViewerEvents {
@@ -73,6 +76,7 @@ export class Viewer {
   private lastDraw = 0;
   /** The base interval of the heights in view, with hysteresis (`visibleBaseInterval`). */
   private visibleBase: number | null = null;
+  private backMap: BackMapJson | null = null;
 
   constructor(readonly canvas: HTMLCanvasElement, private readonly events: Partial<ViewerEvents> = {}) {
     this.renderer = new WebGLRenderer({ canvas, antialias: false, alpha: true, powerPreference: "high-performance" });
@@ -114,6 +118,8 @@ export class Viewer {
       throw this.fail(`Cannot show ${url}: not an Isohypse tileset (asset.extras.isohypse.bounds missing)`);
     }
     this.meta = meta;
+    this.backMap = parseBackMap(meta.georef?.backMap);
+    if (meta.georef && !this.backMap) throw this.fail(`Cannot show ${url}: its georef.backMap is malformed`);
     this.params = defaultParams(meta);
     this.visibleBase = initialVisibleBase(meta);
     const origin = meta.origin ?? [0, 0, 0];
@@ -163,12 +169,14 @@ export class Viewer {
       const rec = tileRecord(mesh);
       if (!rec || !this.shading) return;
       const geom = mesh.geometry;
-      const pos = geom.getAttribute("position");
-      // The program's attribute names (contract 5); "position" stays for raycasting.
-      geom.setAttribute("a_position", pos);
       // Stored shading data (the whole level's, equal on both sides of a tile
       // border) when the tileset has it; rebuilt from this tile alone otherwise.
       let normals = storedNormals(mesh);
+      // an earth-centred tile is drawn in the projected frame like any other
+      reframeGeoreferenced(mesh, this.backMap, rec);
+      const pos = geom.getAttribute("position");
+      // The program's attribute names (contract 5); "position" stays for raycasting.
+      geom.setAttribute("a_position", pos);
       let slopes = storedSlopes(mesh, rec);
       if (!normals || !slopes) {
         const local = localPositions(mesh);
