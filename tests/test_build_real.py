@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 
 from isohypse import readers
 from isohypse.build import build
+from isohypse.render.tileset import Tileset
 from isohypse.tiling import TilingOptions
 from test_build_tileset import decoded_tile, node_js  # noqa: E402  (sibling test module)
 
@@ -31,9 +32,10 @@ def test_real_sample_builds_valid_precise_tiles(real_data: Path, tmp_path: Path,
     assert all(r["errors"] == 0 and r["warnings"] == 0 for r in report.values()), json.dumps(report)[:1500]
     leaf = summary.levels - 1
     dec = node_js("decode_glb.mjs", str(tmp_path), *[str(p) for p in glbs if p.parent.name == str(leaf)])
-    tiles = [decoded_tile(t) for t in dec]
+    backmap = Tileset(out).backmap  # georeferenced samples: F back to projected metres
+    tiles = [decoded_tile(t, backmap) for t in dec]
     assert sum(len(t["faces"]) for t in tiles) == summary.triangles
-    origin = np.array(json.loads((out / "tileset.json").read_text())["root"]["transform"][12:15])
+    origin = np.array(json.loads((out / "tileset.json").read_text())["asset"]["extras"]["isohypse"]["origin"])
     tree = cKDTree(surface.vertices[:, :2] - origin[:2])
     for t in tiles:
         d, i = tree.query(t["xyz"][:, :2])

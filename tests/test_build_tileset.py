@@ -68,8 +68,12 @@ def accessor(tile: dict[str, Any], index: int) -> np.ndarray:
     return rows[:, :width].copy().view(dtype).reshape(acc["count"], n)
 
 
-def decoded_tile(tile: dict[str, Any]) -> dict[str, Any]:
-    """Positions in the tileset-local frame (float64, z up), faces, fields."""
+def decoded_tile(tile: dict[str, Any], backmap: Any = None) -> dict[str, Any]:
+    """Positions in the tileset-local frame (float64, z up), faces, fields.
+
+    A georeferenced tile (``_H`` stored) is mapped to the projected frame by
+    ``backmap`` (``isohypse.render.tileset.BackMap``) with elevation from ``_H``.
+    """
     gl = tile["json"]
     prim = gl["meshes"][0]["primitives"][0]
     pos_acc = gl["accessors"][prim["attributes"]["POSITION"]]
@@ -83,6 +87,13 @@ def decoded_tile(tile: dict[str, Any]) -> dict[str, Any]:
     xyz = np.column_stack([g[:, 0], -g[:, 2], g[:, 1]])
     faces = accessor(tile, prim["indices"]).astype(np.int64).reshape(-1, 3)
     ex = node["extras"]["isohypse"]
+    if "_H" in prim["attributes"]:
+        h_acc = gl["accessors"][prim["attributes"]["_H"]]
+        hq = accessor(tile, prim["attributes"]["_H"]).astype(np.float64)[:, 0]
+        if h_acc.get("normalized"):
+            hq /= 65535.0
+        xyz = np.column_stack([backmap.apply(xyz), ex["hScale"] * hq + ex["hOffset"]])
+        a = np.column_stack([a[:, 0], hq, a[:, 2]])
     fields = []
     for i, (fa, fb) in enumerate(ex["fields"]):
         acc = gl["accessors"][prim["attributes"][f"_F{i}"]]

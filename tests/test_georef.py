@@ -68,7 +68,7 @@ def placement_errors(folder: Path, surface: Surface) -> dict[str, np.ndarray]:
     src_lon, src_lat = to_lonlat(src[:, 0], src[:, 1], surface.crs)
     centre = 0.5 * (src[:, :2].min(axis=0) + src[:, :2].max(axis=0))
     dist, dh, rc, lv = [], [], [], []
-    for t, g in tiles(folder):
+    for _, g in tiles(folder):
         f = g.positions_local()
         ecef = f @ m[:3, :3].T + m[:3, 3]
         lon, lat, h = TO_GEODETIC.transform(ecef[:, 0], ecef[:, 1], ecef[:, 2])
@@ -94,13 +94,17 @@ def test_real_sample_is_placed_on_the_ellipsoid_within_1m(real_data: Path, tmp_p
     meta = doc["metadata"]["properties"]
     assert meta["crsGeocentric"] == "EPSG:4978" and meta["frame"] == "earth-centred"
     geo = doc["asset"]["extras"]["isohypse"]["georef"]
-    assert geo["backMap"]["residual"] <= 0.005
+    step = np.asarray(geo["frameStep"])
+    # the map back to projected metres adds less than the frame grid's rounding
+    assert geo["backMap"]["residual"] <= max(0.005, step[0] / 4)
     e = placement_errors(out, surface)
     # every vertex of every level, corners as well as the centre
     assert np.abs(e["horizontal"]).max() <= 1.0
     # heights: the source's as ellipsoidal heights (the stated vertical offset is 0),
-    # within the vertical grid step and what the horizontal step adds on the frame's tilted axes
-    assert np.abs(e["vertical"]).max() <= 0.01
+    # within half the frame's vertical step and what its horizontal step adds
+    # where the local vertical tilts away from the frame's (by radius / R)
+    tilt = np.sin(e["radius"].max() / 6.3e6)
+    assert np.abs(e["vertical"]).max() <= step[2] / 2 + step[0] * tilt + 1e-4
     # Isohypse's own frame: projected metres within the tolerance of before, heights exact
     ts = Tileset(out)
     origin = np.asarray(doc["asset"]["extras"]["isohypse"]["origin"])
@@ -110,7 +114,8 @@ def test_real_sample_is_placed_on_the_ellipsoid_within_1m(real_data: Path, tmp_p
             continue
         p = projected_positions(g, ts.backmap)
         d, i = tree.query(p[:, :2])
-        assert d.max() <= 0.05 + geo["backMap"]["residual"]
+        # the frame grid's rounding (0.05 m unless a huge surface grew it) plus the map's residual
+        assert d.max() <= max(0.05, step[0] / np.sqrt(2)) + geo["backMap"]["residual"] + 1e-6
         assert np.abs(p[:, 2] - surface.vertices[i, 2]).max() <= 0.001
 
 
@@ -148,7 +153,7 @@ def test_local_surface_stays_local_and_says_so(tmp_path: Path) -> None:
     assert "crsGeocentric" not in doc["metadata"]["properties"]
     assert "georef" not in doc["asset"]["extras"]["isohypse"]
     assert doc["root"]["transform"][:12] == [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-    assert all("_H" not in g.__dict__ or g.height is None for _, g in tiles(out))
+    assert all(g.height is None for _, g in tiles(out))
 
 
 def test_schema_check_catches_what_it_should() -> None:

@@ -431,11 +431,14 @@ def build(
     shade = None
     leaf_shading = None
     if opts.vertex_shading:
+        # NORMAL lives in the space of the stored positions: the F grid's when georeferenced
+        nstep = grid.step if frame is None else frame[1].step
+
         def shade(level_faces: np.ndarray) -> VertexShading:
-            return level_shading(decoded, level_faces, grid.step, opts.normal_bits)
+            return level_shading(decoded, level_faces, nstep, opts.normal_bits)
 
         # before the workers fork, so that they inherit it
-        leaf_shading = level_shading(decoded, part.faces, grid.step, opts.normal_bits, every_vertex=True)
+        leaf_shading = level_shading(decoded, part.faces, nstep, opts.normal_bits, every_vertex=True)
     stages["shading"] = time.perf_counter() - t
 
     out.parent.mkdir(parents=True, exist_ok=True)

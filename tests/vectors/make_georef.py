@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from isohypse.tiling.georef import georeference, monomials
+from isohypse.tiling.georef import georeference
 
 
 def main() -> None:
@@ -27,7 +27,7 @@ def main() -> None:
         geo, f = res
         m = geo.backmap.to_json()
         pick = f[:8]
-        xy = monomials(pick, geo.backmap.degree) @ geo.backmap.coef
+        xy = geo.backmap.apply(pick)
         cases.append({"epsg": epsg, "map": m, "f": pick.tolist(), "xy": xy.tolist(),
                       "source": (v[:8, :2] - origin[:2]).tolist()})
     out = Path(__file__).with_name("georef.json")

@@ -171,9 +171,8 @@ def encode_tile(
         Georeferenced tilesets (:mod:`.georef`): every vertex's integers on
         the grid of the earth-centred frame F, and that grid. ``POSITION``
         then holds F positions, elevation goes to ``_H`` and ``hScale``,
-        ``hOffset`` refer to it. The F grid's steps are the projected grid's
-        times one factor, so ``NORMAL`` (encoded under the projected steps)
-        reads alike under either scale.
+        ``hOffset`` refer to it. ``shading`` must then be encoded under the
+        F grid's steps (``NORMAL`` lives in the space of the stored positions).
     """
     verts, local = order_tile(faces, scratch)
     qt = q[verts]

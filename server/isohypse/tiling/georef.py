@@ -47,7 +47,8 @@ GEOID_BOUND = 107.0
 # before trying a higher degree (m).
 BACKMAP_TOLERANCE = 0.001
 MAX_DEGREE = 8
-# F coordinates are divided by this before the polynomial (conditioning).
+# F coordinates are divided by a unit before the polynomial (conditioning);
+# the fit takes the surface's half extent, this is the default.
 BACKMAP_UNIT = 100_000.0
 
 
@@ -76,20 +77,29 @@ def monomials(f: np.ndarray, degree: int, unit: float = BACKMAP_UNIT) -> np.ndar
         Positions in frame F (m).
     degree : int
     unit : float
-        Metres per unit of ``u, v, w``.
+        Metres per unit of ``u, v, w`` (the fit takes the surface's half extent).
 
     Returns
     -------
     (n, n_terms(degree)) float64
     """
     u, v, w = (np.asarray(f, dtype=np.float64) / unit).T
-    cols: list[np.ndarray] = []
+    n = len(u)
+    # powers once, then one product per term (a column per term, filled in place)
+    pu = [np.ones(n)]
+    pv = [np.ones(n)]
+    for _ in range(degree):
+        pu.append(pu[-1] * u)
+        pv.append(pv[-1] * v)
+    out = np.empty((n, n_terms(degree)))
+    c = 0
     for k in range(3):
         base = w**k
         for d in range(degree - k + 1):
             for j in range(d + 1):
-                cols.append(base * u ** (d - j) * v**j)
-    return np.stack(cols, axis=1)
+                np.multiply(base * pu[d - j], pv[j], out=out[:, c])
+                c += 1
+    return out
 
 
 def n_terms(degree: int) -> int:
@@ -113,23 +123,24 @@ class BackMap:
     degree: int
     coef: np.ndarray
     residual: float
+    unit: float = BACKMAP_UNIT
 
     def apply(self, f: np.ndarray) -> np.ndarray:
         """(n, 3) F positions to (n, 2) tileset-local projected x, y."""
-        out: np.ndarray = monomials(np.asarray(f, dtype=np.float64), self.degree) @ self.coef
+        out: np.ndarray = monomials(np.asarray(f, dtype=np.float64), self.degree, self.unit) @ self.coef
         return out
 
     def to_json(self) -> dict[str, Any]:
         return {
             "degree": self.degree,
-            "unit": BACKMAP_UNIT,
+            "unit": self.unit,
             "x": [float(c) for c in self.coef[:, 0]],
             "y": [float(c) for c in self.coef[:, 1]],
             "residual": self.residual,
         }
 
 
-def fit_backmap(f: np.ndarray, xy: np.ndarray, sample: int = 200_000) -> BackMap:
+def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERANCE, sample: int = 20_000) -> BackMap:
     """Fit the smallest-degree polynomial whose residual is within tolerance.
 
     Parameters
@@ -138,23 +149,35 @@ def fit_backmap(f: np.ndarray, xy: np.ndarray, sample: int = 200_000) -> BackMap
         Exact F positions.
     xy : (n, 2) float64
         Tileset-local projected x, y of the same vertices.
+    tolerance : float
+        Residual (m) at which a degree is good enough; otherwise the degree
+        up to ``MAX_DEGREE`` with the least residual is kept.
     sample : int
-        Vertices used for the least squares (every k-th); the residual is
-        measured over all of them.
+        Vertices used for the least squares (every k-th; a few dozen
+        coefficients need no more); the residual is measured over all of them.
     """
     step = max(1, len(f) // sample)
+    # u, v within about [-1, 1]: powers up to MAX_DEGREE stay well conditioned
+    unit = max(1000.0, float(np.abs(f[:, :2]).max()))
     best: BackMap | None = None
+
+    def residual(fs: np.ndarray, xys: np.ndarray, degree: int, coef: np.ndarray) -> float:
+        d = monomials(fs, degree, unit) @ coef - xys
+        return float(np.hypot(d[:, 0], d[:, 1]).max())
+
     for degree in range(2, MAX_DEGREE + 1):
-        a = monomials(f[::step], degree)
+        a = monomials(f[::step], degree, unit)
         coef, *_ = np.linalg.lstsq(a, xy[::step], rcond=None)
+        # a degree that misses on another sample cannot pass on all
+        if degree < MAX_DEGREE and residual(f[step // 2 :: step], xy[step // 2 :: step], degree, coef) > tolerance:
+            continue
         # residual over every vertex, in chunks (bounded memory)
         res = 0.0
         for i in range(0, len(f), 1 << 18):
-            d = monomials(f[i : i + (1 << 18)], degree) @ coef - xy[i : i + (1 << 18)]
-            res = max(res, float(np.hypot(d[:, 0], d[:, 1]).max()))
+            res = max(res, residual(f[i : i + (1 << 18)], xy[i : i + (1 << 18)], degree, coef))
         if best is None or res < best.residual:
-            best = BackMap(degree, coef, res)
-        if res <= BACKMAP_TOLERANCE:
+            best = BackMap(degree, coef, res, unit)
+        if res <= tolerance:
             break
     assert best is not None
     return best
@@ -243,7 +266,10 @@ def georeference(vertices: np.ndarray, surface_crs: dict[str, Any], projected_or
     origin = _ecef(np.array([lon0]), np.array([lat0]), np.array([0.0]))[0]
     rotation = enu_rotation(lon0, lat0)
     f = to_frame(vertices, surface_crs, origin, rotation)
-    backmap = fit_backmap(f, vertices[:, :2] - projected_origin[:2])
+    # good enough once well under the frame grid's own rounding (grown on huge surfaces)
+    span = float((f[:, :2].max(axis=0) - f[:, :2].min(axis=0)).max())
+    tolerance = max(BACKMAP_TOLERANCE, 0.25 * span / (EXP_SPAN - 4))
+    backmap = fit_backmap(f, vertices[:, :2] - projected_origin[:2], tolerance)
     return Georef(origin, rotation, np.array([lon0, lat0]), crs_mod._crs_source(surface_crs), backmap), f
 
 
@@ -251,10 +277,11 @@ def frame_grid(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
     """Every vertex's integers on the F grid, and that grid.
 
     The grid's origin is F's own (so tile bounds are F coordinates) and its
-    steps are the projected grid's times one factor (at least 1), grown only
-    when the F extent would span more than the EXPONENTIAL filter's 2^23
-    steps: stored normals, encoded under the projected steps' ratio, then
-    read alike under either scale.
+    steps are the projected grid's, grown per axis only where the F extent
+    would span more than the EXPONENTIAL filter's 2^23 steps: F's z also
+    holds the earth's curvature drop (167 km at 1,460 km from the centre),
+    so a continent-sized surface gets a coarser vertical step there while
+    keeping its horizontal one. ``NORMAL`` is encoded under these steps.
 
     Parameters
     ----------
@@ -269,8 +296,9 @@ def frame_grid(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
     """
     span = f.max(axis=0) - f.min(axis=0)
     room = EXP_SPAN - 4
-    factor = max(1.0, float(np.max(span / (grid.step * room))))
-    fgrid = Grid(np.zeros(3), grid.step * factor)
+    h = max(float(grid.step[0]), float(span[:2].max()) / room)
+    v = max(float(grid.step[2]), float(span[2]) / room)
+    fgrid = Grid(np.zeros(3), np.array([h, h, v]))
     q = np.rint(f / fgrid.step).astype(np.int64)
     return q, fgrid
 
