@@ -74,9 +74,14 @@ def test_heights_follow_the_full_resolution_surface(built: dict[str, Any]) -> No
     # horizontal quantisation step (vertices move by up to that much).
     step = Tileset(folder).meta["quantization"]["step"]
     slope = 1.0  # the hill's steepest rise over run is below 1
-    tol = summary["max_leaf_error_m"] + slope * 0.5 * max(step[0], step[1]) + 1e-6
+    # A georeferenced tileset's vertices round on its earth-centred grid, so the
+    # decoded rim may lie up to a step inside the source's: sample each source
+    # vertex moved by up to one step towards the centre (and allow for that).
+    s = max(step[0], step[1], *Tileset(folder).meta.get("georef", {}).get("frameStep", [0, 0])[:2])
+    tol = summary["max_leaf_error_m"] + slope * 1.5 * s + 1e-6
     v = surface.vertices
-    z = sampler.sample(v[:, :2])
+    centre = 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))
+    z = sampler.sample(v[:, :2] + np.clip(centre - v[:, :2], -s, s))
     assert not np.isnan(z).any() and np.abs(z - v[:, 2]).max() <= tol
     # off the surface: NaN
     off = np.array([[ORIGIN[0] - 5, ORIGIN[1] + 100], [ORIGIN[0] + 100, ORIGIN[1] + 801.0], [0, 0]])

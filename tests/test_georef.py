@@ -187,3 +187,24 @@ def test_back_map_terms_match_the_browser_twin() -> None:
         coef = np.column_stack([case["map"]["x"], case["map"]["y"]])
         got = monomials(f, case["map"]["degree"], case["map"]["unit"]) @ coef
         assert np.allclose(got, np.asarray(case["xy"]), rtol=0, atol=1e-9)
+
+
+def test_loadersgl_places_every_vertex_within_1m(real_data: Path, tmp_path: Path) -> None:
+    """loaders.gl in Node (its own tileset parser, meshopt decoding and tile
+    transforms; tests/js/loadersgl_place.mjs) puts every decoded vertex of every
+    tile within 1 m of its Galveston source node, at its source height."""
+    from test_build_tileset import node_js
+
+    src = real_data / "galveston-bay-adcirc/fort.14"
+    surface = readers.read(src)
+    out = tmp_path / "ts"
+    build(src, out, options=TilingOptions(tile_triangles=2000))
+    res = node_js("loadersgl_place.mjs", str(out))
+    assert res["tiles"] == len(list(out.glob("tiles/*/*.glb")))
+    llh = np.asarray(res["vertices"], dtype=np.float64)
+    x, y = from_lonlat(llh[:, 0], llh[:, 1], surface.crs)
+    _, i = cKDTree(surface.vertices[:, :2]).query(np.column_stack([x, y]))
+    slon, slat = to_lonlat(surface.vertices[i, 0], surface.vertices[i, 1], surface.crs)
+    _, _, d = GEOD.inv(llh[:, 0], llh[:, 1], slon, slat)
+    assert np.abs(d).max() <= 1.0
+    assert np.abs(llh[:, 2] - surface.vertices[i, 2]).max() <= 0.01

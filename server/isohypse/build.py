@@ -405,8 +405,12 @@ def build(
     elevation_histogram = histogram(vertices[:, 2])
     grid = make_grid(vertices, opts.horizontal_step, opts.vertical_step)
     decoded, source_local, vertical_max, horizontal_dev = grid.decode_all(vertices)
-    geo = georeference(vertices, surface_crs, grid.origin) if opts.georeference else None
-    frame = None if geo is None else frame_grid(geo[1], grid)
+    placed = georeference(vertices, surface_crs, grid.origin) if opts.georeference else None
+    geo, frame = None, None
+    if placed is not None:
+        geo = placed[0]
+        frame = (*frame_grid(placed[1], grid), geo.backmap)
+    del placed  # the float64 F positions: only their grid integers are kept
     del vertices
     q = _Integers(grid, decoded)
     field_names = list(fields)
@@ -517,12 +521,12 @@ def build(
             "quantization": {"step": [float(s) for s in grid.step]},
         }
         if geo is not None:
-            extras["georef"] = georef_extras(geo[0], surface_crs, frame)
+            extras["georef"] = georef_extras(geo, surface_crs, frame)
         # the error of drawing nothing: the whole surface is missing
         top_error = max(float(np.hypot(hi[0] - lo[0], hi[1] - lo[1])), zmax - zmin, float(errors[(0, 0)]))
         # Size of tileset.json depends on the summary inside it: write twice.
         extras["summary"] = summary.to_dict()
-        doc = tileset_dict(records, grid.origin, extras, top_error, None if geo is None else geo[0].matrix())
+        doc = tileset_dict(records, grid.origin, extras, top_error, None if geo is None else geo.matrix())
         ts_bytes = write_tileset(tmp / "tileset.json", doc)
         summary.bytes = tile_bytes + ts_bytes
         summary.bytes_per_leaf_triangle_all_levels = summary.bytes / n_faces

@@ -144,7 +144,7 @@ def encode_tile(
     extras: dict[str, Any],
     scratch: np.ndarray | None = None,
     shading: VertexShading | None = None,
-    frame: tuple[np.ndarray, Grid] | None = None,
+    frame: tuple[np.ndarray, Grid, Any] | None = None,
 ) -> EncodedTile:
     """Encode one tile.
 
@@ -167,9 +167,11 @@ def encode_tile(
     shading : VertexShading, optional
         The level's encoded normals and slopes, rows for (at least) the
         tile's vertices: stored as ``NORMAL`` and ``_SLOPE`` (none if absent).
-    frame : ((n, 3) int64, Grid), optional
+    frame : ((n, 3) int64, Grid, BackMap), optional
         Georeferenced tilesets (:mod:`.georef`): every vertex's integers on
-        the grid of the earth-centred frame F, and that grid. ``POSITION``
+        the grid of the earth-centred frame F, that grid, and the map back
+        to projected metres (the tile's projected bounds are what readers
+        get through it). ``POSITION``
         then holds F positions, elevation goes to ``_H`` and ``hScale``,
         ``hOffset`` refer to it. ``shading`` must then be encoded under the
         F grid's steps (``NORMAL`` lives in the space of the stored positions).
@@ -239,12 +241,14 @@ def encode_tile(
         ["KHR_mesh_quantization"] if tq.kind == "u16" or shading is not None else [],
     )
     decoded = decode_tile(tq)
-    # bounds in the projected tileset-local frame: what the tile decodes to there
-    local_min = decoded.min(axis=0) if frame is None else qt.min(axis=0) * grid.step
-    local_max = decoded.max(axis=0) if frame is None else qt.max(axis=0) * grid.step
-    if frame is not None:
-        local_min[2] += grid.origin[2]
-        local_max[2] += grid.origin[2]
+    # bounds in the projected tileset-local frame: what a reader decodes there
+    if frame is None:
+        local_min, local_max = decoded.min(axis=0), decoded.max(axis=0)
+    else:
+        xy = frame[2].apply(decoded)
+        z = qt[:, 2] * grid.step[2] + grid.origin[2]
+        local_min = np.r_[xy.min(axis=0), z.min()]
+        local_max = np.r_[xy.max(axis=0), z.max()]
     return EncodedTile(
         glb_bytes(tile),
         len(verts),

@@ -303,7 +303,7 @@ def frame_grid(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
     return q, fgrid
 
 
-def georef_extras(geo: Georef, surface_crs: dict[str, Any], frame: tuple[np.ndarray, Grid] | None) -> dict[str, Any]:
+def georef_extras(geo: Georef, surface_crs: dict[str, Any], frame: tuple[Any, ...] | None) -> dict[str, Any]:
     """``asset.extras.isohypse.georef``: the frame, the map back and the vertical datum."""
     projection = f"EPSG:{int(surface_crs['epsg'])}" if surface_crs.get("epsg") else geo.source
     source = str(surface_crs.get("source") or projection)
