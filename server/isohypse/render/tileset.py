@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..errors import InputError, NotFound
-from ..tiling.georef import monomials, n_terms
+from ..tiling.georef import evaluate, n_terms
 from .glb import GlbTile, read_glb
 from .normals import max_incident_slope, smooth_normals
 
@@ -71,8 +71,7 @@ class BackMap:
             raise InputError("tileset: georef.backMap is malformed")
 
     def apply(self, f: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        out: npt.NDArray[np.float64] = monomials(f, self.degree, self.unit) @ self.coef
-        return out
+        return evaluate(f, self.degree, self.unit, self.coef)
 
 
 def projected_positions(g: GlbTile, backmap: BackMap | None) -> npt.NDArray[np.float64]:

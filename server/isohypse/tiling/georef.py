@@ -91,13 +91,40 @@ def monomials(f: np.ndarray, degree: int, unit: float = BACKMAP_UNIT) -> np.ndar
     for _ in range(degree):
         pu.append(pu[-1] * u)
         pv.append(pv[-1] * v)
-    out = np.empty((n, n_terms(degree)))
+    out = np.empty((n_terms(degree), n)).T  # columns contiguous: each term is written in one pass
     c = 0
     for k in range(3):
         base = w**k
         for d in range(degree - k + 1):
             for j in range(d + 1):
                 np.multiply(base * pu[d - j], pv[j], out=out[:, c])
+                c += 1
+    return out
+
+
+def evaluate(f: np.ndarray, degree: int, unit: float, coef: np.ndarray) -> np.ndarray:
+    """``monomials(f, degree, unit) @ coef`` without the (n, k) matrix, (n, 2) float64.
+
+    The terms are summed one by one (memory of a few columns, not of all of
+    them: 400,000 vertices at degree 7 would take 270 MB).
+    """
+    u, v, w = (np.asarray(f, dtype=np.float64) / unit).T
+    pu = [np.ones_like(u)]
+    pv = [np.ones_like(v)]
+    for _ in range(degree):
+        pu.append(pu[-1] * u)
+        pv.append(pv[-1] * v)
+    out = np.zeros((len(u), 2))
+    t = np.empty_like(u)
+    c = 0
+    for k in range(3):
+        base = w**k
+        for d in range(degree - k + 1):
+            for j in range(d + 1):
+                np.multiply(base, pu[d - j], out=t)
+                t *= pv[j]
+                out[:, 0] += coef[c, 0] * t
+                out[:, 1] += coef[c, 1] * t
                 c += 1
     return out
 
@@ -127,8 +154,7 @@ class BackMap:
 
     def apply(self, f: np.ndarray) -> np.ndarray:
         """(n, 3) F positions to (n, 2) tileset-local projected x, y."""
-        out: np.ndarray = monomials(np.asarray(f, dtype=np.float64), self.degree, self.unit) @ self.coef
-        return out
+        return evaluate(f, self.degree, self.unit, self.coef)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -138,6 +164,32 @@ class BackMap:
             "y": [float(c) for c in self.coef[:, 1]],
             "residual": self.residual,
         }
+
+
+def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``argmin |a x - b|`` by normal equations with one step of refinement.
+
+    LAPACK's SVD least squares took seconds here for 20,000 x 36 on a busy
+    machine; the normal equations take milliseconds, and one refinement step
+    recovers the accuracy they lose (the fit's residual is measured on every
+    vertex afterwards in any case).
+
+    Parameters
+    ----------
+    a : (n, k) float64
+    b : (n, m) float64
+
+    Returns
+    -------
+    (k, m) float64
+    """
+    scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
+    a = a / scale
+    ata = a.T @ a
+    x = np.linalg.solve(ata, a.T @ b)
+    x += np.linalg.solve(ata, a.T @ (b - a @ x))
+    out: np.ndarray = x / scale[:, None]
+    return out
 
 
 def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERANCE, sample: int = 20_000) -> BackMap:
@@ -162,12 +214,11 @@ def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERA
     best: BackMap | None = None
 
     def residual(fs: np.ndarray, xys: np.ndarray, degree: int, coef: np.ndarray) -> float:
-        d = monomials(fs, degree, unit) @ coef - xys
+        d = evaluate(fs, degree, unit, coef) - xys
         return float(np.hypot(d[:, 0], d[:, 1]).max())
 
     for degree in range(2, MAX_DEGREE + 1):
-        a = monomials(f[::step], degree, unit)
-        coef, *_ = np.linalg.lstsq(a, xy[::step], rcond=None)
+        coef = _least_squares(monomials(f[::step], degree, unit), xy[::step])
         # a degree that misses on another sample cannot pass on all
         if degree < MAX_DEGREE and residual(f[step // 2 :: step], xy[step // 2 :: step], degree, coef) > tolerance:
             continue
