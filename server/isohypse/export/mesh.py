@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, InvalidParameter
 from ..render.glb import GlbTile, read_glb
-from ..render.tileset import TileNode, Tileset
+from ..render.tileset import BackMap, TileNode, Tileset, projected_positions
 
 F64 = npt.NDArray[np.float64]
 
@@ -92,9 +92,13 @@ def cut(tileset: Tileset, level: int | None) -> tuple[list[TileNode], int]:
     return out, level
 
 
-def tile_positions(g: GlbTile, node: TileNode) -> F64:
-    """A decoded tile's positions in the tileset frame (projected metres, z up), (n, 3) float64."""
-    local = g.positions_local()
+def tile_positions(g: GlbTile, node: TileNode, backmap: BackMap | None = None) -> F64:
+    """A decoded tile's positions in the tileset frame (projected metres, z up), (n, 3) float64.
+
+    A georeferenced tile (earth-centred ``POSITION``, ``_H``) goes through the
+    tileset's ``backmap`` (docs/contracts.md §3).
+    """
+    local = projected_positions(g, backmap)
     return local @ node.transform[:3, :3].T + node.transform[:3, 3]
 
 
@@ -133,6 +137,9 @@ def stitch(tileset: Tileset, level: int | None = None) -> StitchedMesh:
     names = [str(f.get("name")) for f in meta.get("fields") or []]
     nodes, depth = cut(tileset, level)
     keys, tris, values = [], [], []
+    # georeferenced tiles share their vertices' integers on the earth-centred grid
+    fstep = np.asarray((meta.get("georef") or {}).get("frameStep") or [], dtype=np.float64)
+    frame_keys: list[npt.NDArray[np.int64]] = []
     offset = 0
     for node in nodes:
         assert node.content is not None
@@ -141,13 +148,21 @@ def stitch(tileset: Tileset, level: int | None = None) -> StitchedMesh:
         except OSError as exc:
             raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
         g = read_glb(data)
-        keys.append(tile_positions(g, node) - origin)
+        keys.append(tile_positions(g, node, tileset.backmap) - origin)
+        if g.height is not None and fstep.shape == (3,) and np.all(fstep > 0):
+            frame_keys.append(np.rint(g.positions_local() / fstep).astype(np.int64))
         tris.append(g.indices.astype(np.int64) + offset)
         values.append(_fields(g, names))
         offset += len(g.position.values)
     local = np.concatenate(keys)
     faces = np.concatenate(tris)
-    if np.all(step > 0):
+    if frame_keys and len(frame_keys) == len(keys):
+        # one vertex per frame grid point, at its back-mapped place (no second rounding)
+        unique, first, inverse = np.unique(np.concatenate(frame_keys), axis=0, return_index=True, return_inverse=True)
+        positions = local[first] + origin
+        if step[2] > 0:  # elevations lie on the projected grid's vertical steps: the tiles' rounding goes
+            positions[:, 2] = np.rint(local[first, 2] / step[2]) * step[2] + origin[2]
+    elif np.all(step > 0):
         q = np.rint(local / step).astype(np.int64)
         # One vertex per grid point: tiles of a level share their border vertices' integers.
         unique, first, inverse = np.unique(q, axis=0, return_index=True, return_inverse=True)

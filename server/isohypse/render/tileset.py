@@ -59,7 +59,14 @@ class BackMap:
     float64 (the build measured its residual over every vertex).
     """
 
-    def __init__(self, doc: Any) -> None:
+    def __init__(self, doc: Any, frame_step: Any = None) -> None:
+        # F positions are snapped to the frame grid first: a seam vertex then
+        # maps to the same projected position, to the bit, in every tile.
+        try:
+            fs = np.asarray(frame_step if frame_step else [], dtype=np.float64)
+        except (TypeError, ValueError):
+            fs = np.zeros(0)
+        self.frame_step = fs if fs.shape == (3,) and np.all(fs > 0) and np.isfinite(fs).all() else None
         try:
             self.degree = int(doc["degree"])
             self.unit = float(doc["unit"])
@@ -71,6 +78,8 @@ class BackMap:
             raise InputError("tileset: georef.backMap is malformed")
 
     def apply(self, f: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        if self.frame_step is not None:
+            f = np.rint(f / self.frame_step) * self.frame_step
         return evaluate(f, self.degree, self.unit, self.coef)
 
 
@@ -168,7 +177,7 @@ class Tileset:
         st = path.stat()
         self.identity = f"{st.st_size}:{st.st_mtime_ns}"
         geo = self.meta.get("georef")
-        self.backmap = BackMap(geo["backMap"]) if isinstance(geo, dict) and "backMap" in geo else None
+        self.backmap = BackMap(geo["backMap"], geo.get("frameStep")) if isinstance(geo, dict) and "backMap" in geo else None
         self.root = self._node(doc.get("root") or {}, np.eye(4), 0)
 
     def _node(self, t: dict[str, Any], parent: npt.NDArray[np.float64], depth: int) -> TileNode:

@@ -11,16 +11,20 @@ export interface BackMapJson {
   x: number[];
   y: number[];
   residual?: number;
+  /** `georef.frameStep`: F positions are snapped to it first (seam vertices map alike to the bit). */
+  step?: [number, number, number];
 }
 
 /** A checked back-map, or null when `doc` is not one. */
-export function parseBackMap(doc: unknown): BackMapJson | null {
+export function parseBackMap(doc: unknown, frameStep?: unknown): BackMapJson | null {
   const d = doc as Partial<BackMapJson> | null | undefined;
   if (!d || !Number.isInteger(d.degree) || typeof d.unit !== "number" || !(d.unit > 0)) return null;
   const k = termCount(d.degree as number);
   const ok = (a: unknown): a is number[] => Array.isArray(a) && a.length === k && a.every(Number.isFinite);
   if ((d.degree as number) < 1 || (d.degree as number) > 8 || !ok(d.x) || !ok(d.y)) return null;
-  return { degree: d.degree as number, unit: d.unit, x: d.x, y: d.y, residual: d.residual };
+  const st = Array.isArray(frameStep) && frameStep.length === 3 && frameStep.every((v) => Number.isFinite(v) && v > 0)
+    ? (frameStep as [number, number, number]) : undefined;
+  return { degree: d.degree as number, unit: d.unit, x: d.x, y: d.y, residual: d.residual, step: st };
 }
 
 /** Number of terms of a back-map of `degree`. */
@@ -45,7 +49,11 @@ export function applyBackMap(map: BackMapJson, f: ArrayLike<number>): Float64Arr
   const out = new Float64Array(n * 2);
   const deg = map.degree;
   for (let i = 0; i < n; i++) {
-    const u = f[3 * i] / map.unit, v = f[3 * i + 1] / map.unit, w = f[3 * i + 2] / map.unit;
+    const s = map.step;
+    const fx = s ? Math.round(f[3 * i] / s[0]) * s[0] : f[3 * i];
+    const fy = s ? Math.round(f[3 * i + 1] / s[1]) * s[1] : f[3 * i + 1];
+    const fz = s ? Math.round(f[3 * i + 2] / s[2]) * s[2] : f[3 * i + 2];
+    const u = fx / map.unit, v = fy / map.unit, w = fz / map.unit;
     let x = 0, y = 0, k = 0;
     for (let p = 0; p < 3; p++) {
       const b = w ** p;

@@ -25,7 +25,7 @@ export interface TilesetMeta extends DatasetMeta, QuantisationMeta {
   levels?: number;
   leafTriangles?: number;
   /** Georeferenced tilesets: the earth-centred frame and the map back to the projected one. */
-  georef?: { backMap?: unknown };
+  georef?: { backMap?: unknown; frameStep?: unknown };
 }
 
 export interface ViewerEvents {
@@ -118,7 +118,7 @@ export class Viewer {
       throw this.fail(`Cannot show ${url}: not an Isohypse tileset (asset.extras.isohypse.bounds missing)`);
     }
     this.meta = meta;
-    this.backMap = parseBackMap(meta.georef?.backMap);
+    this.backMap = parseBackMap(meta.georef?.backMap, meta.georef?.frameStep);
     if (meta.georef && !this.backMap) throw this.fail(`Cannot show ${url}: its georef.backMap is malformed`);
     this.params = defaultParams(meta);
     this.visibleBase = initialVisibleBase(meta);
