@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from ..errors import InputError, LimitExceeded
 from ..render.glb import read_glb
-from ..render.tileset import TileNode, Tileset
+from ..render.tileset import TileNode, Tileset, projected_positions
 from .error import ReadoffError, horizontal_error, readoff_error
 from .measure import MeshSet, measure_line, measure_polygon
 
@@ -92,7 +92,8 @@ class FullResolution:
             if count > self.limits.triangles:
                 raise LimitExceeded(f"the geometry covers more than {self.limits.triangles} full-resolution "
                                     "triangles; measure a smaller area")
-            pos = g.positions_local() @ leaf.node.transform[:3, :3].T + leaf.node.transform[:3, 3]
+            # projected metres: a georeferenced tile through the back-map (docs/contracts.md §3)
+            pos = projected_positions(g, self.tileset.backmap) @ leaf.node.transform[:3, :3].T + leaf.node.transform[:3, 3]
             tri = g.indices.astype(np.int64)
             meshes.append((pos, tri))
             vertical = max(vertical, float(g.extras.get("geometricError", 0.0) or 0.0))
