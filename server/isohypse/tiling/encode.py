@@ -167,7 +167,7 @@ def encode_tile(
     shading : VertexShading, optional
         The level's encoded normals and slopes, rows for (at least) the
         tile's vertices: stored as ``NORMAL`` and ``_SLOPE`` (none if absent).
-    frame : ((n, 3) int64, Grid, BackMap), optional
+    frame : ((n, 3) int32, Grid, BackMap), optional
         Georeferenced tilesets (:mod:`.georef`): every vertex's integers on
         the grid of the earth-centred frame F, that grid, and the map back
         to projected metres (the tile's projected bounds are what readers
@@ -178,7 +178,7 @@ def encode_tile(
     """
     verts, local = order_tile(faces, scratch)
     qt = q[verts]
-    tq = quantise_tile(qt if frame is None else frame[0][verts], grid if frame is None else frame[1])
+    tq = quantise_tile(qt if frame is None else frame[0][verts].astype(np.int64), grid if frame is None else frame[1])
     views = [position_view(tq)]
     span = tq.values.max(axis=0).astype(float).tolist()
     attributes = {

@@ -343,14 +343,15 @@ def frame_grid(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
 
     Returns
     -------
-    (n, 3) int64, Grid
+    (n, 3) int32, Grid
     """
     span = f.max(axis=0) - f.min(axis=0)
     room = EXP_SPAN - 4
     h = max(float(grid.step[0]), float(span[:2].max()) / room)
     v = max(float(grid.step[2]), float(span[2]) / room)
     fgrid = Grid(np.zeros(3), np.array([h, h, v]))
-    q = np.rint(f / fgrid.step).astype(np.int64)
+    # int32: at most 2^23 steps across, and 12 bytes a vertex the whole build holds
+    q = np.rint(f / fgrid.step).astype(np.int32)
     return q, fgrid
 
 
