@@ -1,4 +1,4 @@
-"""The ``isohypse`` command line: ``build``, ``info``, ``serve``, ``render``, ``export``, ``share``.
+"""The ``isohypse`` command line: ``build``, ``info``, ``serve``, ``render``, ``export``, ``contours``, ``share``.
 
 Subcommands load lazily (click's lazy-group pattern) so that ``isohypse
 build`` does not import the web stack and ``isohypse serve`` does not import
@@ -24,6 +24,7 @@ COMMANDS = {
     "export": "isohypse.cli.export:export",
     "share": "isohypse.cli.share:share",
     "annotations": "isohypse.cli.annotations:annotations_group",
+    "contours": "isohypse.cli.contours:contours",
 }
 
 
