@@ -17,6 +17,11 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 
+#: Below this many triangles one thread does it: waking a busy machine's
+#: other threads costs more than it saves.
+SMALL = 50_000
+
+
 class ContourTooLarge(InvalidParameter):
     """The levels cross more triangles than the caller allows (answered 422)."""
 
@@ -80,7 +85,7 @@ def _threads(n: int | None) -> Iterator[None]:
         yield
         return
     before = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(max(1, min(int(n), int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
     try:
         yield
     finally:
@@ -114,7 +119,8 @@ def contour(
     levels : (k,) float
         Heights to contour; sorted and made distinct here.
     threads : int, optional
-        Threads to run on (default: numba's, all cores).
+        Threads to run on (default: numba's, all cores; one below
+        :data:`SMALL` triangles).
     max_segments : int, optional
         Refuse (:class:`ContourTooLarge`) before tracing when the levels cross
         more triangles than this in all: it bounds the answer's size.
@@ -138,6 +144,8 @@ def contour(
     y = np.ascontiguousarray(v[:, 1])
     z = np.ascontiguousarray(v[:, 2])
     f32 = np.ascontiguousarray(f, dtype=np.int32)
+    if threads is None and len(f32) < SMALL:
+        threads = 1
     with _threads(threads):
         first, count = kernel.level_ranges(z, f32, lv)
         segments = int(count.sum(dtype=np.int64))
