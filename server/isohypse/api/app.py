@@ -31,6 +31,7 @@ from .listing import ListingGate
 from .routes import annotations as annotation_routes  # `annotations` is a __future__ name
 from .routes import (
     changes,
+    contours,
     datasets,
     events,
     health,
@@ -53,6 +54,7 @@ ROUTERS = [
     tiles.router,
     thumbnails.router,
     measure.router,
+    contours.router,
     annotation_routes.router,
     views.router,
     changes.router,

@@ -21,8 +21,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import crs as crs_mod
-from ..errors import InvalidParameter
+from ..errors import InputError, InvalidParameter
 from .lines import Contours
+from .text import coordinates
 
 FRAMES = ("wgs84", "projected")
 DEGREE_DECIMALS, METRE_DECIMALS = 9, 4
@@ -101,6 +102,9 @@ def pieces(
 ) -> Iterator[bytes]:
     """The FeatureCollection of ``c``, as UTF-8 pieces to write or stream in order.
 
+    The positions' text is made here, before the first piece (so a refusal
+    comes before anything is sent); the pieces are joined as they are taken.
+
     Parameters
     ----------
     c : Contours
@@ -118,20 +122,29 @@ def pieces(
                        "properties": {"name": f"urn:ogc:def:crs:EPSG::{int(crs['epsg'])}"}}
     head["isohypse:frame"] = p.frame
     head.update(members or {})
-    text = json.dumps(head, separators=(",", ":"), allow_nan=False)
-    yield (text[:-1] + ',"features":[').encode("utf-8")
-    out: list[str] = []
+    decimals = DEGREE_DECIMALS if p.frame == "wgs84" else METRE_DECIMALS
+    heights = c.levels[c.level_index]
+    big = max(float(np.abs(p.x).max(initial=0.0)), float(np.abs(p.y).max(initial=0.0)))
+    if big * 10.0**decimals >= 9e18 or float(np.abs(heights).max(initial=0.0)) >= 1e14:
+        raise InputError("coordinates too large to write as GeoJSON")
+    text, ends = coordinates(p.x, p.y, heights, p.offsets, p.lines, decimals, METRE_DECIMALS)
+    start = json.dumps(head, separators=(",", ":"), allow_nan=False)[:-1] + ',"features":['
+    return _joined(c, p, start.encode("utf-8"), text.tobytes(), ends, heights)
+
+
+def _joined(c: Contours, p: Positions, start: bytes, raw: bytes, ends: npt.NDArray[np.int64],
+            heights: npt.NDArray[np.float64]) -> Iterator[bytes]:
+    yield start
+    out: list[bytes] = []
     for n, i in enumerate(p.lines.tolist()):
-        a, b = int(p.offsets[i]), int(p.offsets[i + 1])
-        level = c.elevation(i)
-        coords = np.column_stack([p.x[a:b], p.y[a:b], np.full(b - a, level)]).tolist()
-        out.append(("" if n == 0 else ",")
-                   + '{"type":"Feature","geometry":{"type":"LineString","coordinates":'
-                   + json.dumps(coords, separators=(",", ":"))
-                   + f'}},"properties":{{"elevation":{json.dumps(level)},'
-                   + f'"closed":{"true" if c.closed[i] else "false"}}}}}')
-        if len(out) >= FEATURES_PER_PIECE:
-            yield "".join(out).encode("utf-8")
+        props = (f'}},"properties":{{"elevation":{json.dumps(float(heights[i]))},'
+                 f'"closed":{"true" if c.closed[i] else "false"}}}}}')
+        out.append(b'{"type":"Feature","geometry":{"type":"LineString","coordinates":'
+                   if n == 0 else b',{"type":"Feature","geometry":{"type":"LineString","coordinates":')
+        out.append(raw[ends[n]:ends[n + 1]])
+        out.append(props.encode("ascii"))
+        if len(out) >= 3 * FEATURES_PER_PIECE:
+            yield b"".join(out)
             out = []
-    out.append("]}\n")
-    yield "".join(out).encode("utf-8")
+    out.append(b"]}\n")
+    yield b"".join(out)
