@@ -98,11 +98,12 @@ def main() -> None:
             terrain.write_ply(ply, v, f)
         out = Path(tmp) / "lines.geojson"
         exe = Path(sys.executable).with_name("isohypse")
-        cmd = [str(exe), "contours", str(ply), "--interval", f"{a.interval:g}", "-o", str(out)]
+        cmd = [str(exe), "contours", str(ply), "--levels", ",".join(f"{v:.12g}" for v in levels),
+               "-o", str(out)]
         t = time.perf_counter()
         r = subprocess.run(cmd, capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t
-        print(f"\nisohypse contours {ply.name} --interval {a.interval:g} -o lines.geojson: {wall:.2f} s "
+        print(f"\nisohypse contours {ply.name} --levels <the {len(levels)} levels> -o lines.geojson: {wall:.2f} s "
               f"wall, {out.stat().st_size / 1e6:.1f} MB written\n  {r.stdout.strip()}")
 
 
