@@ -284,19 +284,21 @@ def _close_ring(px: F64, py: F64, head: int, top: int) -> int:
 @numba.njit(cache=True, nogil=True)
 def _trace_level(
     x: F64, y: F64, z: F64, faces: I32, nb: I32, level: float, k: int,
-    tris: I32, first: I32, seg_of: I64, seen: npt.NDArray[np.bool_],
+    tris: I32, first: I32, seg_of: I64, seen: npt.NDArray[np.bool_], turned: bool,
     px: F64, py: F64, p0: int, line_start: I64, line_closed: npt.NDArray[np.bool_], l0: int,
 ) -> tuple[int, int]:
     """Every line of one level, written from ``px[p0]`` and ``line_start[l0]`` on.
 
     Open lines first, from the triangle whose entry edge is on the border
-    (so no line is started in its middle and walked twice), then, for
-    triangles turned the other way, from any border edge; what is left are
-    rings. Returns the number of lines and of points written.
+    (so no line is started in its middle and walked twice), then, where
+    neighbours are ``turned`` against each other, from any border edge;
+    what is left are rings. Returns the number of lines and of points written.
     """
     top = p0
     lines = l0
     for phase in range(3):
+        if phase == 1 and not turned:
+            continue
         for i in range(tris.shape[0]):
             t = tris[i]
             if seen[_seg(seg_of, first, t, k)]:
@@ -375,6 +377,14 @@ def trace(
             tris[fill[k]] = t
             fill[k] += 1
     seen = np.zeros(total, np.bool_)
+    # Neighbours turned against each other (an edge walked the same way by
+    # both) can make a line's border end its exit: then a pass looks for those.
+    turned = False
+    for h in range(3 * m):
+        o = nb[h]
+        if o >= 0 and faces[o // 3, o % 3] != faces[h // 3, (h % 3 + 1) % 3]:
+            turned = True
+            break
     # A level of s segments writes at most 2s points and s lines (each line
     # has at least one segment and at most one point more than segments,
     # plus the ring's closing point).
@@ -388,7 +398,7 @@ def trace(
         k = order[i]
         a = lev_start[k]
         b = lev_start[k + 1]
-        nl, npt_ = _trace_level(x, y, z, faces, nb, levels[k], k, tris[a:b], first, seg_of, seen,
+        nl, npt_ = _trace_level(x, y, z, faces, nb, levels[k], k, tris[a:b], first, seg_of, seen, turned,
                                 bx, by, 2 * a, bstart, bclosed, a)
         nlines[k] = nl
         npts[k] = npt_
