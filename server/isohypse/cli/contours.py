@@ -16,16 +16,6 @@ import click
 from ..errors import InvalidParameter
 
 
-def parse_levels(text: str | None) -> list[float] | None:
-    """``"0,10.5,20"`` as floats; None for None."""
-    if text is None:
-        return None
-    try:
-        return [float(p) for p in text.split(",") if p.strip()]
-    except ValueError:
-        raise InvalidParameter(f"--levels must be numbers separated by commas, got {text[:80]!r}") from None
-
-
 @click.command()
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
@@ -42,7 +32,7 @@ def parse_levels(text: str | None) -> list[float] | None:
 def contours(input_path: str, out: Path, interval: float | None, offset: float, levels_text: str | None,
              crs_choice: str | None, elevation_up: bool, threads: int | None) -> None:
     """Contour lines of INPUT at every --interval metres (from --offset) or at --levels, as GeoJSON."""
-    from ..contours import choose_levels, contour, geojson
+    from ..contours import choose_levels, contour, geojson, parse_levels
     from ..readers import read
 
     if out.suffix.lower() not in (".geojson", ".json"):

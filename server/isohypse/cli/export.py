@@ -6,20 +6,9 @@ from pathlib import Path
 
 import click
 
-from ..errors import InvalidParameter
-
 # isohypse.export.FORMATS, named here for --help without importing the exporters; the
 # API checks the value, so a bad one is one line like every other refusal.
 _FORMATS = ["glb", "obj", "ply", "geojson-contours"]
-
-
-def _levels(text: str | None) -> list[float] | None:
-    if text is None:
-        return None
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InvalidParameter(f"--levels must be numbers separated by commas, got {text[:80]!r}") from None
 
 
 @click.command("export")
@@ -45,9 +34,10 @@ def export(tileset: Path, out: Path, fmt: str | None, level: int | None, interva
     source's projected frame with the origin added back: for tools that
     read neither meshopt nor 3D Tiles.
     """
+    from ..contours.levels import parse_levels
     from ..public import export as run_export
 
-    s = run_export(tileset, out, fmt, level=level, levels=_levels(levels_text), interval=interval, frame=frame)
+    s = run_export(tileset, out, fmt, level=level, levels=parse_levels(levels_text), interval=interval, frame=frame)
     what = (f"{s.contours['lines']:,} lines at {s.contours['levels']} levels"
             if s.format == "geojson-contours" else f"{s.vertices:,} vertices, {s.triangles:,} triangles")
     click.echo(f"wrote {out} ({s.format}, level {s.level} of {s.tiles} tiles, {what}, "

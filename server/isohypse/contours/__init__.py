@@ -9,7 +9,8 @@ HTTP route (``/api/datasets/{id}/contours.geojson``) and the exporter
 (``isohypse export --format geojson-contours``) all call :func:`contour`.
 """
 
-from .levels import MAX_LEVELS, choose_levels
+from .levels import MAX_LEVELS, choose_levels, parse_levels
 from .lines import Contours, ContourTooLarge, contour, warm_up
 
-__all__ = ["MAX_LEVELS", "ContourTooLarge", "Contours", "choose_levels", "contour", "warm_up"]
+__all__ = ["MAX_LEVELS", "ContourTooLarge", "Contours", "choose_levels", "contour",
+           "parse_levels", "warm_up"]

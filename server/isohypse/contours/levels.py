@@ -14,6 +14,16 @@ from ..errors import InvalidParameter
 MAX_LEVELS = 5000
 
 
+def parse_levels(text: str | None) -> list[float] | None:
+    """``"0,10.5,20"`` (the ``--levels`` option, the ``levels`` query parameter) as floats; None for None."""
+    if text is None:
+        return None
+    try:
+        return [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise InvalidParameter(f"--levels must be numbers separated by commas, got {text[:80]!r}") from None
+
+
 def choose_levels(
     zmin: float,
     zmax: float,

@@ -146,6 +146,10 @@ def contour(
     f32 = np.ascontiguousarray(f, dtype=np.int32)
     if threads is None and len(f32) < SMALL:
         threads = 1
+    if len(lv) == 0:
+        empty = np.empty(0, np.float64)
+        return Contours(lv, empty, empty.copy(), np.zeros(1, np.int64), np.empty(0, np.int64),
+                        np.empty(0, np.bool_), 0)
     with _threads(threads):
         first, count = kernel.level_ranges(z, f32, lv)
         segments = int(count.sum(dtype=np.int64))

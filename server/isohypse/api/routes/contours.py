@@ -27,8 +27,7 @@ from fastapi import APIRouter, Query
 from fastapi.responses import StreamingResponse
 
 from ... import crs as crs_mod
-from ...cli.contours import parse_levels
-from ...contours import choose_levels, contour, geojson
+from ...contours import choose_levels, contour, geojson, parse_levels
 from ...errors import Conflict, InvalidParameter, Unavailable
 from ...limits import refuse_over
 from ...store.datasets import Dataset
