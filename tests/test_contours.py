@@ -15,6 +15,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -297,3 +298,30 @@ def test_cli_refuses_bad_input_in_one_line(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
     r = _cli(str(src), "-o", str(tmp_path / "x.geojson"), "--interval", "1", cwd=tmp_path)
     assert r.returncode == 0 and "the source's frame" in r.stdout
+
+
+def test_cli_reads_a_built_tileset_at_its_leaves(tmp_path: Path) -> None:
+    import isohypse
+    from service_support import write_asc
+
+    y, x = np.mgrid[0:60, 0:60] / 59
+    src = write_asc(tmp_path / "hill.asc", 25 * np.exp(-((x - 0.4) ** 2 + (y - 0.5) ** 2) * 6) - 5, 1000, 2000, 10)
+    isohypse.build(src, tmp_path / "hill")
+    docs = []
+    for name, what in (("s.geojson", src), ("t.geojson", tmp_path / "hill")):
+        r = _cli(str(what), "--interval", "2", "-o", str(tmp_path / name), cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        docs.append(json.loads((tmp_path / name).read_text())["features"])
+    assert len(docs[0]) == len(docs[1]) > 5
+
+    def per_level(features: list[dict[str, Any]]) -> dict[float, list[float]]:
+        out: dict[float, list[float]] = {}
+        for f in features:  # lines in level order, within a level in the mesh's triangle order
+            q = np.asarray(f["geometry"]["coordinates"])[:, :2]
+            out.setdefault(f["properties"]["elevation"], []).append(float(np.hypot(*np.diff(q, axis=0).T).sum()))
+        return {k: sorted(v) for k, v in out.items()}
+
+    a, b = per_level(docs[0]), per_level(docs[1])
+    assert a.keys() == b.keys()
+    for k in a:  # the same lines, moved by the build's quantisation (horizontal steps of up to 5 cm)
+        assert b[k] == pytest.approx(a[k], rel=5e-3)

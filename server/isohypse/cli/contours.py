@@ -1,8 +1,11 @@
 """``isohypse contours INPUT -o lines.geojson``: exact contour lines of a source surface.
 
-INPUT is any file :func:`isohypse.readers.read` reads; the lines come from
-its full-resolution mesh (:func:`isohypse.contours.contour`), as a GeoJSON
-FeatureCollection (:mod:`isohypse.contours.geojson`) written atomically.
+INPUT is any file :func:`isohypse.readers.read` reads, whose full-resolution
+mesh is contoured (:func:`isohypse.contours.contour`), or a built tileset
+(its folder or ``tileset.json``), whose leaf tiles are stitched into one mesh
+(:func:`isohypse.export.mesh.stitch`; positions on the build's quantisation
+grid, so within its stated error of the source). The lines are written as a
+GeoJSON FeatureCollection (:mod:`isohypse.contours.geojson`), atomically.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from ..errors import InvalidParameter
 
 
 @click.command()
-@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False))
+@click.argument("input_path", metavar="INPUT", type=click.Path())
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="The GeoJSON file to write (.geojson or .json).")
 @click.option("--interval", type=float, default=None, help="Spacing of the levels (m).")
@@ -31,7 +34,8 @@ from ..errors import InvalidParameter
 @click.option("--threads", type=click.IntRange(1, 1024), default=None, help="Threads (default: every core).")
 def contours(input_path: str, out: Path, interval: float | None, offset: float, levels_text: str | None,
              crs_choice: str | None, elevation_up: bool, threads: int | None) -> None:
-    """Contour lines of INPUT at every --interval metres (from --offset) or at --levels, as GeoJSON."""
+    """Contour lines of INPUT (a source file, or a built tileset at its leaves) at every
+    --interval metres (from --offset) or at --levels, as GeoJSON."""
     from ..contours import choose_levels, contour, geojson, parse_levels
     from ..readers import read
 
@@ -43,19 +47,27 @@ def contours(input_path: str, out: Path, interval: float | None, offset: float, 
     if interval is None and levels is None:
         raise InvalidParameter("give --interval or --levels")
     t0 = time.perf_counter()
-    surface = read(input_path, elevation_up=elevation_up)
-    frame = geojson.choose_frame(surface.crs, {"lonlat": "wgs84", "source": "projected", None: None}[crs_choice])
-    z = surface.vertices[:, 2]
+    src = Path(input_path)
+    if src.is_dir() or src.name == "tileset.json":
+        from ..export.mesh import open_tileset, stitch
+
+        mesh = stitch(open_tileset(src))
+        vertices, faces, crs, name = mesh.positions, mesh.faces, mesh.crs, mesh.name
+    else:
+        surface = read(input_path, elevation_up=elevation_up)
+        vertices, faces, crs, name = surface.vertices, surface.faces, surface.crs, surface.name
+    frame = geojson.choose_frame(crs, {"lonlat": "wgs84", "source": "projected", None: None}[crs_choice])
+    z = vertices[:, 2]
     chosen = choose_levels(float(z.min()), float(z.max()), interval=interval, offset=offset, levels=levels)
     t1 = time.perf_counter()
-    lines = contour(surface.vertices, surface.faces, chosen, threads=threads)
+    lines = contour(vertices, faces, chosen, threads=threads)
     t2 = time.perf_counter()
-    pos = geojson.positions(lines, surface.crs, frame)
-    members = {"name": f"{surface.name} contours", "isohypse:crs": surface.crs}
+    pos = geojson.positions(lines, crs, frame)
+    members = {"name": f"{name} contours", "isohypse:crs": crs}
     partial = out.with_name(f".{out.name}.partial")
     try:
         with open(partial, "wb") as fh:
-            for piece in geojson.pieces(lines, pos, surface.crs, members):
+            for piece in geojson.pieces(lines, pos, crs, members):
                 fh.write(piece)
         os.replace(partial, out)
     except BaseException:
