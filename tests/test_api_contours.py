@@ -70,6 +70,8 @@ def test_lines_of_the_source_in_lon_lat_with_bbox(tmp_path: Path) -> None:
             c = np.asarray(f["geometry"]["coordinates"])
             near = (c[:, 0] > w - 0.05) & (c[:, 0] < e + 0.05) & (c[:, 1] > so - 0.05) & (c[:, 1] < n + 0.05)
             assert near.any()
+        r = await client.get(url, params={"levels": "-1", "bbox": "100,95,120,120"})  # no such place
+        assert r.status_code == 422 and "bbox lies outside" in r.json()["detail"], r.text
         r = await client.get(url, params={"interval": "1", "offset": "0.5", "crs": "source"})
         assert r.status_code == 200
         assert r.json()["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32615"
@@ -92,7 +94,9 @@ def test_bad_parameters_limits_and_private_datasets(tmp_path: Path, monkeypatch:
                                ({"interval": "5", "crs": "lonlat"}, "no known CRS"),
                                ({"interval": "5", "crs": "utm"}, "crs must be"),
                                ({"interval": "5", "bbox": "1,2,3"}, "four numbers"),
-                               ({"interval": "5", "bbox": "3,2,1,4"}, "west < east")]:
+                               ({"interval": "5", "bbox": "3,2,1,4"}, "west < east"),
+                               ({"interval": "1e-320"}, "cannot count"),
+                               ({"interval": "5", "offset": "nan"}, "finite")]:
             r = await client.get(url, params=params)
             assert r.status_code == 422, (params, r.text)
             body = r.json()

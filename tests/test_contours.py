@@ -242,7 +242,9 @@ def test_levels_and_limits() -> None:
     assert choose_levels(0.2, 3.9, interval=1.0, offset=0.5).tolist() == [0.5, 1.5, 2.5, 3.5]
     assert choose_levels(0, 10, levels=[5, 2, 5]).tolist() == [2.0, 5.0]
     for kw, reason in [({}, "interval or a list"), ({"interval": -1.0}, "positive"),
-                       ({"interval": 1e-6}, "at most"), ({"levels": [1.0, float("nan")]}, "finite")]:
+                       ({"interval": 1e-6}, "at most"), ({"levels": [1.0, float("nan")]}, "finite"),
+                       ({"interval": 1e-320}, "cannot count"), ({"interval": 1.0, "offset": 1e300}, "cannot count"),
+                       ({"interval": 1.0, "offset": float("inf")}, "finite")]:
         with pytest.raises(InvalidParameter, match=reason):
             choose_levels(0.0, 100.0, **kw)  # type: ignore[arg-type]
     v, f = grid(21, lambda x, y: x)

@@ -75,8 +75,11 @@ def choose_levels(
             raise InvalidParameter(f"interval must be a positive number of metres, got {interval:g}")
         if not math.isfinite(offset):
             raise InvalidParameter(f"offset must be a finite number of metres, got {offset:g}")
-        k0 = math.ceil((zmin - offset) / interval)
-        k1 = math.floor((zmax - offset) / interval)
+        lo, hi = (zmin - offset) / interval, (zmax - offset) / interval
+        if not (math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < 2.0**52):
+            raise InvalidParameter(f"interval {interval:g} m from offset {offset:g} m cannot count "
+                                   f"the heights {zmin:g}..{zmax:g} m")
+        k0, k1 = math.ceil(lo), math.floor(hi)
         if k1 - k0 + 1 > max_levels:
             raise InvalidParameter(
                 f"interval {interval:g} m gives {k1 - k0 + 1} levels over {zmin:g}..{zmax:g} m; "

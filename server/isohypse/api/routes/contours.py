@@ -103,7 +103,10 @@ def _faces_in(surface: Surface, box: tuple[float, float, float, float], frame: s
         t = np.linspace(0.0, 1.0, 33)
         lon = np.concatenate([w + (e - w) * t, np.full_like(t, e), e - (e - w) * t, np.full_like(t, w)])
         lat = np.concatenate([np.full_like(t, s), s + (n - s) * t, np.full_like(t, n), n - (n - s) * t])
-        x, y = crs_mod.from_lonlat(lon, lat, surface.crs)
+        try:
+            x, y = crs_mod.from_lonlat(lon, lat, surface.crs)
+        except Exception:  # pyproj's errors for places the projection cannot reach
+            x = y = np.array([np.inf])
         if not (np.isfinite(x).all() and np.isfinite(y).all()):
             raise InvalidParameter("bbox lies outside what the dataset's CRS can place")
         w, e, s, n = float(x.min()), float(x.max()), float(y.min()), float(y.max())
