@@ -284,8 +284,8 @@ def _close_ring(px: F64, py: F64, head: int, top: int) -> int:
 @numba.njit(cache=True, nogil=True)
 def _trace_level(
     x: F64, y: F64, z: F64, faces: I32, nb: I32, level: float, k: int,
-    tris: I32, first: I32, seg_of: I64, seen: npt.NDArray[np.bool_], turned: bool,
-    px: F64, py: F64, p0: int, line_start: I64, line_closed: npt.NDArray[np.bool_], l0: int,
+    tris: I32, first: I32, seg_of: I64, seen: npt.NDArray[np.bool_],
+    border: npt.NDArray[np.bool_], turned: bool, px: F64, py: F64, p0: int, line_start: I64, line_closed: npt.NDArray[np.bool_], l0: int,
 ) -> tuple[int, int]:
     """Every line of one level, written from ``px[p0]`` and ``line_start[l0]`` on.
 
@@ -301,7 +301,7 @@ def _trace_level(
             continue
         for i in range(tris.shape[0]):
             t = tris[i]
-            if seen[_seg(seg_of, first, t, k)]:
+            if seen[_seg(seg_of, first, t, k)] or (phase < 2 and not border[t]):
                 continue
             j = _down_edge(z, faces, t, level)
             if phase == 1:
@@ -379,6 +379,9 @@ def trace(
     seen = np.zeros(total, np.bool_)
     # Neighbours turned against each other (an edge walked the same way by
     # both) can make a line's border end its exit: then a pass looks for those.
+    border = np.zeros(m, np.bool_)  # has an edge on the border: only these start open lines
+    for t in range(m):
+        border[t] = nb[3 * t] < 0 or nb[3 * t + 1] < 0 or nb[3 * t + 2] < 0
     turned = False
     for h in range(3 * m):
         o = nb[h]
@@ -398,7 +401,8 @@ def trace(
         k = order[i]
         a = lev_start[k]
         b = lev_start[k + 1]
-        nl, npt_ = _trace_level(x, y, z, faces, nb, levels[k], k, tris[a:b], first, seg_of, seen, turned,
+        nl, npt_ = _trace_level(x, y, z, faces, nb, levels[k], k, tris[a:b], first, seg_of, seen,
+                                border, turned,
                                 bx, by, 2 * a, bstart, bclosed, a)
         nlines[k] = nl
         npts[k] = npt_
