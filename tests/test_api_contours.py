@@ -104,7 +104,7 @@ def test_bad_parameters_limits_and_private_datasets(tmp_path: Path, monkeypatch:
             assert str(tmp_path) not in body["detail"]
         monkeypatch.setattr(route, "MAX_SEGMENTS", 50)
         r = await client.get(url, params={"interval": "0.5"})
-        assert r.status_code == 422 and "at most 50 per answer" in r.json()["detail"]
+        assert r.status_code == 413 and "at most 50 per answer" in r.json()["detail"]
         r = await client.get(f"/api/datasets/{'ef' * 16}/contours.geojson", params={"interval": "5"})
         assert r.status_code == 404
 

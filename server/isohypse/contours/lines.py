@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InputError, InvalidParameter
+from ..errors import InputError, InvalidParameter, LimitExceeded
 from . import kernel
 
 F64 = npt.NDArray[np.float64]
@@ -22,8 +22,8 @@ I64 = npt.NDArray[np.int64]
 SMALL = 50_000
 
 
-class ContourTooLarge(InvalidParameter):
-    """The levels cross more triangles than the caller allows (answered 422)."""
+class ContourTooLarge(LimitExceeded):
+    """The levels cross more triangles than the caller allows (answered 413)."""
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ next request (one per app), since a viewer asks again for each bounding box.
 One computation runs at a time per app, in a worker thread; a few more wait,
 and beyond that the answer is 503 with ``Retry-After``. The answer is bounded
 (:data:`MAX_SEGMENTS` crossed triangles, about 40 bytes each in the text:
-422 beyond it, saying how to narrow it) and streams as it is written.
+413 beyond it, saying how to narrow it) and streams as it is written.
 
 ``bbox`` is ``west,south,east,north`` in longitude/latitude when the
 dataset's CRS is known (in the source's frame otherwise, or with
@@ -139,7 +139,8 @@ def _compute(services: Services, st: _State, ds: Dataset, interval: float | None
                      "description": "A FeatureCollection of LineStrings, level in properties.elevation"},
                404: {"description": "No such dataset"},
                409: {"description": "Dataset not ready"},
-               422: {"description": "Bad interval, levels, bbox or crs, or an answer over the limit"},
+               413: {"description": "An answer over the limit (fewer levels or a smaller bbox)"},
+               422: {"description": "Bad interval, levels, bbox or crs"},
                503: {"description": "Too many contour requests waiting (Retry-After)"}},
     openapi_extra=requires("view"),
 )
