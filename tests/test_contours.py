@@ -5,8 +5,10 @@ level (``z >= level`` is above), so its lines are ours point for point, up
 to its rounding: it interpolates a vertex on the level from each edge
 separately and can return the vertex twice, 1e-10 m apart, or a "line" of
 two such points. Lines that are nothing but such repeats and immediate
-returns (an edge walked out and back) are degenerate and not counted; the
-lengths are compared raw.
+returns (an edge walked out and back) are degenerate and not counted, and so is
+an open line that is another's exact reverse (the two sides of a ridge
+exactly on the level, which the kernel draws once); the lengths are
+compared raw.
 """
 
 from __future__ import annotations
@@ -61,9 +63,18 @@ def _matplotlib(v: np.ndarray, f: np.ndarray, levels: np.ndarray) -> tuple[int, 
     lines, length = 0, 0.0
     for level in levels:
         segs, _ = gen.create_contour(float(level))
+        seen: set[tuple[float, ...]] = set()
         for q in segs:
             length += float(np.hypot(*np.diff(q, axis=0).T).sum())
-            lines += len(_clean(q, tol)) >= 2
+            kept = _clean(q, tol)
+            if len(kept) < 2:
+                continue
+            key = tuple(np.round(np.asarray(kept), 6).ravel().tolist())
+            back = tuple(np.round(np.asarray(kept[::-1]), 6).ravel().tolist())
+            if back in seen:
+                continue  # the other side of a ridge exactly on the level: the same line reversed
+            seen.add(key)
+            lines += 1
     return lines, length
 
 
@@ -216,6 +227,12 @@ def test_peaks_and_ridges_that_only_touch_the_level_give_nothing() -> None:
     # a ridge at 0 from (0, -1) to (0, 1), ending inside the mesh: walked out and back, no length
     v, f = grid(9, lambda x, y: -np.abs(x) - np.maximum(np.abs(y) - 1.0, 0.0))
     assert len(contour(v, f, [0.0])) == 0
+    # a ridge at 0 across the whole grid: a band of zero width, drawn once (not once per side)
+    v, f = grid(9, lambda x, y: -np.abs(x))
+    c = contour(v, f, [0.0])
+    assert len(c) == 1 and np.array_equal(c.points(0)[:, 0], np.zeros(9))
+    assert c.lengths()[0] == pytest.approx(4.0)
+    v, f = grid(9, lambda x, y: -np.abs(x) - np.maximum(np.abs(y) - 1.0, 0.0))
     # just below the ridge: one ring round it
     c = contour(v, f, [-0.25])
     assert len(c) == 1 and c.closed[0]

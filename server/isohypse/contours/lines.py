@@ -164,7 +164,39 @@ def contour(
         nb = kernel.twins(*kernel.edge_buckets(f32, len(v)), len(f32))
         order = _balanced(len(lv), numba.get_num_threads())
         px, py, offsets, level_of, closed = kernel.trace(x, y, z, f32, nb, lv, first, count, order)
-    return Contours(lv, px, py, offsets, level_of, closed, segments)
+    return _without_reversed_twins(Contours(lv, px, py, offsets, level_of, closed, segments))
+
+
+def _without_reversed_twins(c: Contours) -> Contours:
+    """Drop an open line that is another's exact reverse at the same level.
+
+    A ridge exactly on a level, from border to border, is a band of zero
+    width above it: both its sides are traced, the same points in opposite
+    orders. One of them is kept.
+    """
+    open_ = np.flatnonzero(~c.closed)
+    a, b = c.offsets[open_], c.offsets[open_ + 1] - 1
+    ends: dict[tuple[int, float, float, float, float], int] = {}
+    drop: list[int] = []
+    for i, s, e in zip(open_.tolist(), a.tolist(), b.tolist(), strict=True):
+        k = int(c.level_index[i])
+        twin = ends.get((k, c.x[e], c.y[e], c.x[s], c.y[s]))
+        if twin is not None and e - s == c.offsets[twin + 1] - 1 - c.offsets[twin]:
+            t0 = int(c.offsets[twin])
+            if (np.array_equal(c.x[s:e + 1][::-1], c.x[t0:t0 + e - s + 1])
+                    and np.array_equal(c.y[s:e + 1][::-1], c.y[t0:t0 + e - s + 1])):
+                drop.append(i)
+                continue
+        ends[(k, c.x[s], c.y[s], c.x[e], c.y[e])] = i
+    if not drop:
+        return c
+    keep = np.ones(len(c), bool)
+    keep[drop] = False
+    n = np.diff(c.offsets)
+    point_keep = np.repeat(keep, n)
+    offsets = np.concatenate([[0], np.cumsum(n[keep])]).astype(np.int64)
+    return Contours(c.levels, c.x[point_keep], c.y[point_keep], offsets, c.level_index[keep],
+                    c.closed[keep], c.segments)
 
 
 def warm_up() -> None:
