@@ -51,14 +51,21 @@ PY = sys.executable
 ISOHYPSE = str(Path(PY).with_name("isohypse"))
 
 
-def write_tif(path: Path, n: int) -> Path:
-    """An n x n float32 deflate GeoTIFF of a gentle ramp (compresses to almost nothing)."""
+def write_tif(path: Path, n: int, epsg: int | None = None) -> Path:
+    """An n x n float32 deflate GeoTIFF of a gentle ramp (compresses to almost nothing).
+
+    With ``epsg`` (a projected CRS in metres) it carries that CRS, placed at
+    (500000, 3000000), so that the build georeferences it.
+    """
     import tifffile
 
     row = np.linspace(0.0, 100.0, n, dtype=np.float32)
     data = np.broadcast_to(row, (n, n))
-    tifffile.imwrite(path, data, compression="zlib", tile=(256, 256),
-                     extratags=[(33550, 12, 3, (1.0, 1.0, 0.0)), (33922, 12, 6, (0, 0, 0, 0.0, float(n), 0))])
+    x0, y0 = (500000.0, 3000000.0) if epsg else (0.0, 0.0)
+    tags = [(33550, 12, 3, (1.0, 1.0, 0.0)), (33922, 12, 6, (0, 0, 0, x0, y0 + float(n), 0))]
+    if epsg:  # GeoKeyDirectory: projected model, pixel is area, the projected CRS
+        tags.append((34735, 3, 16, (1, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, epsg)))
+    tifffile.imwrite(path, data, compression="zlib", tile=(256, 256), extratags=tags)
     return path
 
 
@@ -204,6 +211,8 @@ def main() -> None:
     ap.add_argument("--cli-memory-mb", type=int, default=None,
                     help="pass --memory-mb to isohypse build (checkouts that have it)")
     ap.add_argument("--stages", action="store_true", help="also the peak per build stage (nodes case)")
+    ap.add_argument("--crs", type=int, default=None, metavar="EPSG",
+                    help="nodes case: grids carry this projected CRS, so the build georeferences them")
     args = ap.parse_args()
     cases = args.cases.split(",")
     with tempfile.TemporaryDirectory(prefix="bench-jobres-") as tmp_s:
@@ -240,7 +249,7 @@ def main() -> None:
                   f"imports only: {base_imports / 2**20:.0f} MiB")
             print(f"{'grid':<12} {'nodes':>10} {'seconds':>8} {'peak MiB':>9} {'B/node':>7} {'(imports-only baseline)':>24}")
             for n in [int(s) for s in args.nodes.split(",")]:
-                src = write_tif(tmp / f"grid{n}.tif", n)
+                src = write_tif(tmp / f"grid{n}.tif", n, args.crs)
                 code = (base_code + f"build({str(src)!r}, {str(tmp / f'g{n}')!r}, workers=1)\n")
                 rc, last, seconds, peak = run_limited([PY, "-c", code], args.limit_mb, tmp)
                 if rc != 0:

@@ -50,6 +50,8 @@ MAX_DEGREE = 8
 # F coordinates are divided by a unit before the polynomial (conditioning);
 # the fit takes the surface's half extent, this is the default.
 BACKMAP_UNIT = 100_000.0
+# vertices transformed or rounded at a time: temporaries of a block, not of the surface
+BLOCK = 1 << 16
 
 
 def enu_rotation(lon_deg: float, lat_deg: float) -> np.ndarray:
@@ -285,8 +287,8 @@ def to_frame(vertices: np.ndarray, surface_crs: dict[str, Any], origin: np.ndarr
         F axes in ECEF (rows).
     """
     out = np.empty((len(vertices), 3))
-    for i in range(0, len(vertices), 1 << 20):  # bounded temporaries on big surfaces
-        v = vertices[i : i + (1 << 20)]
+    for i in range(0, len(vertices), BLOCK):  # temporaries of a block, not of the surface
+        v = vertices[i : i + BLOCK]
         lon, lat = crs_mod.to_lonlat(v[:, 0], v[:, 1], surface_crs)
         out[i : i + len(v)] = (_ecef(lon, lat, v[:, 2]) - origin) @ rotation.T
     return out
@@ -350,8 +352,11 @@ def frame_grid(f: np.ndarray, grid: Grid) -> tuple[np.ndarray, Grid]:
     h = max(float(grid.step[0]), float(span[:2].max()) / room)
     v = max(float(grid.step[2]), float(span[2]) / room)
     fgrid = Grid(np.zeros(3), np.array([h, h, v]))
-    # int32: at most 2^23 steps across, and 12 bytes a vertex the whole build holds
-    q = np.rint(f / fgrid.step).astype(np.int32)
+    # int32: at most 2^23 steps across, and 12 bytes a vertex the whole build holds;
+    # rounded by blocks, so no float64 copy of the surface is made
+    q = np.empty(f.shape, np.int32)
+    for i in range(0, len(f), BLOCK):
+        q[i : i + BLOCK] = np.rint(f[i : i + BLOCK] / fgrid.step)
     return q, fgrid
 
 
