@@ -26,7 +26,7 @@ tier (every tenth minor line lies under a major one) are left out.
 - ``ends``: abrupt line ends per 1000 px of exact contour, tiers 1+2 / 3+4 / 5
   (ink present to absent within 3 px; '-' where the tier draws nothing
   there, e.g. faded out by density);
-- ``cov``: share of the major tiers' exact contour with ink on it;
+- ``cov``: share of each group's exact contour (maj/min/fin) with ink on it (a tier faded out counts 0: fewer ends from a hidden tier show here);
 - ``blob``: share of all ink deeper than a 3 px line allows (lines merged into fills);
 - ``stray``: share of ink farther than 3 px + half its width from every exact contour of
   the drawn tiers.
@@ -215,7 +215,7 @@ class Row:
     view: str
     widths: dict[str, float] = field(default_factory=dict)
     ends: dict[str, float] = field(default_factory=dict)
-    coverage: float = math.nan
+    coverage: dict[str, float] = field(default_factory=dict)
     blob: float = math.nan
     stray: float = math.nan
     seconds: float = 0.0
@@ -259,14 +259,14 @@ def tier_lines(built: Built, faces: npt.NDArray[np.int64], resolved: list[dict[s
 
 
 def measure(img: npt.NDArray[np.uint8], ground: Any, lines: dict[int, list[F64]],
-            visible: pm.Visibility | None) -> tuple[dict[str, float], dict[str, float], float, float, float]:
+            visible: pm.Visibility | None) -> tuple[dict[str, float], dict[str, float], dict[str, float], float, float]:
     shape = img.shape[:2]
     strengths = {i: pm.ink_strength(img, MEASURE_COLOURS[i], background=ground) for i in range(5)}
     widths: dict[str, float] = {}
     ends: dict[str, float] = {}
-    cov = math.nan
+    cov: dict[str, float] = {}
     for g, idx in GROUPS.items():
-        count, length, on, longest = 0, 0.0, 0.0, 0.0
+        count, length, on, inked, longest = 0, 0.0, 0.0, 0.0, 0.0
         for i in idx:
             if not lines.get(i):
                 continue
@@ -274,9 +274,8 @@ def measure(img: npt.NDArray[np.uint8], ground: Any, lines: dict[int, list[F64]]
             if w.length < 50:
                 continue
             r = pm.abrupt_ends(strengths[i], w, reach=2.0)
-            if g == "maj":
-                cov = (0.0 if math.isnan(cov) else cov) + r.coverage * r.length
-                on += r.length
+            inked += r.coverage * r.length
+            on += r.length
             if r.coverage <= 0.02:  # the tier draws nothing here (faded out)
                 continue
             count += r.count
@@ -286,8 +285,7 @@ def measure(img: npt.NDArray[np.uint8], ground: Any, lines: dict[int, list[F64]]
                 widths[g] = pm.line_width_across(strengths[i], w)
         ends[g] = 1000 * count / length if length > 0 else math.nan
         widths.setdefault(g, math.nan)
-        if g == "maj":
-            cov = cov / on if on > 0 else math.nan
+        cov[g] = inked / on if on > 0 else math.nan
     ink = np.zeros(shape, dtype=bool)
     for i, s in strengths.items():
         if i in lines:  # a tier too dense to contour would count as strays
@@ -400,15 +398,16 @@ def fmt(x: float, spec: str = ".1f") -> str:
 
 
 def table(rows: list[Row]) -> str:
-    head = ("| sample | zoom | view | Wmaj | Wmin | Wfin | ends maj | ends min | ends fin | cov maj | blob % | stray % |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| sample | zoom | view | Wmaj | Wmin | Wfin | ends maj | ends min | ends fin | cov maj | cov min | cov fin"
+            " | blob % | stray % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         lines.append(
             f"| {r.sample} | {r.zoom}x | {r.view} | {fmt(r.widths.get('maj', math.nan))} | "
             f"{fmt(r.widths.get('min', math.nan))} | {fmt(r.widths.get('fin', math.nan))} | "
             f"{fmt(r.ends.get('maj', math.nan))} | {fmt(r.ends.get('min', math.nan))} | {fmt(r.ends.get('fin', math.nan))} | "
-            f"{fmt(r.coverage, '.2f')} | {fmt(100 * r.blob)} | {fmt(100 * r.stray)} |"
+            + " | ".join(fmt(r.coverage.get(g, math.nan), ".2f") for g in GROUPS)
+            + f" | {fmt(100 * r.blob)} | {fmt(100 * r.stray)} |"
         )
     return "\n".join(lines)
 
@@ -418,14 +417,15 @@ def medians(rows: list[Row], zooms: tuple[int, ...]) -> str:
         xs = [x for x in xs if math.isfinite(x)]
         return statistics.median(xs) if xs else math.nan
 
-    lines = ["| zoom | view | Wmaj | Wmin | Wfin | ends maj | ends min | ends fin | blob % | stray % |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| zoom | view | Wmaj | Wmin | Wfin | ends maj | ends min | ends fin | cov maj | cov min | cov fin"
+             " | blob % | stray % |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for z in zooms:
         for v in ("map", "3d"):
             sel = [r for r in rows if r.zoom == z and r.view == v]
             lines.append(
                 f"| {z}x | {v} | " + " | ".join(fmt(med([r.widths.get(g, math.nan) for r in sel])) for g in GROUPS)
                 + " | " + " | ".join(fmt(med([r.ends.get(g, math.nan) for r in sel])) for g in GROUPS)
+                + " | " + " | ".join(fmt(med([r.coverage.get(g, math.nan) for r in sel]), ".2f") for g in GROUPS)
                 + f" | {fmt(med([100 * r.blob for r in sel]))} | {fmt(med([100 * r.stray for r in sel]))} |"
             )
     return "\n".join(lines)

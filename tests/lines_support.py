@@ -65,6 +65,13 @@ def basin(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray
     return np.maximum(0.0, 40.0 * np.sin(x / 150.0) * np.cos(y / 190.0) + x / 20.0 - 10.0)
 
 
+def rough_ramp(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The ramp with 2 m of vertex noise (65 x 65 vertices over 1 km): the local slope of each
+    triangle swings by a factor of two or more about the ramp's, as on a rough LiDAR DEM."""
+    rng = np.random.default_rng(11)
+    return np.asarray(ramp(x, y) + rng.normal(0.0, 2.0, x.shape), dtype=np.float64)
+
+
 def irregular_plane() -> Surface:
     """z = 10 + 0.02 x + 0.011 y on jittered Delaunay points, 1 km square, far from the origin."""
     from scipy.spatial import Delaunay
@@ -88,6 +95,7 @@ SURFACES: dict[str, Callable[[], Surface]] = {
     "cone": lambda: grid_surface(5, 1000.0, cone, "cone"),
     "basin": lambda: grid_surface(BASIN_N, BASIN_SIZE, basin, "basin"),
     "plane": irregular_plane,
+    "rough": lambda: grid_surface(65, 1000.0, rough_ramp, "rough"),
 }
 
 

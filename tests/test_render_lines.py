@@ -142,6 +142,36 @@ def test_steep_triangles_fade_their_lines_instead_of_filling(renderer: TerrainRe
         assert 0.0 < mask.mean() < 0.4, (zoom, mask.mean())
 
 
+def tier_ends(renderer: TerrainRenderer, ts: Tileset, surface: Surface, zoom: float) -> list[tuple[float, float]]:
+    """(abrupt ends per 1000 px, coverage) of each tier along its own exact contours."""
+    scene = scene_for(ts, {}, zoom=zoom)
+    img = renderer.render(scene)
+    lo, hi = float(surface.vertices[:, 2].min()), float(surface.vertices[:, 2].max())
+    out = []
+    for i in range(5):
+        w = pm.walk(contours_px(scene, surface, own_levels(scene, i, lo, hi)), img.shape[:2])
+        e = pm.abrupt_ends(pm.ink_strength(img, COLOURS[i], background=WHITE), w, reach=2.0)
+        out.append((e.per_1000, e.coverage))
+    return out
+
+
+@pytest.mark.parametrize("zoom", [0.5, 0.7])
+def test_a_tier_shows_or_fades_as_a_whole_on_rough_ground(renderer: TerrainRenderer, built: Any,
+                                                          monkeypatch: pytest.MonkeyPatch, zoom: float) -> None:
+    # the ramp with 2 m of vertex noise, zoomed out until tiers 3 and 4 sit at the density threshold
+    ts, surface = built("rough")
+    ends = tier_ends(renderer, ts, surface, zoom)
+    for i, (per_1000, cov) in enumerate(ends):
+        if cov > 0.02:  # a tier that draws shows whole lines, not dashes
+            assert per_1000 <= 1.5, (zoom, i, ends)
+    assert ends[0][1] > 0.95 and ends[1][1] > 0.95, ends  # the index lines stay
+    # judged from each fragment's own smooth normal (the view's slope unknown), the same tiers
+    # come and go along their lines with the local slope: the measure sees it
+    monkeypatch.setattr(renderer, "_slope_in_view", lambda *_: -1.0)
+    local = tier_ends(renderer, ts, surface, zoom)
+    assert max(e for e, c in local if c > 0.02) >= 3.0, local
+
+
 def basin_floor(scene: Scene, depth: npt.NDArray[np.float32], cam: Any, group: npt.NDArray[np.float64]) -> tuple[
         npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Pixels on the basin's floor, at least one grid cell from any slope, and pixels near its rim (h, w)."""

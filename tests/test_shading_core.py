@@ -73,8 +73,8 @@ def test_default_tiers_follow_the_spec_table() -> None:
     assert t[0]["color"][0] > 0.8 and t[0]["color"][1] < 0.1  # red
     assert max(t[1]["color"]) < 0.1  # black
     assert t[0]["halfThickness"] > t[2]["halfThickness"]  # thick over thin
-    # density fading judges interleaved tiers together: 1+2 and 3+4 at half their interval
-    assert [x["spacing"] for x in t] == pytest.approx([5, 5, 0.5, 0.5, 0.1])
+    # density fading: tier 2 lies halfway between tier 1's lines and fades first, tier 1 keeps its interval
+    assert [x["spacing"] for x in t] == pytest.approx([10, 5, 1, 0.5, 0.1])
     alone = tiers.resolve_tiers(merge_params(params(), {"tiers": [None, {"enabled": False}]}), META)
     assert alone[0]["spacing"] == pytest.approx(10)
 

@@ -48,3 +48,12 @@ vec4 isoContourScale(vec3 n, float slope, vec3 p) {
   float bandPx = slopeTerm / perPxN;
   return vec4(perPx, bandPx, slopeTerm, pow(max(bandPx / u_fadeV0, 1e-12), u_fadeK));
 }
+
+// Pixels on screen of one metre on the ground at view-space point p: the
+// geometric mean of the two horizontal axes' scales (no normal in it, so
+// it is as smooth as the projection). Density fading judges a tier's
+// spacing from it and the view's slope (u_viewSlope).
+float isoGroundPixelsPerMetre(vec3 p) {
+  return sqrt(isoPixelsPerUnit(p, u_dataToView * vec3(1.0, 0.0, 0.0))
+              * isoPixelsPerUnit(p, u_dataToView * vec3(0.0, 1.0, 0.0)));
+}

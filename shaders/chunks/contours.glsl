@@ -2,7 +2,7 @@
 // visibility fading (paper, screen or map mode), density, level-of-detail and
 // precision fading. Needs u_projectionMatrix, u_dataToView, u_exaggeration,
 // u_valueSource declared by the including stage; the vertex stage supplies
-// isoContourScale.
+// isoContourScale and isoGroundPixelsPerMetre.
 #include <contour_scale>
 uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
@@ -14,6 +14,7 @@ uniform float u_tierLinePx[5];      // map mode: half-width of the tier's lines,
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
+uniform float u_viewSlope;      // the view's slope density fading judges from; < 0: none
 uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
 uniform float u_tileError;
 
@@ -28,17 +29,22 @@ vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 halfPx, vec4 weight, vec4 
   halfPx = max(halfPx, 0.5);
   // A line is only as right as the tile under it.
   weight *= 1.0 - smoothstep(u_lodFade.x * D, u_lodFade.y * D, vec4(u_tileError));
-  // Density: a tier fades out as its lines (with those interleaved with it)
-  // crowd closer than maxPx..minPx on screen, judged from the smooth normal
-  // (the smoothest measure: a tier fades over whole slopes), and where the
-  // steepest triangle at hand brings them closer than four..two of their
-  // own widths (judged from the conservative slope: lines never merge into
-  // fills, on a coarse mesh's steep triangles or zoomed in alike).
+  // Density: a tier fades out as its lines (with those of the tiers it
+  // interleaves with and yields to) crowd closer than maxPx..minPx on
+  // screen, judged from the view's slope (one decision for the whole map,
+  // fading only with the screen scale, as a 3D view recedes: a tier judged
+  // from the local slope came and went in dashes along its lines where its
+  // spacing sat near the threshold on rough ground), and where the
+  // steepest triangle at hand brings them closer than 4..1 of their own
+  // widths (judged from the conservative slope: lines never merge into
+  // fills, on a coarse mesh's steep triangles or zoomed in alike; the band
+  // spans two octaves of slope so that a line fades over a stretch of
+  // rough ground rather than flickering with each triangle's slope).
   // (smoothstep is undefined for equal edges, which the view state allows.)
   float densityTop = max(u_density.z, u_density.y + 1e-6);
   weight *= u_density.x > 0.5
     ? smoothstep(vec4(u_density.y), vec4(densityTop), spacing * invPerPx.x)
-      * smoothstep(vec4(1.25), vec4(2.5), spacing * invPerPx.y / (2.0 * halfPx))
+      * smoothstep(vec4(1.0), vec4(4.0), spacing * invPerPx.y / (2.0 * halfPx))
     : vec4(1.0);
   // Smoothing s, never under one pixel: anti-aliasing at any zoom.
   vec4 s = max(u_smoothing * halfPx, 1.0);
@@ -50,7 +56,7 @@ vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 halfPx, vec4 weight, vec4 
 // Composes the tiers 5 -> 1 over a premultiplied colour. value: what is
 // contoured; scale: isoContourScale of the vertex stage, interpolated. Must
 // be called in uniform control flow (it takes derivatives).
-vec4 isoContours(vec4 color, float value, vec4 scale) {
+vec4 isoContours(vec4 color, float value, vec4 scale, float groundPx) {
   // The bands lie on the triangle, where the value is linear: the distance of
   // a fragment to a level, in pixels, is |r| over the value's screen gradient,
   // exactly. (Compared in value units with a band sized from the smooth
@@ -61,11 +67,13 @@ vec4 isoContours(vec4 color, float value, vec4 scale) {
   bool elevation = u_valueSource == 0;
   bool paper = elevation && u_fadingMode == 0;
   bool map = u_fadingMode == 2;
-  // Density fading: the smooth normal's measure (bandPx = slopeTerm / perPx)
-  // and the conservative one, both continuous across triangles (fwidth of a
-  // rough mesh would switch tiers per triangle). A field other than
-  // elevation has no smooth gradient here: fwidth it is.
-  vec2 invPerPx = elevation ? vec2(scale.y / max(scale.z, 1e-30), 1.0 / scale.x) : vec2(1.0 / fw);
+  // Density fading: the view's slope over the ground's pixels per metre
+  // (else the smooth normal's measure, bandPx = slopeTerm / perPx) and the
+  // conservative one, each continuous across triangles (fwidth of a rough
+  // mesh would switch tiers per triangle). A field other than elevation
+  // has no smooth gradient here: fwidth it is.
+  float invPerPxView = u_viewSlope >= 0.0 ? groundPx / max(u_viewSlope, 1e-30) : scale.y / max(scale.z, 1e-30);
+  vec2 invPerPx = elevation ? vec2(invPerPxView, 1.0 / scale.x) : vec2(1.0 / fw);
   float invMeasure = 1.0 / (paper || map ? max(grad, 1e-30) : fw);
   // Pixels per unit of half-thickness d, and (that / V0)^k.
   float bandPx = paper ? scale.y : (elevation ? scale.z : 1.0) * invMeasure;

@@ -95,6 +95,11 @@ def main() -> None:
     for clip in CELL_CLIPS:
         rng = levels.visible_cell_range(cells, np.asarray(clip).reshape(4, 4).T, 30.0, -20.0)
         cases.append({"fn": "visibleCellRange", "args": [clip], "result": list(rng) if rng else None})
+        sl, wt = levels.visible_cell_slopes(cells, np.asarray(clip).reshape(4, 4).T, 30.0, 1200.0, 800.0)
+        cases.append({"fn": "visibleCellSlopes", "args": [clip], "result": [sl.tolist(), wt.tolist()]})
+    for sl, wt in [([], []), ([0.0, 0.0], [0.0, 0.0]), ([0.3, 0.1, 0.2], [1.0, 1.0, 1.0]),
+                   ([0.3, 0.1, 0.2, 0.1], [5.0, 1.0, 1.0, 2.0]), ([0.5, 0.05], [1.0, 3.0])]:
+        cases.append({"fn": "viewSlope", "args": [sl, wt], "result": levels.view_slope(sl, wt)})
     for name in PATCHES:
         p = params_for(name)
         m = lut.make_mapping(p, META)

@@ -71,17 +71,18 @@ describe("tiers", () => {
     expect(t[0].halfThickness).toBeGreaterThan(t[2].halfThickness);
     expect(hexToRgb("#ff8000")).toEqual([1, 128 / 255, 0]);
   });
-  it("judge density on the spacing of interleaved tiers", () => {
+  it("judge density on the spacing of the interleaved tiers listed before", () => {
     const t = resolveTiers(defaultParams(barataria), barataria);
-    // tiers 1+2 and 3+4 interleave at half their interval; tier 5 stands alone
-    expect(t.map((x) => x.spacing)).toEqual([5, 5, 0.5, 0.5, 0.1].map((x) => expect.closeTo(x, 12)));
+    // tier 2 lies halfway between tier 1's lines and fades first; tier 1 keeps its own interval
+    expect(t.map((x) => x.spacing)).toEqual([10, 5, 1, 0.5, 0.1].map((x) => expect.closeTo(x, 12)));
     const p = defaultParams(barataria);
     p.tiers[1].enabled = false;
     const alone = resolveTiers(p, barataria);
     expect(alone[0].spacing).toBeCloseTo(10, 12);
-    // so refinement judges the closer spacing: tier 3's 1 m lines are 7 px apart, but
-    // with tier 4 between them 3.5 px, under minPx: the finest tier that shows is 10 m
-    expect(finestIntervalInView(t, 7, 1, { enabled: true, minPx: 4, maxPx: 8 })).toBe(10);
+    expect(alone[2].spacing).toBeCloseTo(1, 12);
+    // so refinement keeps tier 3: its 1 m lines are 7 px apart (tier 4, 3.5 px from them, fades)
+    expect(finestIntervalInView(t, 7, 1, { enabled: true, minPx: 4, maxPx: 8 })).toBe(1);
+    expect(finestIntervalInView(t, 3, 1, { enabled: true, minPx: 4, maxPx: 8 })).toBe(10);
   });
   it("three thick red lines at -1, 0, 1 on the icosahedron", () => {
     const t = resolveTiers(defaultParams(icosahedron), icosahedron);

@@ -5,7 +5,7 @@ import vectors from "../../tests/vectors/shading_core.json";
 import { defaultMappingKind, defaultParams, mergeParams, type DatasetMeta, type DeepPartial, type Params } from "../src/core/params";
 import { bandEdges, makeMapping, tickCandidates, tToValue, valueToT } from "../src/core/lut";
 import { autoBaseInterval, baseIntervalSource, drawableTiers, resolveTiers, visibleBaseInterval, visibleTiers } from "../src/core/tiers";
-import { allowedVerticalError, boxHeightRange, heightCells, needsRefinement, refinementError, visibleCellRange, visibleHeightRange, type LodCamera, type LodTile } from "../src/core/levels";
+import { allowedVerticalError, boxHeightRange, heightCells, needsRefinement, refinementError, visibleCellRange, visibleCellSlopes, visibleHeightRange, viewSlope, type LodCamera, type LodTile } from "../src/core/levels";
 import { frameUniforms, tileUniforms } from "../src/core/uniforms";
 
 const meta = vectors.meta as unknown as DatasetMeta;
@@ -37,7 +37,7 @@ describe("the TypeScript core computes what the Python twin computes", () => {
   const cases = vectors.cases as Case[];
   it("has vectors for every function", () => {
     const fns = new Set(cases.map((c) => c.fn));
-    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms", "visibleBaseInterval", "boxHeightRange", "visibleHeightRange", "resolveTiersVisible", "heightCells", "visibleCellRange"]) {
+    for (const f of ["defaultMappingKind", "autoBaseInterval", "resolveTiers", "mapping", "drawableTiers", "visibleTiers", "refinementError", "uniforms", "visibleBaseInterval", "boxHeightRange", "visibleHeightRange", "resolveTiersVisible", "heightCells", "visibleCellRange", "visibleCellSlopes", "viewSlope"]) {
       expect(fns.has(f), f).toBe(true);
     }
   });
@@ -94,6 +94,16 @@ describe("the TypeScript core computes what the Python twin computes", () => {
           close(visibleCellRange(cells, args[0] as number[], 30, -20), c.result);
           break;
         }
+        case "visibleCellSlopes": {
+          const cells = heightCells(vectors.cases.find((x) => x.fn === "heightCells")!.args![0] as number[],
+            vectors.cases.find((x) => x.fn === "heightCells")!.args![1] as number[], 4);
+          const r = visibleCellSlopes(cells, args[0] as number[], 30, 1200, 800);
+          close([r.slopes, r.weights], c.result);
+          break;
+        }
+        case "viewSlope":
+          close(viewSlope(args[0] as number[], args[1] as number[]), c.result);
+          break;
         case "resolveTiersVisible":
           close([baseIntervalSource(p, args[0] as number), resolveTiers(p, meta, args[0] as number)], c.result);
           break;

@@ -335,7 +335,9 @@ class TerrainRenderer:
         else:
             ctx.disable(moderngl.BLEND)
 
-        values = uniforms.frame_uniforms(params, meta, _col(cam.projection), _col(cam.view), (w, h), visible_base)
+        view_slope = self._slope_in_view(meshes, cam, group)
+        values = uniforms.frame_uniforms(params, meta, _col(cam.projection), _col(cam.view), (w, h), visible_base,
+                                         view_slope)
         for name, v in values.items():
             self._set(name, v)
         field_index = uniforms.field_index(params, meta)
@@ -374,6 +376,31 @@ class TerrainRenderer:
         slack = max((m.geometric_error for m in meshes), default=0.0) * float(params["exaggeration"])
         return _Pass(np.ascontiguousarray(img[::-1]), cam, group, zbuf, slack)
 
+    def _height_cells(self, mesh: TileMesh) -> levels.HeightCells:
+        cells = self._cells.get(mesh.key)
+        if cells is None:
+            cells = levels.height_cells(mesh.position, mesh.indices)
+            self._cells[mesh.key] = cells
+            while len(self._cells) > 4096:
+                self._cells.popitem(last=False)
+        return cells
+
+    def _slope_in_view(self, meshes: list[TileMesh], cam: Camera, group: npt.NDArray[np.float64]) -> float:
+        """The view's slope (``levels.view_slope``) over the drawn tiles' height cells in view (as the viewer)."""
+        clip = cam.projection @ cam.view @ group
+        slopes, weights = [], []
+        for mesh in meshes:
+            # the model maps stored x and z to the tileset's horizontal metres (y up -> z up)
+            s, wt = levels.visible_cell_slopes(
+                self._height_cells(mesh), clip @ mesh.model, float(mesh.extras.get("hScale", 0.0)),
+                float(np.linalg.norm(mesh.model[:3, 0])), float(np.linalg.norm(mesh.model[:3, 2])),
+            )
+            slopes.append(s)
+            weights.append(wt)
+        if not slopes:
+            return levels.view_slope([], [])
+        return levels.view_slope(np.concatenate(slopes), np.concatenate(weights))
+
     def _heights_in_view(
         self, tileset: Tileset, nodes: list[TileNode], cam: Camera, group: npt.NDArray[np.float64]
     ) -> tuple[float, float] | None:
@@ -381,12 +408,7 @@ class TerrainRenderer:
         lo, hi = math.inf, -math.inf
         clip = cam.projection @ cam.view @ group
         for mesh in self.store.get_many(tileset, nodes):
-            cells = self._cells.get(mesh.key)
-            if cells is None:
-                cells = levels.height_cells(mesh.position, mesh.indices)
-                self._cells[mesh.key] = cells
-                while len(self._cells) > 4096:
-                    self._cells.popitem(last=False)
+            cells = self._height_cells(mesh)
             rng = levels.visible_cell_range(
                 cells, clip @ mesh.model, float(mesh.extras.get("hScale", 0.0)), float(mesh.extras.get("hOffset", 0.0))
             )

@@ -164,6 +164,15 @@ def visible_cell_range(
     clip : (4, 4) float
         Stored position -> clip space (column vectors), projection, view and model composed.
     """
+    y0, y1 = _cells_in_view(cells, clip)
+    if len(y0) == 0:
+        return None
+    a, b = h_scale * y0 + h_offset, h_scale * y1 + h_offset
+    return float(min(a.min(), b.min())), float(max(a.max(), b.max()))
+
+
+def _cells_in_view(cells: HeightCells, clip: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Stored lowest and highest height of each cell in view, (k,) each, row-major order kept."""
     m = np.asarray(clip, dtype=np.float64)
     n = cells.n
     j, i = np.divmod(np.arange(n * n), n)
@@ -179,7 +188,60 @@ def visible_cell_range(
         for plane, out in enumerate((cx < -cw, cx > cw, cy < -cw, cy > cw, cz < -cw, cz > cw)):
             outside[:, plane] += out
     inside = ~(outside == 8).any(axis=1)
-    if not inside.any():
-        return None
-    a, b = h_scale * y0[inside] + h_offset, h_scale * y1[inside] + h_offset
-    return float(min(a.min(), b.min())), float(max(a.max(), b.max()))
+    return y0[inside], y1[inside]
+
+
+def visible_cell_slopes(
+    cells: HeightCells, clip: npt.ArrayLike, h_scale: float, run_x: float, run_z: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Relief over run of each cell in view, and its weight (``visibleCellSlopes``).
+
+    A cell's relief is the height range of the triangles in it, its run the
+    cell's side (the geometric mean of its two sides), in metres: the
+    relief over the run is how many lines of an interval cross the cell per
+    metre, a slope averaged over the cell (a bank lower than an interval
+    holds one line, however steep). The weight is the cell's area.
+
+    Parameters
+    ----------
+    clip : (4, 4) float
+        Stored position -> clip space, as :func:`visible_cell_range`.
+    h_scale : float
+        Metres of height per stored y.
+    run_x, run_z : float
+        Metres per stored x and per stored z.
+
+    Returns
+    -------
+    slopes, weights : (k,) float64
+        Of the k cells in view.
+    """
+    y0, y1 = _cells_in_view(cells, clip)
+    relief = abs(h_scale) * (y1 - y0)
+    run = math.sqrt(max(cells.dx * abs(run_x) * cells.dz * abs(run_z), 1e-300))
+    return relief / run, np.full(len(relief), run * run)
+
+
+def view_slope(slopes: npt.ArrayLike, weights: npt.ArrayLike) -> float:
+    """The median slope of the ground in view (``viewSlope``).
+
+    The area-weighted median of the cells' slopes (:func:`visible_cell_slopes`
+    of every drawn tile together): what density fading judges a tier's
+    spacing from, once for the whole view, as a printed map sheet has one
+    set of intervals, so that a tier shows or fades over the whole map
+    instead of coming and going with the local slope (on ground steeper
+    than the median, the anti-merge fade keeps lines from merging). 0 where
+    nothing in view has relief; -1 without cells (the shader then judges
+    from the local smooth normal).
+    """
+    s = np.asarray(slopes, dtype=np.float64).ravel()
+    w = np.asarray(weights, dtype=np.float64).ravel()
+    if len(s) == 0:
+        return -1.0
+    order = np.argsort(s, kind="stable")
+    cum = np.cumsum(w[order])  # summed in order, as the TypeScript twin sums
+    total = float(cum[-1])
+    if not total > 0:
+        return 0.0
+    k = int(np.searchsorted(cum, 0.5 * total))
+    return float(s[order][min(k, len(s) - 1)])

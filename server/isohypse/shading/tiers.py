@@ -132,11 +132,16 @@ def resolve_tiers(params: Params, meta: Meta, visible_base: float | None = None)
 
 
 def line_spacing(tiers: list[dict[str, Any]], t: dict[str, Any]) -> float:
-    """Distance between tier ``t``'s lines and those of enabled tiers of equal interval (``lineSpacing``)."""
+    """Distance from tier ``t``'s lines to those of the enabled tiers of equal interval listed before it (``lineSpacing``).
+
+    A tier listed first keeps its own interval: where tiers 1 and 2 crowd,
+    tier 2 fades first and tier 1, drawn over it, keeps the index lines (as
+    a map drops intermediate lines first).
+    """
     D = t["interval"]
     spacing = D
-    for u in tiers:
-        if u is t or not u["enabled"] or not t["enabled"] or abs(u["interval"] - D) > 1e-9 * D:
+    for u in tiers[: tiers.index(t)]:
+        if not u["enabled"] or not t["enabled"] or abs(u["interval"] - D) > 1e-9 * D:
             continue
         delta = (((u["offset"] - t["offset"]) % D) + D) % D
         delta = min(delta, D - delta)

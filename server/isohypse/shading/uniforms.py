@@ -129,6 +129,7 @@ def frame_uniforms(
     view_matrix: Sequence[float],
     viewport: tuple[float, float],
     visible_base: float | None = None,
+    view_slope: float | None = None,
 ) -> UniformValues:
     """Uniforms shared by all tiles of a frame.
 
@@ -145,6 +146,9 @@ def frame_uniforms(
     visible_base : float, optional
         The base interval that follows the visible range (``visible_base_interval``
         of the tiles in view), used when ``params["baseInterval"]`` is ``"visible"``.
+    view_slope : float, optional
+        The slope density fading judges every tier from (``levels.view_slope``
+        of the tiles in view); None: each fragment's smooth normal judges.
     """
     mapping = make_mapping(params, meta)
     tiers = resolve_tiers(params, meta, visible_base)
@@ -181,6 +185,7 @@ def frame_uniforms(
             float(params["density"]["minPx"]),
             float(params["density"]["maxPx"]),
         ],
+        "u_viewSlope": -1.0 if view_slope is None else float(view_slope),
         "u_lodFade": [LOD_FADE_START, LOD_FADE_END],
         "u_lightDirection": _normalise(_mat3_mul(rot, light_vector(light["azimuth"], light["elevation"]))),
         "u_shininess": [float(params["water"]["shininess"]), float(params["land"]["shininess"])],

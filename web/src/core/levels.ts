@@ -193,8 +193,18 @@ export function heightCells(pos: ArrayLike<number>, index: ArrayLike<number> | n
  * @param clip stored position -> clip space, column-major 4x4 (projection, view and the mesh's world matrix)
  */
 export function visibleCellRange(cells: HeightCells, clip: ArrayLike<number>, hScale: number, hOffset: number): [number, number] | null {
-  const { n, x0, z0, dx, dz, ymin, ymax } = cells;
   let lo = Infinity, hi = -Infinity;
+  cellsInView(cells, clip, (y0, y1) => {
+    const a = hScale * y0 + hOffset, b = hScale * y1 + hOffset;
+    lo = Math.min(lo, a, b);
+    hi = Math.max(hi, a, b);
+  });
+  return lo <= hi ? [lo, hi] : null;
+}
+
+/** Calls `visit` with the stored lowest and highest height of each cell in view, row-major. */
+function cellsInView(cells: HeightCells, clip: ArrayLike<number>, visit: (y0: number, y1: number) => void): void {
+  const { n, x0, z0, dx, dz, ymin, ymax } = cells;
   const out = new Array<number>(6);
   for (let j = 0; j < n; j++) {
     for (let i = 0; i < n; i++) {
@@ -215,10 +225,51 @@ export function visibleCellRange(cells: HeightCells, clip: ArrayLike<number>, hS
         if (cz > cw) out[5]++;
       }
       if (out.some((o) => o === 8)) continue;
-      const a = hScale * ymin[k] + hOffset, b = hScale * ymax[k] + hOffset;
-      lo = Math.min(lo, a, b);
-      hi = Math.max(hi, a, b);
+      visit(ymin[k], ymax[k]);
     }
   }
-  return lo <= hi ? [lo, hi] : null;
+}
+
+/**
+ * Relief over run of each cell of a tile in view (a slope averaged over the cell: a bank lower
+ * than an interval holds one line, however steep), and its weight, the cell's area. Relief: the
+ * height range of the triangles in the cell; run: the geometric mean of the cell's sides; metres.
+ *
+ * @param clip as `visibleCellRange`
+ * @param hScale metres of height per stored y
+ * @param runX metres per stored x
+ * @param runZ metres per stored z
+ */
+export function visibleCellSlopes(cells: HeightCells, clip: ArrayLike<number>, hScale: number, runX: number, runZ: number): { slopes: number[]; weights: number[] } {
+  const slopes: number[] = [];
+  const weights: number[] = [];
+  const run = Math.sqrt(Math.max(cells.dx * Math.abs(runX) * cells.dz * Math.abs(runZ), 1e-300));
+  cellsInView(cells, clip, (y0, y1) => {
+    const relief = Math.abs(hScale) * (y1 - y0);
+    slopes.push(relief / run);
+    weights.push(run * run);
+  });
+  return { slopes, weights };
+}
+
+/**
+ * The median slope of the ground in view: the area-weighted median of the cells' slopes
+ * (`visibleCellSlopes` of every drawn tile together). Density fading judges a tier's spacing from
+ * it once for the whole view, as a printed sheet has one set of intervals, so that a tier shows
+ * or fades over the whole map rather than coming and going with the local slope (on ground
+ * steeper than the median, the anti-merge fade keeps lines from merging). 0 where nothing in view
+ * has relief; -1 without cells (the shader then judges from the local smooth normal).
+ */
+export function viewSlope(slopes: ArrayLike<number>, weights: ArrayLike<number>): number {
+  const n = slopes.length;
+  if (n === 0) return -1;
+  const order = Array.from({ length: n }, (_, i) => i).sort((a, b) => slopes[a] - slopes[b]);
+  const cum = new Float64Array(n);
+  let sum = 0;
+  for (let i = 0; i < n; i++) cum[i] = sum += weights[order[i]];
+  const total = cum[n - 1];
+  if (!(total > 0)) return 0;
+  let k = 0;
+  while (k < n - 1 && cum[k] < 0.5 * total) k++;
+  return slopes[order[k]];
 }

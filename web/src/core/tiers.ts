@@ -148,12 +148,17 @@ export function resolveTiers(params: Params, meta: DatasetMeta, visibleBase?: nu
   return resolved;
 }
 
-/** `ResolvedTier.spacing` of tier `t` among `tiers` (only tiers of equal interval interleave). */
+/**
+ * `ResolvedTier.spacing` of tier `t` among `tiers`: the distance from its lines to those of the
+ * enabled tiers of equal interval listed before it (only tiers of equal interval interleave). A
+ * tier listed first keeps its own interval: where tiers 1 and 2 crowd, tier 2 fades first and
+ * tier 1, drawn over it, keeps the index lines (as a map drops intermediate lines first).
+ */
 export function lineSpacing(tiers: Omit<ResolvedTier, "spacing">[], t: Omit<ResolvedTier, "spacing">): number {
   const D = t.interval;
   let spacing = D;
-  for (const u of tiers) {
-    if (u === t || !u.enabled || !t.enabled || Math.abs(u.interval - D) > 1e-9 * D) continue;
+  for (const u of tiers.slice(0, tiers.indexOf(t))) {
+    if (!u.enabled || !t.enabled || Math.abs(u.interval - D) > 1e-9 * D) continue;
     let delta = (((u.offset - t.offset) % D) + D) % D;
     delta = Math.min(delta, D - delta);
     if (delta > 1e-9 * D) spacing = Math.min(spacing, delta);

@@ -53,6 +53,11 @@ export interface FrameInputs {
    * of the tiles in view), used when `params.baseInterval` is `"visible"`.
    */
   visibleBase?: number | null;
+  /**
+   * The slope density fading judges every tier from (`viewSlope` of the tiles in view);
+   * null or absent: each fragment's smooth normal judges.
+   */
+  viewSlope?: number | null;
 }
 
 const IDENTITY4 = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1];
@@ -158,6 +163,7 @@ export function frameUniforms(params: Params, meta: DatasetMeta, frame: FrameInp
     u_tierColor: tiers.flatMap((t) => t.color),
     u_fadingMode: uniformCode("fading.mode", params.fading.mode),
     u_density: [params.density.enabled ? 1 : 0, params.density.minPx, params.density.maxPx],
+    u_viewSlope: frame.viewSlope ?? -1,
     u_lodFade: [LOD_FADE_START, LOD_FADE_END],
     u_lightDirection: normalise(mat3MulVec(rot, lightVector(params.light.azimuth, params.light.elevation))),
     u_shininess: [params.water.shininess, params.land.shininess],

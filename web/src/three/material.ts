@@ -100,6 +100,9 @@ export class TerrainShading {
   /** The base interval of the visible range (`"visible"` base interval), from the viewer. */
   private visibleBase: number | null = null;
 
+  /** The view's slope that density fading judges from (`viewSlope`, from the viewer); -1: none yet. */
+  viewSlope = -1;
+
   /** Set the visible range's base interval (used while `params.baseInterval` is `"visible"`). */
   setVisibleBase(b: number | null): void {
     this.visibleBase = b;
@@ -170,6 +173,7 @@ export class TerrainShading {
       viewMatrix: rig.rigidViewMatrix(tmpView).elements,
       viewport: [size.x, size.y],
       visibleBase: this.visibleBase,
+      viewSlope: this.viewSlope,
     }) as UniformValues;
     for (const [name, v] of Object.entries(values)) if (this.frame[name]) assign(this.frame[name], v);
   }

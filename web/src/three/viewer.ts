@@ -16,7 +16,7 @@ import { TerrainTiles } from "./tiles";
 import { TerrainShading } from "./material";
 import { validateParams } from "../core/paramSchema";
 import { REGISTRIES } from "../core/viewState";
-import { boxHeightRange, heightCells, visibleCellRange, type HeightCells } from "../core/levels";
+import { boxHeightRange, heightCells, visibleCellRange, visibleCellSlopes, viewSlope, type HeightCells } from "../core/levels";
 import { baseIntervalSource, initialVisibleBase, resolveBaseInterval, visibleBaseInterval, type BaseIntervalSource } from "../core/tiers";
 
 /** asset.extras.isohypse with what the viewer reads beyond DatasetMeta. */
@@ -286,6 +286,8 @@ export class Viewer {
     const add = (r: [number, number] | null) => {
       if (r) { lo = Math.min(lo, r[0]); hi = Math.max(hi, r[1]); }
     };
+    const slopes: number[] = [];
+    const weights: number[] = [];
     for (const t of tiles.visibleTiles) {
       const scene = (t as Tile & { engineData?: { scene?: Object3D | null } }).engineData?.scene;
       let cells = 0;
@@ -298,9 +300,19 @@ export class Viewer {
         mesh.updateWorldMatrix(true, false);
         clipMatrix.multiplyMatrices(viewProjection, mesh.matrixWorld);
         add(visibleCellRange(grid, clipMatrix.elements, rec.hScale, rec.hOffset));
+        // metres per stored x and z: the world axes are the data frame's, horizontally unscaled
+        const e = mesh.matrixWorld.elements;
+        const cs = visibleCellSlopes(grid, clipMatrix.elements, rec.hScale, Math.hypot(e[0], e[1], e[2]), Math.hypot(e[8], e[9], e[10]));
+        for (let k = 0; k < cs.slopes.length; k++) { slopes.push(cs.slopes[k]); weights.push(cs.weights[k]); }
       });
       const box = (t.boundingVolume as { box?: number[] }).box;
       if (!cells && box) add(boxHeightRange(box));
+    }
+    // density fading's view slope, as the server renderer's (a redraw only when it moves)
+    const slope = viewSlope(slopes, weights);
+    if (this.shading && Math.abs(slope - this.shading.viewSlope) > 1e-3 * Math.max(Math.abs(slope), 1e-12)) {
+      this.shading.viewSlope = slope;
+      this.dirty = true;
     }
     if (!(lo <= hi)) return;
     const next = visibleBaseInterval(lo, hi, this.visibleBase);
