@@ -589,23 +589,29 @@ def abrupt_ends(
 
 # ---------------------------------------------------------------- (c) strays
 
+#: Pixels beyond the picture on which :func:`distance_to_contours` rasterises the contours.
+PAD = 16
+
 
 def distance_to_contours(shape: tuple[int, int], polylines_px: Sequence[F64]) -> F64:
     """Distance in pixels from every pixel centre to the nearest exact contour, (h, w).
 
     The contours are rasterised at 0.25 px steps onto the pixel grid, so the
-    distance is exact to about half a pixel. Infinite when there is no contour.
+    distance is exact to about half a pixel; the grid reaches ``PAD`` px
+    beyond the picture, so that a line whose centre runs just outside the
+    frame still accounts for its ink inside. Infinite when there is no contour.
     """
     h, w = shape
-    on = np.zeros((h, w), dtype=bool)
+    on = np.zeros((h + 2 * PAD, w + 2 * PAD), dtype=bool)
     q, _ = resample(polylines_px, 0.25)
     if len(q):
-        c, r = np.floor(q[:, 0]).astype(int), np.floor(q[:, 1]).astype(int)
-        ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
+        q = q[np.all((q[:, :2] > -PAD) & (q[:, :2] < np.array([w, h]) + PAD), axis=1)]
+        c, r = np.floor(q[:, 0]).astype(int) + PAD, np.floor(q[:, 1]).astype(int) + PAD
+        ok = (c >= 0) & (c < w + 2 * PAD) & (r >= 0) & (r < h + 2 * PAD)
         on[r[ok], c[ok]] = True
     if not on.any():
         return np.full((h, w), np.inf)
-    return np.asarray(ndimage.distance_transform_edt(~on), dtype=np.float64)
+    return np.asarray(ndimage.distance_transform_edt(~on), dtype=np.float64)[PAD:-PAD, PAD:-PAD]
 
 
 @dataclass

@@ -91,7 +91,8 @@ def main() -> None:
     cases.append({"fn": "visibleHeightRange", "args": [BOXES], "result": list(levels.visible_height_range(BOXES) or [])})
     cells = levels.height_cells(CELL_POSITIONS, CELL_INDEX, 4)
     cases.append({"fn": "heightCells", "args": [CELL_POSITIONS, CELL_INDEX, 4],
-                  "result": [cells.x0, cells.z0, cells.dx, cells.dz, cells.ymin.tolist(), cells.ymax.tolist()]})
+                  "result": [cells.x0, cells.z0, cells.dx, cells.dz, cells.ymin.tolist(), cells.ymax.tolist(),
+                             cells.rise.tolist(), cells.area.tolist()]})
     for clip in CELL_CLIPS:
         rng = levels.visible_cell_range(cells, np.asarray(clip).reshape(4, 4).T, 30.0, -20.0)
         cases.append({"fn": "visibleCellRange", "args": [clip], "result": list(rng) if rng else None})

@@ -85,7 +85,7 @@ describe("the TypeScript core computes what the Python twin computes", () => {
           break;
         case "heightCells": {
           const h = heightCells(args[0] as number[], args[1] as number[], args[2] as number);
-          close([h.x0, h.z0, h.dx, h.dz, Array.from(h.ymin), Array.from(h.ymax)], c.result);
+          close([h.x0, h.z0, h.dx, h.dz, Array.from(h.ymin), Array.from(h.ymax), Array.from(h.rise), Array.from(h.area)], c.result);
           break;
         }
         case "visibleCellRange": {

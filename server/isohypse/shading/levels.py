@@ -96,6 +96,8 @@ def needs_refinement(
 
 #: Cells per side of a tile's height grid (``height_cells``).
 HEIGHT_CELLS = 8
+#: Steepest slope (stored units) a triangle adds to its cell's mean (a vertical sliver would add infinity).
+MAX_CELL_SLOPE = 1e3
 
 
 @dataclass
@@ -109,6 +111,10 @@ class HeightCells:
         Stored x and z of the grid's corner and the cell sizes (glTF frame, y up).
     ymin, ymax : (n * n,) float64
         Per cell, row-major over (z, x); +inf / -inf where no triangle lies.
+    rise, area : (n * n,) float64
+        Per cell, over the triangles whose centroid lies in it: the sum of
+        slope times horizontal area, and of horizontal area (stored units;
+        ``rise / area`` is the cell's area-weighted mean slope).
     """
 
     n: int
@@ -118,6 +124,8 @@ class HeightCells:
     dz: float
     ymin: npt.NDArray[np.float64]
     ymax: npt.NDArray[np.float64]
+    rise: npt.NDArray[np.float64]
+    area: npt.NDArray[np.float64]
 
 
 def height_cells(pos: npt.ArrayLike, index: npt.ArrayLike | None, n: int = HEIGHT_CELLS) -> HeightCells:
@@ -151,7 +159,16 @@ def height_cells(pos: npt.ArrayLike, index: npt.ArrayLike | None, n: int = HEIGH
             k = (j0[ok] + dj) * n + (i0[ok] + di)
             np.minimum.at(ymin, k, lo[ok])
             np.maximum.at(ymax, k, hi[ok])
-    return HeightCells(n, x0, z0, dx, dz, ymin, ymax)
+    # slope times horizontal area of a triangle is half the horizontal part of its normal
+    # (a vertical sliver counts at most MAX_CELL_SLOPE times its area)
+    nrm = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    flat = 0.5 * np.abs(nrm[:, 1])
+    steep = np.minimum(0.5 * np.hypot(nrm[:, 0], nrm[:, 2]), MAX_CELL_SLOPE * flat)
+    cen = t.mean(axis=1)
+    k = cell(cen[:, 2], z0, dz) * n + cell(cen[:, 0], x0, dx)
+    rise = np.bincount(k, steep, n * n).astype(np.float64)
+    area = np.bincount(k, flat, n * n).astype(np.float64)
+    return HeightCells(n, x0, z0, dx, dz, ymin, ymax, rise, area)
 
 
 def visible_cell_range(
@@ -164,19 +181,21 @@ def visible_cell_range(
     clip : (4, 4) float
         Stored position -> clip space (column vectors), projection, view and model composed.
     """
-    y0, y1 = _cells_in_view(cells, clip)
+    y0, y1, _ = _cells_in_view(cells, clip)
     if len(y0) == 0:
         return None
     a, b = h_scale * y0 + h_offset, h_scale * y1 + h_offset
     return float(min(a.min(), b.min())), float(max(a.max(), b.max()))
 
 
-def _cells_in_view(cells: HeightCells, clip: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Stored lowest and highest height of each cell in view, (k,) each, row-major order kept."""
+def _cells_in_view(cells: HeightCells, clip: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                                                                     npt.NDArray[np.int64]]:
+    """Stored lowest and highest height and index of each cell in view, (k,) each, row-major order kept."""
     m = np.asarray(clip, dtype=np.float64)
     n = cells.n
     j, i = np.divmod(np.arange(n * n), n)
     ok = cells.ymin <= cells.ymax
+    index = np.flatnonzero(ok)
     j, i, y0, y1 = j[ok], i[ok], cells.ymin[ok], cells.ymax[ok]
     outside = np.zeros((len(j), 6), np.int64)
     for c in range(8):
@@ -188,19 +207,13 @@ def _cells_in_view(cells: HeightCells, clip: npt.ArrayLike) -> tuple[npt.NDArray
         for plane, out in enumerate((cx < -cw, cx > cw, cy < -cw, cy > cw, cz < -cw, cz > cw)):
             outside[:, plane] += out
     inside = ~(outside == 8).any(axis=1)
-    return y0[inside], y1[inside]
+    return y0[inside], y1[inside], index[inside]
 
 
 def visible_cell_slopes(
     cells: HeightCells, clip: npt.ArrayLike, h_scale: float, run_x: float, run_z: float
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Relief over run of each cell in view, and its weight (``visibleCellSlopes``).
-
-    A cell's relief is the height range of the triangles in it, its run the
-    cell's side (the geometric mean of its two sides), in metres: the
-    relief over the run is how many lines of an interval cross the cell per
-    metre, a slope averaged over the cell (a bank lower than an interval
-    holds one line, however steep). The weight is the cell's area.
+    """Mean slope of each cell in view, and its ground area (``visibleCellSlopes``).
 
     Parameters
     ----------
@@ -209,17 +222,19 @@ def visible_cell_slopes(
     h_scale : float
         Metres of height per stored y.
     run_x, run_z : float
-        Metres per stored x and per stored z.
+        Metres per stored x and per stored z (their geometric mean scales
+        the stored slopes).
 
     Returns
     -------
     slopes, weights : (k,) float64
-        Of the k cells in view.
+        Rise over run (metres per metre) and ground area (square metres) of
+        the k cells in view that hold a triangle's centroid.
     """
-    y0, y1 = _cells_in_view(cells, clip)
-    relief = abs(h_scale) * (y1 - y0)
-    run = math.sqrt(max(cells.dx * abs(run_x) * cells.dz * abs(run_z), 1e-300))
-    return relief / run, np.full(len(relief), run * run)
+    _, _, k = _cells_in_view(cells, clip)
+    k = k[cells.area[k] > 0]
+    run = math.sqrt(max(abs(run_x * run_z), 1e-300))
+    return cells.rise[k] / cells.area[k] * abs(h_scale) / run, cells.area[k] * run * run
 
 
 def view_slope(slopes: npt.ArrayLike, weights: npt.ArrayLike) -> float:

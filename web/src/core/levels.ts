@@ -149,7 +149,16 @@ export interface HeightCells {
   /** (n * n) per cell, row-major over (z, x); +Infinity / -Infinity where no triangle lies. */
   ymin: Float64Array;
   ymax: Float64Array;
+  /**
+   * (n * n) per cell, over the triangles whose centroid lies in it: the sum of slope times
+   * horizontal area, and of horizontal area (stored units; `rise / area` is the cell's mean slope).
+   */
+  rise: Float64Array;
+  area: Float64Array;
 }
+
+/** Steepest slope (stored units) a triangle adds to its cell's mean (a vertical sliver would add infinity). */
+export const MAX_CELL_SLOPE = 1e3;
 
 /**
  * The height grid of a tile from its positions as the shader receives them.
@@ -167,6 +176,8 @@ export function heightCells(pos: ArrayLike<number>, index: ArrayLike<number> | n
   const dz = Math.max(z1 - z0, 1e-30) / n;
   const ymin = new Float64Array(n * n).fill(Infinity);
   const ymax = new Float64Array(n * n).fill(-Infinity);
+  const rise = new Float64Array(n * n);
+  const area = new Float64Array(n * n);
   const cell = (v: number, v0: number, d: number) => Math.min(n - 1, Math.max(0, Math.floor((v - v0) / d)));
   const m = index ? index.length : pos.length / 3;
   for (let f = 0; f + 2 < m; f += 3) {
@@ -174,6 +185,14 @@ export function heightCells(pos: ArrayLike<number>, index: ArrayLike<number> | n
     const i0 = cell(Math.min(pos[a], pos[b], pos[c]), x0, dx), i1 = cell(Math.max(pos[a], pos[b], pos[c]), x0, dx);
     const j0 = cell(Math.min(pos[a + 2], pos[b + 2], pos[c + 2]), z0, dz), j1 = cell(Math.max(pos[a + 2], pos[b + 2], pos[c + 2]), z0, dz);
     const lo = Math.min(pos[a + 1], pos[b + 1], pos[c + 1]), hi = Math.max(pos[a + 1], pos[b + 1], pos[c + 1]);
+    // slope times horizontal area is half the horizontal part of the normal
+    const ux = pos[b] - pos[a], uy = pos[b + 1] - pos[a + 1], uz = pos[b + 2] - pos[a + 2];
+    const vx = pos[c] - pos[a], vy = pos[c + 1] - pos[a + 1], vz = pos[c + 2] - pos[a + 2];
+    const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+    const flat = 0.5 * Math.abs(ny);
+    const kc = cell((pos[a + 2] + pos[b + 2] + pos[c + 2]) / 3, z0, dz) * n + cell((pos[a] + pos[b] + pos[c]) / 3, x0, dx);
+    rise[kc] += Math.min(0.5 * Math.hypot(nx, nz), MAX_CELL_SLOPE * flat);
+    area[kc] += flat;
     for (let j = j0; j <= j1; j++) {
       for (let i = i0; i <= i1; i++) {
         const k = j * n + i;
@@ -182,7 +201,7 @@ export function heightCells(pos: ArrayLike<number>, index: ArrayLike<number> | n
       }
     }
   }
-  return { n, x0, z0, dx, dz, ymin, ymax };
+  return { n, x0, z0, dx, dz, ymin, ymax, rise, area };
 }
 
 /**
@@ -202,8 +221,8 @@ export function visibleCellRange(cells: HeightCells, clip: ArrayLike<number>, hS
   return lo <= hi ? [lo, hi] : null;
 }
 
-/** Calls `visit` with the stored lowest and highest height of each cell in view, row-major. */
-function cellsInView(cells: HeightCells, clip: ArrayLike<number>, visit: (y0: number, y1: number) => void): void {
+/** Calls `visit` with the stored lowest and highest height and the index of each cell in view, row-major. */
+function cellsInView(cells: HeightCells, clip: ArrayLike<number>, visit: (y0: number, y1: number, k: number) => void): void {
   const { n, x0, z0, dx, dz, ymin, ymax } = cells;
   const out = new Array<number>(6);
   for (let j = 0; j < n; j++) {
@@ -225,29 +244,28 @@ function cellsInView(cells: HeightCells, clip: ArrayLike<number>, visit: (y0: nu
         if (cz > cw) out[5]++;
       }
       if (out.some((o) => o === 8)) continue;
-      visit(ymin[k], ymax[k]);
+      visit(ymin[k], ymax[k], k);
     }
   }
 }
 
 /**
- * Relief over run of each cell of a tile in view (a slope averaged over the cell: a bank lower
- * than an interval holds one line, however steep), and its weight, the cell's area. Relief: the
- * height range of the triangles in the cell; run: the geometric mean of the cell's sides; metres.
+ * Mean slope of each cell of a tile in view that holds a triangle's centroid (rise over run,
+ * metres per metre), and its ground area (square metres).
  *
  * @param clip as `visibleCellRange`
  * @param hScale metres of height per stored y
  * @param runX metres per stored x
- * @param runZ metres per stored z
+ * @param runZ metres per stored z (their geometric mean scales the stored slopes)
  */
 export function visibleCellSlopes(cells: HeightCells, clip: ArrayLike<number>, hScale: number, runX: number, runZ: number): { slopes: number[]; weights: number[] } {
   const slopes: number[] = [];
   const weights: number[] = [];
-  const run = Math.sqrt(Math.max(cells.dx * Math.abs(runX) * cells.dz * Math.abs(runZ), 1e-300));
-  cellsInView(cells, clip, (y0, y1) => {
-    const relief = Math.abs(hScale) * (y1 - y0);
-    slopes.push(relief / run);
-    weights.push(run * run);
+  const run = Math.sqrt(Math.max(Math.abs(runX * runZ), 1e-300));
+  cellsInView(cells, clip, (_y0, _y1, k) => {
+    if (!(cells.area[k] > 0)) return;
+    slopes.push((cells.rise[k] / cells.area[k]) * Math.abs(hScale) / run);
+    weights.push(cells.area[k] * run * run);
   });
   return { slopes, weights };
 }
