@@ -41,35 +41,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "server"))
 sys.path.insert(0, str(REPO / "tests"))
 
-from lines_support import PLANES, count_strays  # noqa: E402
+from lines_support import PLANES, build_plane, count_strays, plane_view  # noqa: E402
 
 F64 = npt.NDArray[np.float64]
 ZOOMS = (1, 4, 16, 64)
 
 
-def build_plane(name: str, root: Path, stored: bool) -> tuple[Any, F64, npt.NDArray[np.int64]]:
-    from isohypse.build import build
-    from isohypse.render.tileset import Tileset
-    from isohypse.surface import Surface
-    from isohypse.tiling.options import TilingOptions
-
-    v, f = PLANES[name]()
-    s = Surface(vertices=v, faces=f, name=name, crs={"kind": "projected"}).validate()
-    out = root / f"{name}-{'stored' if stored else 'old'}"
-    build(s, out, options=TilingOptions(vertex_shading=stored))
-    return Tileset(out), v, f
-
-
 def views(v0: dict[str, Any], centre: F64, span: float) -> list[tuple[str, dict[str, Any]]]:
-    """Map and 3D views at each zoom, about a point off the centre (so that tile borders are in view)."""
-    out = []
-    for proj in ("map", "3d"):
-        for z in ZOOMS:
-            t = centre + np.array([0.07 * span, -0.04 * span, 0.0]) * (1 - 1 / z)
-            v = {**v0, "target": [float(x) for x in t], "distance": float(v0["distance"]) / z,
-                 "projection": proj, "tilt": 50.0 if proj == "3d" else 0.0, "heading": 30.0 if proj == "3d" else 0.0}
-            out.append((f"{proj} {z}x", v))
-    return out
+    """Map and 3D views at each zoom (:func:`lines_support.plane_view`)."""
+    return [(f"{proj} {z}x", plane_view(v0, centre, span, proj, z)) for proj in ("map", "3d") for z in ZOOMS]
 
 
 def main() -> None:

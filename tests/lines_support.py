@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 import picture_metrics as pm
 from isohypse.render.renderer import Scene, camera_for, scene_defaults
@@ -177,6 +179,28 @@ PLANES: dict[str, Callable[[], tuple[F64, npt.NDArray[np.int64]]]] = {
     "delaunay": lambda: plane_delaunay(60, 1000.0, directional(61.0, 0.1, 5.0)),
 }
 
+
+def build_plane(name: str, root: Path, stored: bool) -> tuple[Any, F64, npt.NDArray[np.int64]]:
+    from isohypse.build import build
+    from isohypse.render.tileset import Tileset
+    from isohypse.tiling.options import TilingOptions
+
+    v, f = PLANES[name]()
+    s = Surface(vertices=v, faces=f, name=name, crs={"kind": "projected"}).validate()
+    out = root / f"{name}-{'stored' if stored else 'old'}"
+    build(s, out, options=TilingOptions(vertex_shading=stored))
+    return Tileset(out), v, f
+
+
+def plane_view(v0: dict[str, Any], centre: F64, span: float, projection: str, zoom: float) -> dict[str, Any]:
+    """The default view zoomed about a point off the centre (so that tile borders are in view);
+    3D: tilt 50, heading 30."""
+    t = centre + np.array([0.07 * span, -0.04 * span, 0.0]) * (1 - 1 / zoom)
+    three = projection == "3d"
+    return {**v0, "target": [float(x) for x in t], "distance": float(v0["distance"]) / zoom,
+            "projection": projection, "tilt": 50.0 if three else 0.0, "heading": 30.0 if three else 0.0}
+
+
 def drawn_geometry(meshes: list[Any]) -> tuple[F64, npt.NDArray[np.int64]]:
     """The drawn tiles as one mesh in the data frame, (n, 3) and (m, 3): what the shader contours.
 
@@ -195,19 +219,40 @@ def drawn_geometry(meshes: list[Any]) -> tuple[F64, npt.NDArray[np.int64]]:
     return np.concatenate(verts), np.concatenate(faces)
 
 
-def densify(line: F64, pieces: int = 64) -> F64:
-    """Each segment of a polyline cut into ``pieces``: straight in the data frame, nearly so on screen."""
-    t = np.linspace(0.0, 1.0, pieces, endpoint=False)
+def densify(line: F64, project: Callable[[F64], F64], px: float = 8.0) -> F64:
+    """A polyline projected with each segment cut in the data frame into pieces of at most about
+    ``px`` pixels (a perspective bends a long straight segment), (k, 3)."""
+    q = project(line)
+    seg = np.hypot(*(q[1:, :2] - q[:-1, :2]).T)
+    pieces = np.where(np.isfinite(seg), np.clip(np.ceil(seg / px), 1, 256), 64).astype(np.int64)
     a, b = line[:-1], line[1:]
-    pts = (a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]).reshape(-1, 3)
-    return np.concatenate([pts, line[-1:]])
+    t = np.concatenate([np.arange(k) / k for k in pieces])
+    i = np.repeat(np.arange(len(a)), pieces)
+    pts = a[i] + (b - a)[i] * t[:, None]
+    return project(np.concatenate([pts, line[-1:]]))
 
 
-def count_strays(r: Any, ts: Any, view: dict[str, Any], tints: bool, size: int,
-                 distance: float) -> tuple[int, int, npt.NDArray[np.uint8] | None]:
-    """(stray pixels, ink pixels, the picture when there are strays) of one view."""
+#: Pixels along the surface's outline left out of the stray count (see :func:`count_strays`).
+OUTLINE_PX = 3
+
+
+def count_strays(r: Any, ts: Any, view: dict[str, Any], tints: bool, size: int, distance: float,
+                 patch: dict[str, Any] | None = None) -> tuple[int, int, npt.NDArray[np.uint8] | None]:
+    """(stray pixels, ink pixels, the picture when there are strays) of one view.
+
+    A stray is ink farther than ``distance`` px from every exact contour of
+    every level of the tiers on the drawn geometry (where density fading
+    hides a tier, its levels still count: a check with tiers sparse on
+    screen, as zoomed in with a fixed base interval, is the strict one), at
+    least ``OUTLINE_PX`` px inside the drawn
+    surface: where a level leaves the surface at a glancing angle (or just
+    touches a corner), its band still covers the border pixels over a few
+    times its width beyond the last point of the exact contour, ink within
+    a half-width of the level, which no fragment can tell from a line.
+    """
     _, p = scene_defaults(ts)
     p = merge_params(p, {"opacity": 1.0 if tints else 0.0, "tiers": [{"color": c} for c in COLOURS]})
+    p = merge_params(p, patch or {})
     scene = Scene(ts, view, p, size, size, WHITE)
     drawn: list[Any] = []
     slope_in_view = r._slope_in_view
@@ -231,14 +276,18 @@ def count_strays(r: Any, ts: Any, view: dict[str, Any], tints: bool, size: int,
     lo, hi = float(v[:, 2].min()), float(v[:, 2].max())
     # every level of every tier as the picture resolves them (the visible base interval included)
     tiers = resolve_tiers(merge_params(p, {"baseInterval": base}), ts.meta)
-    levels = np.unique(np.concatenate([pm.tier_levels(t["interval"], t["offset"], lo, hi, float(p["seaLevel"]))
+    solid = r._draw(Scene(ts, view, merge_params(p, {"opacity": 1.0}), size, size, WHITE), WHITE, read_depth=True)
+    inside = ndimage.binary_erosion(solid.depth < 1.0, iterations=OUTLINE_PX)
+    # every level of every tier as the picture resolves them (the visible base interval included)
+    sea = float(p["seaLevel"])
+    levels = np.unique(np.concatenate([pm.tier_levels(t["interval"], t["offset"], lo, hi, sea)
                                        for t in tiers if t["enabled"]]))
-    lines = [project(densify(q)) for ls in pm.exact_contours(v, f, levels).values() for q in ls]
-    for q in lines:  # far off the picture (towards the horizon, beside the camera): split there
-        q[np.any(~((q[:, :2] > -size) & (q[:, :2] < 2 * size)), axis=1)] = np.nan
+    lines = [densify(q, project) for ls in pm.exact_contours(v, f, levels).values() for q in ls]
+    for q in lines:  # off the picture (towards the horizon, beside the camera): split there
+        q[np.any(~((q[:, :2] > -pm.PAD) & (q[:, :2] < size + pm.PAD)), axis=1)] = np.nan
     ink = np.max([pm.ink_strength(img, c, background=ground) for c in COLOURS], axis=0)
-    mask = pm.ink_mask(ink, 0.25)
-    st = pm.stray_pixels(mask, lines, distance=distance)
-    return st.count, int(mask.sum()), (img if st.count else None)
+    mask = pm.ink_mask(ink, 0.25) & inside
+    count, inked = pm.stray_pixels(mask, lines, distance=distance).count, int(mask.sum())
+    return count, inked, (img if count else None)
 
 

@@ -40,8 +40,11 @@ from lines_support import (
     WHITE,
     ZOOMS,
     basin,
+    build_plane,
     contours_px,
+    count_strays,
     own_levels,
+    plane_view,
 )
 from test_render_fixtures import build_tileset
 
@@ -247,6 +250,68 @@ def test_a_plane_shows_its_lines_and_nothing_else(renderer: TerrainRenderer, bui
             save(f"plane-{projection}-{zoom}x", img)
         assert mask.sum() > 1000
         assert strays.count == 0, (zoom, np.argwhere(strays.mask)[:10].tolist())
+
+
+@pytest.fixture(scope="module")
+def planes(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, bool], tuple[Tileset, npt.NDArray[np.float64]]]:
+    cache: dict[tuple[str, bool], tuple[Tileset, npt.NDArray[np.float64]]] = {}
+    root = tmp_path_factory.mktemp("planes")
+
+    def get(name: str, stored: bool) -> tuple[Tileset, npt.NDArray[np.float64]]:
+        if (name, stored) not in cache:
+            ts, v, _ = build_plane(name, root, stored)
+            cache[(name, stored)] = (ts, v)
+        return cache[(name, stored)]
+
+    return get
+
+
+#: (projection, zoom, tints) of the views each plane is drawn in.
+PLANE_VIEWS = [("map", 1, True), ("map", 64, False), ("3d", 4, False)]
+
+
+@pytest.mark.parametrize("stored", [True, False], ids=["stored-normals", "old-tiles"])
+@pytest.mark.parametrize("name", ["diagonal", "float-1024", "big-257"])
+def test_planar_ramps_show_their_lines_and_nothing_else(renderer: TerrainRenderer, planes: Any, name: str,
+                                                       stored: bool) -> None:
+    # levels through vertices and along every diagonal (z = x - y on a 1 m grid), across the float32
+    # exponent step at 1024 m, a 257 x 257 UTM grid whose coarse levels are a few large triangles;
+    # tiles with the stored normals and slopes and without; each against the drawn geometry's exact
+    # contours (bench/bench_strays.py sweeps more planes and views)
+    ts, v = planes(name, stored)
+    v0, _ = scene_defaults(ts)
+    centre = np.asarray(v0["target"], dtype=np.float64)
+    span = float(np.ptp(v[:, :2], axis=0).max())
+    for projection, zoom, tints in PLANE_VIEWS:
+        n, ink, img = count_strays(renderer, ts, plane_view(v0, centre, span, projection, zoom), tints, 800, 3.0)
+        if img is not None:
+            save(f"plane-{name}-{'stored' if stored else 'old'}-{projection}-{zoom}x", img)
+        assert ink > 1000, (projection, zoom, ink)
+        assert n == 0, (projection, zoom, n, ink)
+
+
+def test_the_stray_count_sees_ink_off_the_lines(planes: Any, tmp_path: Any) -> None:
+    # the same count on a deliberately broken shader (lines drawn ten times their width) fails
+    import shutil
+
+    from isohypse.shading.includes import SHADERS_DIR
+
+    broken = tmp_path / "shaders"
+    shutil.copytree(SHADERS_DIR, broken)
+    chunk = broken / "chunks" / "contours.glsl"
+    text = chunk.read_text()
+    assert "abs(r) * invMeasure))" in text
+    chunk.write_text(text.replace("abs(r) * invMeasure))", "abs(r) * invMeasure * 0.1))"))
+    ts, v = planes("diagonal", True)
+    v0, _ = scene_defaults(ts)
+    r = TerrainRenderer(TileStore(), shaders_dir=broken)
+    try:
+        # 64x with the paper's base interval (10 m): the lines of every tier lie tens of pixels apart
+        n, ink, _ = count_strays(r, ts, plane_view(v0, np.asarray(v0["target"], dtype=np.float64), 40.0, "map", 64),
+                                 False, 800, 3.0, {"baseInterval": None})
+    finally:
+        r.close()
+    assert n > 500, (n, ink)
 
 
 def test_map_weights_follow_the_tiers_half_thickness() -> None:
