@@ -47,9 +47,9 @@ F64 = npt.NDArray[np.float64]
 ZOOMS = (1, 4, 16, 64)
 
 
-def views(v0: dict[str, Any], centre: F64, span: float) -> list[tuple[str, dict[str, Any]]]:
+def views(v0: dict[str, Any], centre: F64, span: float, zooms: tuple[int, ...] = ZOOMS) -> list[tuple[str, dict[str, Any]]]:
     """Map and 3D views at each zoom (:func:`lines_support.plane_view`)."""
-    return [(f"{proj} {z}x", plane_view(v0, centre, span, proj, z)) for proj in ("map", "3d") for z in ZOOMS]
+    return [(f"{proj} {z}x", plane_view(v0, centre, span, proj, z)) for proj in ("map", "3d") for z in zooms]
 
 
 def main() -> None:
@@ -57,6 +57,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=800, help="picture side, px (default 800, a thumbnail's)")
     ap.add_argument("--distance", type=float, default=3.0, help="px from an exact contour beyond which ink is stray")
     ap.add_argument("--quick", action="store_true", help="stored tiles only, contours only")
+    ap.add_argument("--zooms", type=int, nargs="+", default=list(ZOOMS), help="zooms (default 1 4 16 64)")
     ap.add_argument("--only", action="append", default=[], help="plane name (part of it); repeatable")
     ap.add_argument("--shaders", type=Path, help="draw with this shaders/ folder instead of the repository's")
     ap.add_argument("--save", type=Path, help="folder for the pictures that have strays")
@@ -82,7 +83,7 @@ def main() -> None:
                     span = float(np.ptp(v[:, :2], axis=0).max())
                     worst = (0, "", 0)
                     count = 0
-                    for label, view in views(v0, centre, span):
+                    for label, view in views(v0, centre, span, tuple(a.zooms)):
                         # with tints at 1x (the thumbnail's view): the ink is then told from the tints
                         for tints in ((False,) if a.quick or not label.endswith(" 1x") else (False, True)):
                             n, ink, img = count_strays(r, ts, view, tints, a.size, a.distance)
