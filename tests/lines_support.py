@@ -232,6 +232,28 @@ def densify(line: F64, project: Callable[[F64], F64], px: float = 8.0) -> F64:
     return project(np.concatenate([pts, line[-1:]]))
 
 
+def clip_to_window(q: F64, hi: float, lo: float) -> list[F64]:
+    """The segments of a projected polyline clipped to the square [lo, hi]^2 (Liang-Barsky), each
+    a (2, 3) piece; segments with a point behind the camera (NaN) are left out."""
+    a, b = q[:-1], q[1:]
+    ok = np.all(np.isfinite(a[:, :2]), axis=1) & np.all(np.isfinite(b[:, :2]), axis=1)
+    a, b = a[ok], b[ok]
+    d = b[:, :2] - a[:, :2]
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    for k in (0, 1):
+        for p_, q_ in ((-d[:, k], a[:, k] - lo), (d[:, k], hi - a[:, k])):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = q_ / p_
+            t0 = np.where(p_ < 0, np.maximum(t0, r), t0)
+            t1 = np.where(p_ > 0, np.minimum(t1, r), t1)
+            t1 = np.where((p_ == 0) & (q_ < 0), -1.0, t1)
+    keep = t0 <= t1
+    a, b, t0, t1 = a[keep], b[keep], t0[keep], t1[keep]
+    start = a + (b - a) * t0[:, None]
+    end = a + (b - a) * t1[:, None]
+    return [np.stack([u, w]) for u, w in zip(start, end, strict=True)]
+
+
 #: Pixels along the surface's outline left out of the stray count (see :func:`count_strays`).
 OUTLINE_PX = 3
 
@@ -282,9 +304,8 @@ def count_strays(r: Any, ts: Any, view: dict[str, Any], tints: bool, size: int, 
     sea = float(p["seaLevel"])
     levels = np.unique(np.concatenate([pm.tier_levels(t["interval"], t["offset"], lo, hi, sea)
                                        for t in tiers if t["enabled"]]))
-    lines = [densify(q, project) for ls in pm.exact_contours(v, f, levels).values() for q in ls]
-    for q in lines:  # off the picture (towards the horizon, beside the camera): split there
-        q[np.any(~((q[:, :2] > -pm.PAD) & (q[:, :2] < size + pm.PAD)), axis=1)] = np.nan
+    lines = [c for ls in pm.exact_contours(v, f, levels).values() for q in ls
+             for c in clip_to_window(densify(q, project), size + pm.PAD, -pm.PAD)]
     ink = np.max([pm.ink_strength(img, c, background=ground) for c in COLOURS], axis=0)
     mask = pm.ink_mask(ink, 0.25) & inside
     count, inked = pm.stray_pixels(mask, lines, distance=distance).count, int(mask.sum())

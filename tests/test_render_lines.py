@@ -10,8 +10,14 @@ Issue 9, items 1, 2, 3 and 5, on small generated surfaces:
   filled blobs;
 - a basin whose floor lies exactly on a level: its outline is drawn, its
   floor is not painted, in the map and in 3D;
-- a plane triangulated irregularly far from the origin: its lines and
-  nothing else (no stray pixels).
+- a plane triangulated irregularly far from the origin, and planar ramps
+  whose levels pass through vertices and along diagonals, cross float32
+  exponent steps or lie on a simplified UTM grid, with stored normals and
+  without: their lines and nothing else (no stray pixels), a count shown
+  to fail on a deliberately broken shader;
+- a rough ramp: a tier near the density threshold shows or fades as a
+  whole, with no dashes (judged per fragment from the smooth normal, the
+  same tiers come and go along their lines).
 """
 
 from __future__ import annotations
