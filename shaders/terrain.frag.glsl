@@ -19,7 +19,7 @@ in vec3 v_normal;
 in float v_value;
 in float v_h;
 in vec4 v_contourScale;
-in float v_groundPx;
+in float v_viewPx;
 
 out vec4 o_color;
 
@@ -34,7 +34,7 @@ void main() {
   vec3 lit = isoLight(tint, nView, viewDir, v_h < 0.0);
   vec4 color = vec4(lit * u_opacity, u_opacity);  // premultiplied
   // Uniform branch: with contours off the tier loop costs nothing.
-  if (u_contours == 1) color = isoContours(color, v_value, v_contourScale, v_groundPx);
+  if (u_contours == 1) color = isoContours(color, v_value, v_contourScale, v_viewPx);
   if (color.a <= 0.0) discard;  // contours only: keep depth clear between lines
   o_color = vec4(color.rgb / color.a, color.a);
 }

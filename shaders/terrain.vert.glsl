@@ -27,7 +27,7 @@ out vec3 v_normal;
 out float v_value;
 out float v_h;
 out vec4 v_contourScale;  // isoContourScale: (perPx, bandPx, slopeTerm, vk)
-out float v_groundPx;     // isoGroundPixelsPerMetre
+out float v_viewPx;       // isoViewPixelsPerValue
 
 void main() {
   vec4 viewPosition = u_modelViewMatrix * vec4(a_position, 1.0);
@@ -40,6 +40,6 @@ void main() {
   v_h = u_hScale * a_position.y + u_hOffset;
   v_value = u_valueSource == 0 ? v_h : u_fieldScale * a_field + u_fieldOffset;
   v_contourScale = u_contours == 1 ? isoContourScale(a_normal, a_slope, viewPosition.xyz) : vec4(1.0);
-  v_groundPx = u_contours == 1 ? isoGroundPixelsPerMetre(viewPosition.xyz) : 1.0;
+  v_viewPx = u_contours == 1 && u_valueSource == 0 ? isoViewPixelsPerValue(a_normal, viewPosition.xyz) : -1.0;
   gl_Position = u_projectionMatrix * viewPosition;
 }

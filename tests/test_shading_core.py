@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from isohypse.shading import levels, lut, tiers, uniforms
@@ -267,3 +268,25 @@ def test_default_view_frames_the_surface() -> None:
     assert v["projection"] == "map" and v["target"][:2] == [780000, 3260000]
     visible = 2 * v["distance"] * math.tan(math.radians(22.5))
     assert visible == pytest.approx(1.1 * 40000)
+
+
+def test_view_slope_is_the_median_slope_of_the_ground_in_view() -> None:
+    # a stored 0..1 grid (glTF frame, y up) rising 0.3 per unit of x and 0.4 per unit of z: slope 0.5
+    g = np.linspace(0.0, 1.0, 17)
+    X, Z = np.meshgrid(g, g)
+    pos = np.c_[X.ravel(), (0.3 * X + 0.4 * Z).ravel(), Z.ravel()]
+    idx = np.arange(17 * 17).reshape(17, 17)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    cells = levels.height_cells(pos, np.r_[np.c_[a, b, c], np.c_[a, c, d]])
+    # all in view of a clip matrix that maps the unit cube into the clip volume
+    clip = np.array([[1.0, 0, 0, -0.5], [0, 1.0, 0, -0.5], [0, 0, 1.0, -0.5], [0, 0, 0, 1.0]])
+    s, w = levels.visible_cell_slopes(cells, clip, 20.0, 100.0, 100.0)  # 20 m of height, 100 m across per unit
+    assert len(s) == 64
+    assert s == pytest.approx(0.5 * 20.0 / 100.0)  # the plane's slope in metres per metre, in every cell
+    assert w == pytest.approx((100.0 / 8) ** 2)  # each cell's ground area
+    assert levels.view_slope(s, w) == pytest.approx(0.1)
+    # the area-weighted median, 0 with nothing steep, -1 (unknown) without cells
+    assert levels.view_slope([0.3, 0.1, 0.2, 0.1], [5.0, 1.0, 1.0, 2.0]) == 0.3
+    assert levels.view_slope([0.5, 0.05], [1.0, 3.0]) == 0.05
+    assert levels.view_slope([0.0, 0.0], [1.0, 1.0]) == 0.0
+    assert levels.view_slope([], []) == -1.0

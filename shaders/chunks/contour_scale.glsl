@@ -7,6 +7,7 @@ uniform float u_gradientExponent;
 uniform int u_fadingMode;       // 0 paper, 1 screen, 2 map
 uniform float u_fadeV0;         // pixels
 uniform float u_fadeK;
+uniform float u_viewSlope;      // the view's slope density fading judges from; < 0: none
 
 // Pixels on screen of the view-space displacement w at view-space point p:
 // the paper's projection of P and Q = P + L w to normalised device
@@ -49,11 +50,17 @@ vec4 isoContourScale(vec3 n, float slope, vec3 p) {
   return vec4(perPx, bandPx, slopeTerm, pow(max(bandPx / u_fadeV0, 1e-12), u_fadeK));
 }
 
-// Pixels on screen of one metre on the ground at view-space point p: the
-// geometric mean of the two horizontal axes' scales (no normal in it, so
-// it is as smooth as the projection). Density fading judges a tier's
-// spacing from it and the view's slope (u_viewSlope).
-float isoGroundPixelsPerMetre(vec3 p) {
-  return sqrt(isoPixelsPerUnit(p, u_dataToView * vec3(1.0, 0.0, 0.0))
-              * isoPixelsPerUnit(p, u_dataToView * vec3(0.0, 1.0, 0.0)));
+// Pixels on screen per unit of value across the lines at view-space point p,
+// for the slope u_viewSlope along the smooth normal's uphill direction: the
+// view decides how steep (one number for the whole view, so a tier fades as
+// a whole), the vertex only which way the ground faces the camera (in the
+// map view that changes nothing; in 3D a slope facing the camera spreads
+// its lines, one seen edge-on crowds them). < 0 where u_viewSlope is unknown.
+float isoViewPixelsPerValue(vec3 n, vec3 p) {
+  if (u_viewSlope < 0.0) return -1.0;
+  float nz = clamp(n.z, -1.0, 1.0);
+  float sin2 = max(1.0 - nz * nz, 0.0);
+  vec2 up = sin2 > 1e-8 ? -n.xy / sqrt(sin2) : vec2(0.0, 1.0);
+  float s = max(u_viewSlope, 1e-6);
+  return isoPixelsPerUnit(p, u_dataToView * vec3(up, s * u_exaggeration)) / s;
 }

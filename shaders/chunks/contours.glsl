@@ -2,7 +2,7 @@
 // visibility fading (paper, screen or map mode), density, level-of-detail and
 // precision fading. Needs u_projectionMatrix, u_dataToView, u_exaggeration,
 // u_valueSource declared by the including stage; the vertex stage supplies
-// isoContourScale and isoGroundPixelsPerMetre.
+// isoContourScale and isoViewPixelsPerValue.
 #include <contour_scale>
 uniform float u_tierEnabled[5];
 uniform float u_tierInterval[5];
@@ -14,7 +14,6 @@ uniform float u_tierLinePx[5];      // map mode: half-width of the tier's lines,
 uniform vec3 u_tierColor[5];
 uniform float u_smoothing;
 uniform vec3 u_density;         // (enabled, minPx, maxPx)
-uniform float u_viewSlope;      // the view's slope density fading judges from; < 0: none
 uniform vec2 u_lodFade;         // (start, end) as fractions of the interval
 uniform float u_tileError;
 
@@ -56,7 +55,7 @@ vec4 isoTierWeights(float value, vec4 D, vec4 o, vec4 halfPx, vec4 weight, vec4 
 // Composes the tiers 5 -> 1 over a premultiplied colour. value: what is
 // contoured; scale: isoContourScale of the vertex stage, interpolated. Must
 // be called in uniform control flow (it takes derivatives).
-vec4 isoContours(vec4 color, float value, vec4 scale, float groundPx) {
+vec4 isoContours(vec4 color, float value, vec4 scale, float viewPx) {
   // The bands lie on the triangle, where the value is linear: the distance of
   // a fragment to a level, in pixels, is |r| over the value's screen gradient,
   // exactly. (Compared in value units with a band sized from the smooth
@@ -67,12 +66,12 @@ vec4 isoContours(vec4 color, float value, vec4 scale, float groundPx) {
   bool elevation = u_valueSource == 0;
   bool paper = elevation && u_fadingMode == 0;
   bool map = u_fadingMode == 2;
-  // Density fading: the view's slope over the ground's pixels per metre
-  // (else the smooth normal's measure, bandPx = slopeTerm / perPx) and the
+  // Density fading: the view's slope (isoViewPixelsPerValue; else the
+  // smooth normal's measure, bandPx = slopeTerm / perPx) and the
   // conservative one, each continuous across triangles (fwidth of a rough
   // mesh would switch tiers per triangle). A field other than elevation
   // has no smooth gradient here: fwidth it is.
-  float invPerPxView = u_viewSlope >= 0.0 ? groundPx / max(u_viewSlope, 1e-30) : scale.y / max(scale.z, 1e-30);
+  float invPerPxView = viewPx >= 0.0 ? viewPx : scale.y / max(scale.z, 1e-30);
   vec2 invPerPx = elevation ? vec2(invPerPxView, 1.0 / scale.x) : vec2(1.0 / fw);
   float invMeasure = 1.0 / (paper || map ? max(grad, 1e-30) : fw);
   // Pixels per unit of half-thickness d, and (that / V0)^k.
