@@ -10,8 +10,14 @@ Issue 9, items 1, 2, 3 and 5, on small generated surfaces:
   filled blobs;
 - a basin whose floor lies exactly on a level: its outline is drawn, its
   floor is not painted, in the map and in 3D;
-- a plane triangulated irregularly far from the origin: its lines and
-  nothing else (no stray pixels).
+- a plane triangulated irregularly far from the origin, and planar ramps
+  whose levels pass through vertices and along diagonals, cross float32
+  exponent steps or lie on a simplified UTM grid, with stored normals and
+  without: their lines and nothing else (no stray pixels), a count shown
+  to fail on a deliberately broken shader;
+- a rough ramp: a tier near the density threshold shows or fades as a
+  whole, with no dashes (judged per fragment from the smooth normal, the
+  same tiers come and go along their lines).
 """
 
 from __future__ import annotations
@@ -40,8 +46,11 @@ from lines_support import (
     WHITE,
     ZOOMS,
     basin,
+    build_plane,
     contours_px,
+    count_strays,
     own_levels,
+    plane_view,
 )
 from test_render_fixtures import build_tileset
 
@@ -142,6 +151,36 @@ def test_steep_triangles_fade_their_lines_instead_of_filling(renderer: TerrainRe
         assert 0.0 < mask.mean() < 0.4, (zoom, mask.mean())
 
 
+def tier_ends(renderer: TerrainRenderer, ts: Tileset, surface: Surface, zoom: float) -> list[tuple[float, float]]:
+    """(abrupt ends per 1000 px, coverage) of each tier along its own exact contours."""
+    scene = scene_for(ts, {}, zoom=zoom)
+    img = renderer.render(scene)
+    lo, hi = float(surface.vertices[:, 2].min()), float(surface.vertices[:, 2].max())
+    out = []
+    for i in range(5):
+        w = pm.walk(contours_px(scene, surface, own_levels(scene, i, lo, hi)), img.shape[:2])
+        e = pm.abrupt_ends(pm.ink_strength(img, COLOURS[i], background=WHITE), w, reach=2.0)
+        out.append((e.per_1000, e.coverage))
+    return out
+
+
+@pytest.mark.parametrize("zoom", [0.5, 0.7])
+def test_a_tier_shows_or_fades_as_a_whole_on_rough_ground(renderer: TerrainRenderer, built: Any,
+                                                          monkeypatch: pytest.MonkeyPatch, zoom: float) -> None:
+    # the ramp with 2 m of vertex noise, zoomed out until tiers 3 and 4 sit at the density threshold
+    ts, surface = built("rough")
+    ends = tier_ends(renderer, ts, surface, zoom)
+    for i, (per_1000, cov) in enumerate(ends):
+        if cov > 0.02:  # a tier that draws shows whole lines, not dashes
+            assert per_1000 <= 1.5, (zoom, i, ends)
+    assert ends[0][1] > 0.95 and ends[1][1] > 0.95, ends  # the index lines stay
+    # judged from each fragment's own smooth normal (the view's slope unknown), the same tiers
+    # come and go along their lines with the local slope: the measure sees it
+    monkeypatch.setattr(renderer, "_slope_in_view", lambda *_: -1.0)
+    local = tier_ends(renderer, ts, surface, zoom)
+    assert max(e for e, c in local if c > 0.02) >= 3.0, local
+
+
 def basin_floor(scene: Scene, depth: npt.NDArray[np.float32], cam: Any, group: npt.NDArray[np.float64]) -> tuple[
         npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Pixels on the basin's floor, at least one grid cell from any slope, and pixels near its rim (h, w)."""
@@ -217,6 +256,68 @@ def test_a_plane_shows_its_lines_and_nothing_else(renderer: TerrainRenderer, bui
             save(f"plane-{projection}-{zoom}x", img)
         assert mask.sum() > 1000
         assert strays.count == 0, (zoom, np.argwhere(strays.mask)[:10].tolist())
+
+
+@pytest.fixture(scope="module")
+def planes(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, bool], tuple[Tileset, npt.NDArray[np.float64]]]:
+    cache: dict[tuple[str, bool], tuple[Tileset, npt.NDArray[np.float64]]] = {}
+    root = tmp_path_factory.mktemp("planes")
+
+    def get(name: str, stored: bool) -> tuple[Tileset, npt.NDArray[np.float64]]:
+        if (name, stored) not in cache:
+            ts, v, _ = build_plane(name, root, stored)
+            cache[(name, stored)] = (ts, v)
+        return cache[(name, stored)]
+
+    return get
+
+
+#: (projection, zoom, tints) of the views each plane is drawn in.
+PLANE_VIEWS = [("map", 1, True), ("map", 64, False), ("3d", 4, False)]
+
+
+@pytest.mark.parametrize("stored", [True, False], ids=["stored-normals", "old-tiles"])
+@pytest.mark.parametrize("name", ["diagonal", "float-1024", "big-257"])
+def test_planar_ramps_show_their_lines_and_nothing_else(renderer: TerrainRenderer, planes: Any, name: str,
+                                                       stored: bool) -> None:
+    # levels through vertices and along every diagonal (z = x - y on a 1 m grid), across the float32
+    # exponent step at 1024 m, a 257 x 257 UTM grid whose coarse levels are a few large triangles;
+    # tiles with the stored normals and slopes and without; each against the drawn geometry's exact
+    # contours (bench/bench_strays.py sweeps more planes and views)
+    ts, v = planes(name, stored)
+    v0, _ = scene_defaults(ts)
+    centre = np.asarray(v0["target"], dtype=np.float64)
+    span = float(np.ptp(v[:, :2], axis=0).max())
+    for projection, zoom, tints in PLANE_VIEWS:
+        n, ink, img = count_strays(renderer, ts, plane_view(v0, centre, span, projection, zoom), tints, 800, 3.0)
+        if img is not None:
+            save(f"plane-{name}-{'stored' if stored else 'old'}-{projection}-{zoom}x", img)
+        assert ink > 1000, (projection, zoom, ink)
+        assert n == 0, (projection, zoom, n, ink)
+
+
+def test_the_stray_count_sees_ink_off_the_lines(planes: Any, tmp_path: Any) -> None:
+    # the same count on a deliberately broken shader (lines drawn ten times their width) fails
+    import shutil
+
+    from isohypse.shading.includes import SHADERS_DIR
+
+    broken = tmp_path / "shaders"
+    shutil.copytree(SHADERS_DIR, broken)
+    chunk = broken / "chunks" / "contours.glsl"
+    text = chunk.read_text()
+    assert "abs(r) * invMeasure))" in text
+    chunk.write_text(text.replace("abs(r) * invMeasure))", "abs(r) * invMeasure * 0.1))"))
+    ts, v = planes("diagonal", True)
+    v0, _ = scene_defaults(ts)
+    r = TerrainRenderer(TileStore(), shaders_dir=broken)
+    try:
+        # 64x with the paper's base interval (10 m): the lines of every tier lie tens of pixels apart
+        n, ink, _ = count_strays(r, ts, plane_view(v0, np.asarray(v0["target"], dtype=np.float64), 40.0, "map", 64),
+                                 False, 800, 3.0, {"baseInterval": None})
+    finally:
+        r.close()
+    assert n > 500, (n, ink)
 
 
 def test_map_weights_follow_the_tiers_half_thickness() -> None:

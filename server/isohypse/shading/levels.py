@@ -96,6 +96,8 @@ def needs_refinement(
 
 #: Cells per side of a tile's height grid (``height_cells``).
 HEIGHT_CELLS = 8
+#: Steepest slope (stored units) a triangle adds to its cell's mean (a vertical sliver would add infinity).
+MAX_CELL_SLOPE = 1e3
 
 
 @dataclass
@@ -109,6 +111,10 @@ class HeightCells:
         Stored x and z of the grid's corner and the cell sizes (glTF frame, y up).
     ymin, ymax : (n * n,) float64
         Per cell, row-major over (z, x); +inf / -inf where no triangle lies.
+    rise, area : (n * n,) float64
+        Per cell, over the triangles whose centroid lies in it: the sum of
+        slope times horizontal area, and of horizontal area (stored units;
+        ``rise / area`` is the cell's area-weighted mean slope).
     """
 
     n: int
@@ -118,6 +124,8 @@ class HeightCells:
     dz: float
     ymin: npt.NDArray[np.float64]
     ymax: npt.NDArray[np.float64]
+    rise: npt.NDArray[np.float64]
+    area: npt.NDArray[np.float64]
 
 
 def height_cells(pos: npt.ArrayLike, index: npt.ArrayLike | None, n: int = HEIGHT_CELLS) -> HeightCells:
@@ -151,7 +159,16 @@ def height_cells(pos: npt.ArrayLike, index: npt.ArrayLike | None, n: int = HEIGH
             k = (j0[ok] + dj) * n + (i0[ok] + di)
             np.minimum.at(ymin, k, lo[ok])
             np.maximum.at(ymax, k, hi[ok])
-    return HeightCells(n, x0, z0, dx, dz, ymin, ymax)
+    # slope times horizontal area of a triangle is half the horizontal part of its normal
+    # (a vertical sliver counts at most MAX_CELL_SLOPE times its area)
+    nrm = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    flat = 0.5 * np.abs(nrm[:, 1])
+    steep = np.minimum(0.5 * np.hypot(nrm[:, 0], nrm[:, 2]), MAX_CELL_SLOPE * flat)
+    cen = t.mean(axis=1)
+    k = cell(cen[:, 2], z0, dz) * n + cell(cen[:, 0], x0, dx)
+    rise = np.bincount(k, steep, n * n).astype(np.float64)
+    area = np.bincount(k, flat, n * n).astype(np.float64)
+    return HeightCells(n, x0, z0, dx, dz, ymin, ymax, rise, area)
 
 
 def visible_cell_range(
@@ -164,10 +181,21 @@ def visible_cell_range(
     clip : (4, 4) float
         Stored position -> clip space (column vectors), projection, view and model composed.
     """
+    y0, y1, _ = _cells_in_view(cells, clip)
+    if len(y0) == 0:
+        return None
+    a, b = h_scale * y0 + h_offset, h_scale * y1 + h_offset
+    return float(min(a.min(), b.min())), float(max(a.max(), b.max()))
+
+
+def _cells_in_view(cells: HeightCells, clip: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                                                                     npt.NDArray[np.int64]]:
+    """Stored lowest and highest height and index of each cell in view, (k,) each, row-major order kept."""
     m = np.asarray(clip, dtype=np.float64)
     n = cells.n
     j, i = np.divmod(np.arange(n * n), n)
     ok = cells.ymin <= cells.ymax
+    index = np.flatnonzero(ok)
     j, i, y0, y1 = j[ok], i[ok], cells.ymin[ok], cells.ymax[ok]
     outside = np.zeros((len(j), 6), np.int64)
     for c in range(8):
@@ -179,7 +207,56 @@ def visible_cell_range(
         for plane, out in enumerate((cx < -cw, cx > cw, cy < -cw, cy > cw, cz < -cw, cz > cw)):
             outside[:, plane] += out
     inside = ~(outside == 8).any(axis=1)
-    if not inside.any():
-        return None
-    a, b = h_scale * y0[inside] + h_offset, h_scale * y1[inside] + h_offset
-    return float(min(a.min(), b.min())), float(max(a.max(), b.max()))
+    return y0[inside], y1[inside], index[inside]
+
+
+def visible_cell_slopes(
+    cells: HeightCells, clip: npt.ArrayLike, h_scale: float, run_x: float, run_z: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Mean slope of each cell in view, and its ground area (``visibleCellSlopes``).
+
+    Parameters
+    ----------
+    clip : (4, 4) float
+        Stored position -> clip space, as :func:`visible_cell_range`.
+    h_scale : float
+        Metres of height per stored y.
+    run_x, run_z : float
+        Metres per stored x and per stored z (their geometric mean scales
+        the stored slopes).
+
+    Returns
+    -------
+    slopes, weights : (k,) float64
+        Rise over run (metres per metre) and ground area (square metres) of
+        the k cells in view that hold a triangle's centroid.
+    """
+    _, _, k = _cells_in_view(cells, clip)
+    k = k[cells.area[k] > 0]
+    run = math.sqrt(max(abs(run_x * run_z), 1e-300))
+    return cells.rise[k] / cells.area[k] * abs(h_scale) / run, cells.area[k] * run * run
+
+
+def view_slope(slopes: npt.ArrayLike, weights: npt.ArrayLike) -> float:
+    """The median slope of the ground in view (``viewSlope``).
+
+    The area-weighted median of the cells' slopes (:func:`visible_cell_slopes`
+    of every drawn tile together): what density fading judges a tier's
+    spacing from, once for the whole view, as a printed map sheet has one
+    set of intervals, so that a tier shows or fades over the whole map
+    instead of coming and going with the local slope (on ground steeper
+    than the median, the anti-merge fade keeps lines from merging). 0 where
+    nothing in view has relief; -1 without cells (the shader then judges
+    from the local smooth normal).
+    """
+    s = np.asarray(slopes, dtype=np.float64).ravel()
+    w = np.asarray(weights, dtype=np.float64).ravel()
+    if len(s) == 0:
+        return -1.0
+    order = np.argsort(s, kind="stable")
+    cum = np.cumsum(w[order])  # summed in order, as the TypeScript twin sums
+    total = float(cum[-1])
+    if not total > 0:
+        return 0.0
+    k = int(np.searchsorted(cum, 0.5 * total))
+    return float(s[order][min(k, len(s) - 1)])
