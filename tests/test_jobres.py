@@ -255,7 +255,7 @@ def test_quick_failures_reuse_the_warm_worker_and_one_client_is_bounded(tmp_path
         r = await _upload(client, "junk3.ply", junk)
         assert r.status_code == 429, r.text
         assert r.json() == {"error": "QueueFull", "detail": (
-            "you already have 3 uploads waiting to be built (the limit is 3, "
+            "you already have 3 uploads arriving or waiting to be built (the limit is 3, "
             "ISOHYPSE_MAX_QUEUED_PER_CLIENT): upload again when one is done")}
         r = await _upload(client, "theirs.ply", junk, authorization=f"Bearer {other}")
         assert r.status_code == 202, r.text  # another client's share is its own

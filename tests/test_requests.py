@@ -140,7 +140,9 @@ def srv(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     tmp = tmp_path_factory.mktemp("requests")
     with server(tmp / "data", free_port(),
                 extra=["--no-demo", "--request-timeout-s", str(TIMEOUT_S),
-                       "--max-header-kb", "16", "--max-headers", "50"]) as s:
+                       "--max-header-kb", "16", "--max-headers", "50",
+                       # twenty stalled uploads from this one client must all be let in to time out
+                       "--max-queued-per-client", "32"]) as s:
         yield s
 
 

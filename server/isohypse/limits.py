@@ -28,9 +28,10 @@ from .errors import LimitExceeded
 #: Peak bytes a build takes per node of a grid-like surface (two triangles
 #: per node), reader included, over a worker that has built before: measured
 #: by ``bench/bench_jobres.py --cases nodes`` (113 for a 1000 x 1000 GeoTIFF,
-#: 122 for 2000 x 2000; int32 faces, the leaf shading as per-vertex sums),
+#: 122 for 2000 x 2000; int32 faces, the leaf shading as per-vertex sums;
+#: 148 and 142 when the grid has a CRS and is georeferenced, ``--crs 32615``),
 #: with some 15 % to spare.
-BYTES_PER_NODE = 140
+BYTES_PER_NODE = 170
 
 
 def human_bytes(n: float) -> str:

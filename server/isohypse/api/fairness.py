@@ -76,6 +76,6 @@ def check_queue_share(stores: Stores, settings: Settings, principal: Principal, 
     waiting = stores.datasets.count_waiting(client) + arriving
     if waiting >= limit:
         raise QueueFull(
-            f"you already have {waiting} uploads waiting to be built (the limit is {limit}, "
+            f"you already have {waiting} uploads arriving or waiting to be built (the limit is {limit}, "
             "ISOHYPSE_MAX_QUEUED_PER_CLIENT): upload again when one is done"
         )

@@ -194,25 +194,34 @@ def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERANCE, sample: int = 20_000) -> BackMap:
+def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERANCE, sample: int = 20_000,
+                offset: np.ndarray | None = None) -> BackMap:
     """Fit the smallest-degree polynomial whose residual is within tolerance.
 
     Parameters
     ----------
     f : (n, 3) float64
         Exact F positions.
-    xy : (n, 2) float64
-        Tileset-local projected x, y of the same vertices.
+    xy : (n, 2) or (n, 3) float64
+        Projected x, y of the same vertices (further columns are ignored),
+        tileset-local after subtracting ``offset``.
     tolerance : float
         Residual (m) at which a degree is good enough; otherwise the degree
         up to ``MAX_DEGREE`` with the least residual is kept.
     sample : int
         Vertices used for the least squares (every k-th; a few dozen
         coefficients need no more); the residual is measured over all of them.
+    offset : (2,) float64, optional
+        Subtracted from ``xy`` block by block (no local copy of the surface).
     """
+    off = np.zeros(2) if offset is None else np.asarray(offset, dtype=np.float64)[:2]
+
+    def local(rows: np.ndarray) -> np.ndarray:
+        return rows[:, :2] - off
+
     step = max(1, len(f) // sample)
     # u, v within about [-1, 1]: powers up to MAX_DEGREE stay well conditioned
-    unit = max(1000.0, float(np.abs(f[:, :2]).max()))
+    unit = max(1000.0, float(np.abs(f[:, :2].min(axis=0)).max()), float(np.abs(f[:, :2].max(axis=0)).max()))
     best: BackMap | None = None
 
     def residual(fs: np.ndarray, xys: np.ndarray, degree: int, coef: np.ndarray) -> float:
@@ -220,14 +229,14 @@ def fit_backmap(f: np.ndarray, xy: np.ndarray, tolerance: float = BACKMAP_TOLERA
         return float(np.hypot(d[:, 0], d[:, 1]).max())
 
     for degree in range(2, MAX_DEGREE + 1):
-        coef = _least_squares(monomials(f[::step], degree, unit), xy[::step])
+        coef = _least_squares(monomials(f[::step], degree, unit), local(xy[::step]))
         # a degree that misses on another sample cannot pass on all
-        if degree < MAX_DEGREE and residual(f[step // 2 :: step], xy[step // 2 :: step], degree, coef) > tolerance:
+        if degree < MAX_DEGREE and residual(f[step // 2 :: step], local(xy[step // 2 :: step]), degree, coef) > tolerance:
             continue
         # residual over every vertex, in chunks (bounded memory)
         res = 0.0
-        for i in range(0, len(f), 1 << 18):
-            res = max(res, residual(f[i : i + (1 << 18)], xy[i : i + (1 << 18)], degree, coef))
+        for i in range(0, len(f), BLOCK):
+            res = max(res, residual(f[i : i + BLOCK], local(xy[i : i + BLOCK]), degree, coef))
         if best is None or res < best.residual:
             best = BackMap(degree, coef, res, unit)
         if res <= tolerance:
@@ -322,7 +331,7 @@ def georeference(vertices: np.ndarray, surface_crs: dict[str, Any], projected_or
     # good enough once well under the frame grid's own rounding (grown on huge surfaces)
     span = float((f[:, :2].max(axis=0) - f[:, :2].min(axis=0)).max())
     tolerance = max(BACKMAP_TOLERANCE, 0.25 * span / (EXP_SPAN - 4))
-    backmap = fit_backmap(f, vertices[:, :2] - projected_origin[:2], tolerance)
+    backmap = fit_backmap(f, vertices, tolerance, offset=projected_origin)
     return Georef(origin, rotation, np.array([lon0, lat0]), crs_mod._crs_source(surface_crs), backmap), f
 
 
