@@ -352,7 +352,6 @@ def run_sample(r: Any, built: Built, size: int, zooms: tuple[int, ...]) -> tuple
     ts = Tileset(built.tileset)
     v0, p0 = scene_defaults(ts)
     point = interesting_point(built.vertices, built.faces)
-    resolved = tiers.resolve_tiers(p0, ts.meta)
     sea = float(p0["seaLevel"])
     tiles: dict[tuple[int, str], npt.NDArray[np.uint8]] = {}
     rows: dict[tuple[int, str], Row] = {}
@@ -381,8 +380,10 @@ def run_sample(r: Any, built: Built, size: int, zooms: tuple[int, ...]) -> tuple
                 slack = tinted.slack + 0.002 * float(view["distance"])
                 visible = pm.depth_visibility(tinted.depth, cam.near, cam.far, cam.orthographic,
                                               rel_tol=0.0, abs_tol=slack)
+            # the tiers this view drew: with the visible base interval they follow the zoom
+            drawn_base = r.last.base_interval if r.last is not None else None
             faces = visible_faces(built.vertices, built.faces, project, size)
-            lines = tier_lines(built, faces, resolved, sea, project)
+            lines = tier_lines(built, faces, tiers.resolve_tiers(p0, ts.meta, drawn_base), sea, project)
             widths, ends, cov, blob, stray = measure(img, ground, lines, visible)
             row = Row(built.name, z, proj, widths, ends, cov, blob, stray, time.perf_counter() - t0)
             rows[(z, proj)] = row
