@@ -55,7 +55,7 @@ def write_icosahedron(path: Path, radius_m: float = 1000.0) -> None:
     import trimesh
 
     mesh = trimesh.creation.icosahedron()
-    mesh.apply_scale(radius_m)
+    mesh.apply_scale(radius_m)  # type: ignore[no-untyped-call]  # trimesh is untyped
     mesh.export(path)
 
 

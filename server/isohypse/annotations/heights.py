@@ -101,7 +101,8 @@ def locate_mesh(positions: F64, triangles: npt.NDArray[np.int64],
     size = extent / cells
 
     def cell_of(v: F64) -> npt.NDArray[np.int64]:
-        return np.clip(np.floor(v / size).astype(np.int64), 0, cells - 1)
+        out: npt.NDArray[np.int64] = np.clip(np.floor(v / size).astype(np.int64), 0, cells - 1)
+        return out
 
     i0, i1 = cell_of(tmin), cell_of(tmax)
     w = i1[:, 0] - i0[:, 0] + 1

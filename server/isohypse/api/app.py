@@ -113,7 +113,7 @@ def create_app(settings: Settings, *, stores_checked: bool = False) -> FastAPI:
     app.add_middleware(ListingGate)
     # a body that stops arriving ends its request (408) instead of holding it forever
     app.add_middleware(BodyTimeout, seconds=settings.request_timeout_s)
-    app.add_middleware(Guard, allowed_hosts=settings.host_names,  # type: ignore[arg-type]
+    app.add_middleware(Guard, allowed_hosts=settings.host_names,
                        allowed_origins=settings.origins)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(authorize)])

@@ -68,7 +68,7 @@ def status_for(exc: IsohypseError) -> int:
     """HTTP status of ``exc``: its own class's entry, else its nearest base's."""
     for cls in type(exc).__mro__:
         if cls in STATUS:
-            return STATUS[cls]  # type: ignore[index]
+            return STATUS[cls]
     return 400
 
 

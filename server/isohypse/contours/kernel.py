@@ -61,7 +61,7 @@ def _count_at_or_below(levels: F64, table: I32, scale: float, v: float) -> int:
     if v < levels[0]:
         return 0
     if v >= levels[k - 1]:
-        return k
+        return int(k)
     b = min(int((v - levels[0]) * scale), table.shape[0] - 1)
     i = table[b]
     # exact whatever the rounding of the bin edges
@@ -69,7 +69,7 @@ def _count_at_or_below(levels: F64, table: I32, scale: float, v: float) -> int:
         i -= 1
     while i < k and levels[i] <= v:
         i += 1
-    return i
+    return int(i)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
@@ -180,7 +180,7 @@ def twins(start: I64, entries: I32, m: int) -> I32:
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _crossed(z: F64, faces: I32, t: int, j: int, level: float) -> bool:
-    return (z[faces[t, j]] >= level) != (z[faces[t, (j + 1) % 3]] >= level)
+    return bool((z[faces[t, j]] >= level) != (z[faces[t, (j + 1) % 3]] >= level))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -233,7 +233,7 @@ def _emit(
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _seg(seg_of: I64, first: I32, t: int, k: int) -> int:
-    return seg_of[t] + k - first[t]
+    return int(seg_of[t] + k - first[t])
 
 
 @numba.njit(cache=True, nogil=True)

@@ -105,7 +105,7 @@ def floats(block: bytes, what: str, expected: int | None = None) -> np.ndarray:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            values = np.fromstring(block, dtype=np.float64, sep=" ")  # type: ignore[call-overload]
+            values = np.fromstring(block, dtype=np.float64, sep=" ")
             partial = any("could not be read to its end" in str(w.message) for w in caught)
         except ValueError:
             values, partial = np.zeros(0), True

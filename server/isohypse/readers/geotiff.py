@@ -355,7 +355,8 @@ def _internal_mask(pages: Any, rows: int, cols: int) -> np.ndarray | None:
             and int(getattr(page, "photometric", -1)) == 4
             and (int(page.imagelength), int(page.imagewidth)) == (rows, cols)
         ):
-            return np.asarray(page.asarray()).reshape(rows, cols) != 0
+            out: np.ndarray = np.asarray(page.asarray()).reshape(rows, cols) != 0
+            return out
     return None
 
 

@@ -141,7 +141,7 @@ def _binary_element(
                 fields.append((p.name, np.dtype(endian + p.dtype), (k,)) if k else (p.name, cdt))
             else:
                 fields.append((p.name, np.dtype(endian + p.dtype)))
-        dt = np.dtype(fields)  # type: ignore[arg-type]
+        dt = np.dtype(fields)
         if k > 0 and offset + dt.itemsize * el.count <= len(data):
             arr = np.frombuffer(data, dtype=dt, count=el.count, offset=offset)
             if (arr["__n"] == k).all():

@@ -40,7 +40,7 @@ def _plane(c: np.ndarray) -> tuple[float, float, float, float]:  # pragma: no co
 
 @numba.njit(cache=True, nogil=True)
 def _after(c: np.ndarray, p: int, q: int) -> bool:  # pragma: no cover - compiled
-    return c[p, 0] > c[q, 0] or (c[p, 0] == c[q, 0] and c[p, 1] > c[q, 1])
+    return bool(c[p, 0] > c[q, 0] or (c[p, 0] == c[q, 0] and c[p, 1] > c[q, 1]))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -53,7 +53,7 @@ def _edge(c: np.ndarray, p: int, q: int, x: float, y: float) -> float:  # pragma
     ex = c[j, 0] - c[i, 0]
     ey = c[j, 1] - c[i, 1]
     v = ex * (y - c[i, 1]) - ey * (x - c[i, 0])
-    return -v if flip else v
+    return float(-v if flip else v)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -485,7 +485,8 @@ class _Frame:
         clip = self.proj.clip(v[None, :])
         if not self.visible(clip)[0]:
             return None
-        return self.proj.pixels(clip)[0]
+        out: npt.NDArray[np.float64] = self.proj.pixels(clip)[0]
+        return out
 
 
 def label_anchor(kind: str, c: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

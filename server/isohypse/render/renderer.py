@@ -317,7 +317,7 @@ class TerrainRenderer:
         fbo = self._fbo(w, h)
         fbo.use()
         ctx = self.ctx
-        ctx.viewport = (0, 0, w, h)  # type: ignore[assignment]
+        ctx.viewport = (0, 0, w, h)
         if background is None:
             ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         else:
@@ -435,8 +435,9 @@ def composite(premultiplied: npt.NDArray[np.uint8], background: tuple[int, int, 
     if background is None:
         with np.errstate(divide="ignore", invalid="ignore"):
             rgb = np.where(a > 0, src[..., :3] / np.maximum(a, 1e-6), 0.0)
-        out = np.concatenate([rgb, src[..., 3:4]], axis=2)
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+        straight = np.concatenate([rgb, src[..., 3:4]], axis=2)
+        out: npt.NDArray[np.uint8] = np.clip(np.rint(straight), 0, 255).astype(np.uint8)
+        return out
     bg = np.asarray(background, dtype=np.float32)
     rgb = src[..., :3] + (1.0 - a) * bg
     return np.clip(np.rint(rgb), 0, 255).astype(np.uint8)

@@ -106,7 +106,7 @@ def view_error(node: TileNode, frame: Frame) -> float:
     slope = node.slope if node.slope > 0 else tile_slope(node)
     lod_tile = {"geometricError": e, "distance": distance, "slope": slope}
     ours = levels.refinement_error(frame.lod_camera, lod_tile, frame.tiers, frame.params)
-    return max(base, ours)
+    return float(max(base, ours))
 
 
 def select_tiles(root: TileNode, frame: Frame, max_tiles: int = 20000) -> list[TileNode]:

@@ -134,11 +134,13 @@ class TileNode:
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         local = c + signs @ a
         h = np.c_[local, np.ones(8)]
-        return (h @ self.transform.T)[:, :3]
+        out: npt.NDArray[np.float64] = (h @ self.transform.T)[:, :3]
+        return out
 
     def centre(self) -> npt.NDArray[np.float64]:
         """Centre of the box in the tileset frame, (3,)."""
-        return (self.transform @ np.r_[self.box[:3], 1.0])[:3]
+        out: npt.NDArray[np.float64] = (self.transform @ np.r_[self.box[:3], 1.0])[:3]
+        return out
 
     def walk(self) -> list[TileNode]:
         out = [self]

@@ -45,14 +45,14 @@ def visible_height_range(boxes: Iterable[Sequence[float]]) -> tuple[float, float
 def pixels_per_metre(camera: dict[str, Any], distance: float) -> float:
     """Pixels per metre at ``distance`` (3d) or anywhere (map)."""
     if camera["projection"] == "map":
-        return camera["viewportHeight"] / max(camera.get("orthoHeight") or 1.0, 1e-12)
+        return float(camera["viewportHeight"]) / max(camera.get("orthoHeight") or 1.0, 1e-12)
     fov = (camera.get("fovDeg") or FOV_DEG) * math.pi / 180
-    return camera["viewportHeight"] / (2 * max(distance, 1e-9) * math.tan(fov / 2))
+    return float(camera["viewportHeight"]) / (2 * max(distance, 1e-9) * math.tan(fov / 2))
 
 
 def screen_space_error(camera: dict[str, Any], tile: dict[str, Any]) -> float:
     """Screen-space error of a tile, pixels, exaggeration included."""
-    return tile["geometricError"] * camera["exaggeration"] * pixels_per_metre(camera, tile["distance"])
+    return float(tile["geometricError"]) * float(camera["exaggeration"]) * pixels_per_metre(camera, tile["distance"])
 
 
 def allowed_vertical_error(

@@ -31,7 +31,8 @@ _IDENTITY4 = [1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0, 1.0]
 
 def uniform_map() -> dict[str, Any]:
     """The uniform map of the terrain program (``shaders/terrain.uniforms.json``)."""
-    return json.loads((SHADERS_DIR / "terrain.uniforms.json").read_text(encoding="utf-8"))
+    table: dict[str, Any] = json.loads((SHADERS_DIR / "terrain.uniforms.json").read_text(encoding="utf-8"))
+    return table
 
 
 def rotation_of(m: Sequence[float]) -> list[float]:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-
-import numpy as np
 
 
 @dataclass(frozen=True)
@@ -66,4 +65,4 @@ class TilingOptions:
     @property
     def horizontal_step(self) -> float:
         """Horizontal grid step (m): x and y errors together (a diagonal) within tolerance."""
-        return 2.0 * self.horizontal_tolerance / np.sqrt(2.0) * 0.975
+        return 2.0 * self.horizontal_tolerance / math.sqrt(2.0) * 0.975

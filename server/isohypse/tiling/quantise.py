@@ -46,7 +46,8 @@ class Grid:
 
     def local(self, q: np.ndarray) -> np.ndarray:
         """(n, 3) int64 grid integers to (n, 3) float64 tileset-local positions (m)."""
-        return q * self.step
+        out: np.ndarray = q * self.step
+        return out
 
     def integers(self, local: np.ndarray) -> np.ndarray:
         """Grid integers of decoded (tileset-local) positions: exactly ``q`` again.
@@ -55,7 +56,8 @@ class Grid:
         ``q`` and rounding makes it exact (``|q| < 2**52``). The build keeps
         only the decoded positions and takes each tile's integers from them.
         """
-        return np.rint(local / self.step).astype(np.int64)
+        out: np.ndarray = np.rint(local / self.step).astype(np.int64)
+        return out
 
     def decode_all(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         """:meth:`quantise_all` without the integers and the per-vertex deviations.
@@ -104,7 +106,8 @@ def vertical_deviation(decoded: np.ndarray, source_local: np.ndarray) -> np.ndar
     What :meth:`Grid.quantise_all` returns for every vertex, and the grid
     pass's ``vertical_max`` is the largest of.
     """
-    return np.abs(decoded[..., 2] - source_local[..., 2])
+    out: np.ndarray = np.abs(decoded[..., 2] - source_local[..., 2])
+    return out
 
 
 @numba.njit(cache=True, nogil=True)

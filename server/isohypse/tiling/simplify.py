@@ -81,5 +81,6 @@ def simplify_node(
     used, local = compact(faces, scratch)
     p = positions[used]
     p = (p - p.min(axis=0)).astype(np.float32)
-    out = meshopt.simplify(local, p, target_triangles)
-    return used.astype(faces.dtype, copy=False)[out]
+    kept = meshopt.simplify(local, p, target_triangles)
+    out: np.ndarray = used.astype(faces.dtype, copy=False)[kept]
+    return out
