@@ -200,7 +200,8 @@ def test_a_title_with_markup_is_drawn_as_its_characters(folder: Path, renderer: 
     p = on_hill(60, 500)
     _, untitled = draw(renderer, ts, [mark("point", [p])])
     _, img = draw(renderer, ts, [mark("point", [p], title)])
-    text = changed(untitled, img) & np.all(img[..., :3] < 90, axis=2)  # labelColour glyph cores
+    # labelColour glyph cores: dark where the map was not (a dark contour under the halo's edge is not a glyph)
+    text = changed(untitled, img) & np.all(img[..., :3] < 90, axis=2) & ~np.all(untitled[..., :3] < 90, axis=2)
     iy, ix = np.nonzero(text)
     font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", STYLE.label_font_px)
     ax, ay = map_pixel(ts, p[0], p[1])
