@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InputError, InvalidParameter
+from ..errors import InvalidParameter
 from ..render.glb import read_glb
 from ..render.tileset import TileNode, Tileset, projected_positions
 
@@ -27,12 +27,7 @@ _EPS = 1e-9
 
 def _leaf_geometry(tileset: Tileset, node: TileNode) -> tuple[F64, npt.NDArray[np.int64]]:
     """Positions (n, 3) in the tileset frame and triangles (m, 3) of one leaf tile."""
-    assert node.content is not None
-    try:
-        data = (tileset.folder / node.content).read_bytes()
-    except OSError as exc:
-        raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
-    g = read_glb(data)
+    g = read_glb(tileset.content(node))
     local = projected_positions(g, tileset.backmap)
     world = local @ node.transform[:3, :3].T + node.transform[:3, 3]
     return world, g.indices.astype(np.int64)

@@ -142,12 +142,7 @@ def stitch(tileset: Tileset, level: int | None = None) -> StitchedMesh:
     frame_keys: list[npt.NDArray[np.int64]] = []
     offset = 0
     for node in nodes:
-        assert node.content is not None
-        try:
-            data = (tileset.folder / node.content).read_bytes()
-        except OSError as exc:
-            raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
-        g = read_glb(data)
+        g = read_glb(tileset.content(node))
         keys.append(tile_positions(g, node, tileset.backmap) - origin)
         if g.height is not None and fstep.shape == (3,) and np.all(fstep > 0):
             frame_keys.append(np.rint(g.positions_local() / fstep).astype(np.int64))

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InputError, LimitExceeded
+from ..errors import LimitExceeded
 from ..render.glb import read_glb
 from ..render.tileset import TileNode, Tileset, projected_positions
 from .error import ReadoffError, horizontal_error, readoff_error
@@ -82,12 +82,7 @@ class FullResolution:
         for leaf in self.leaves:
             if np.any(leaf.lo - pad > hi) or np.any(leaf.hi + pad < lo):
                 continue
-            assert leaf.node.content is not None
-            try:
-                data = (self.tileset.folder / leaf.node.content).read_bytes()
-            except OSError as exc:
-                raise InputError(f"tileset: cannot read {leaf.node.content} ({exc.strerror})") from None
-            g = read_glb(data)
+            g = read_glb(self.tileset.content(leaf.node))
             count += len(g.indices)
             if count > self.limits.triangles:
                 raise LimitExceeded(f"the geometry covers more than {self.limits.triangles} full-resolution "

@@ -209,6 +209,20 @@ class Tileset:
         node.children = [self._node(c, transform, depth + 1) for c in t.get("children", [])]
         return node
 
+    def content(self, node: TileNode) -> bytes:
+        """The bytes of a tile's content (its GLB).
+
+        Raises
+        ------
+        InputError
+            The file cannot be read; the message names it relative to the tileset.
+        """
+        assert node.content is not None
+        try:
+            return (self.folder / node.content).read_bytes()
+        except OSError as exc:
+            raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
+
     def bounds(self) -> npt.NDArray[np.float64]:
         """``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` of the surface in the projected frame."""
         b = self.meta.get("bounds")
@@ -376,12 +390,7 @@ class TileStore:
                     break
             ev.wait()
         try:
-            path = tileset.folder / node.content
-            try:
-                data = path.read_bytes()
-            except OSError as exc:
-                raise InputError(f"tileset: cannot read {node.content} ({exc.strerror})") from None
-            mesh = decode_tile(data, node, key, tileset.backmap)
+            mesh = decode_tile(tileset.content(node), node, key, tileset.backmap)
             with self._lock:
                 self._tiles[key] = mesh
                 self._bytes += mesh.nbytes
