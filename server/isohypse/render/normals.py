@@ -112,6 +112,22 @@ MAX_SLOPE = 1e4
 SLIVER_SHARE = 0.05
 
 
+def face_slopes(p: npt.NDArray[np.float64], f: npt.NDArray[np.integer]) -> tuple[np.ndarray, np.ndarray]:
+    """Per face of a block: twice its map area and its slope (rise over run), (b,) float64 each.
+
+    The one formula behind every per-vertex slope (this module's reference,
+    the tiling's stored ``_SLOPE``): the two must agree to the bit.
+    """
+    a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
+    fn = np.cross(b - a, c - a)
+    del a, b, c
+    r = np.abs(fn[:, 2])
+    rise = np.hypot(fn[:, 0], fn[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sb = np.where(rise < MAX_SLOPE * r, rise / r, MAX_SLOPE)
+    return r, np.where(rise > 0, sb, 0.0)
+
+
 def max_incident_slope(
     positions: npt.NDArray[np.float64], faces: npt.NDArray[np.uint32]
 ) -> npt.NDArray[np.float32]:
@@ -143,16 +159,7 @@ def max_incident_slope(
         run = np.empty(len(f))  # twice the map area
         s = np.empty(len(f))
         for lo in range(0, len(f), _BLOCK):  # per-face temporaries a block at a time
-            fb = f[lo : lo + _BLOCK]
-            a, b, c = p[fb[:, 0]], p[fb[:, 1]], p[fb[:, 2]]
-            fn = np.cross(b - a, c - a)
-            del a, b, c
-            r = np.abs(fn[:, 2])
-            rise = np.hypot(fn[:, 0], fn[:, 1])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                sb = np.where(rise < MAX_SLOPE * r, rise / r, MAX_SLOPE)
-            run[lo : lo + _BLOCK] = r
-            s[lo : lo + _BLOCK] = np.where(rise > 0, sb, 0.0)
+            run[lo : lo + _BLOCK], s[lo : lo + _BLOCK] = face_slopes(p, f[lo : lo + _BLOCK])
         largest = np.zeros(len(p), dtype=np.float64)
         for k in range(3):
             np.maximum.at(largest, f[:, k], run)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..render.normals import MAX_SLOPE, SLIVER_SHARE
+from ..render.normals import MAX_SLOPE, SLIVER_SHARE, face_slopes
 from . import meshopt
 from .simplify import compact, index_dtype
 
@@ -200,18 +200,6 @@ def _unit(acc: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _face_slopes(p: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """max_incident_slope's per-face values of a block of faces: (twice the map area, slope), (b,) float64 each."""
-    a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
-    fn = np.cross(b - a, c - a)
-    del a, b, c
-    r = np.abs(fn[:, 2])
-    rise = np.hypot(fn[:, 0], fn[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sb = np.where(rise < MAX_SLOPE * r, rise / r, MAX_SLOPE)
-    return r, np.where(rise > 0, sb, 0.0)
-
-
 def _incident_slopes(p: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """max_incident_slope before its clip and float32 cast: (n,) float64.
 
@@ -223,13 +211,13 @@ def _incident_slopes(p: np.ndarray, faces: np.ndarray) -> np.ndarray:
     largest = np.zeros(len(p))
     for lo in range(0, len(faces), _BLOCK):
         f = faces[lo : lo + _BLOCK]
-        run, _ = _face_slopes(p, f)
+        run, _ = face_slopes(p, f)
         for k in range(3):
             np.maximum.at(largest, f[:, k], run)
     out = np.zeros(len(p))
     for lo in range(0, len(faces), _BLOCK):
         f = faces[lo : lo + _BLOCK]
-        run, s = _face_slopes(p, f)
+        run, s = face_slopes(p, f)
         for k in range(3):
             keep = run >= SLIVER_SHARE * largest[f[:, k]]
             np.maximum.at(out, f[keep, k], s[keep])
