@@ -85,6 +85,21 @@ function buildGrid(mesh: Mesh): TileGrid | null {
 }
 
 /**
+ * Narrow `span` ([t0, t1] of a line p + t d) to where lo <= p + t d <= hi
+ * (a slab of a box); an empty span ends with t1 < t0.
+ */
+function clipSlab(span: [number, number], p: number, d: number, lo: number, hi: number): void {
+  if (Math.abs(d) < 1e-12) {
+    if (p < lo || p > hi) span[1] = -Infinity;
+    return;
+  }
+  let a = (lo - p) / d, b = (hi - p) / d;
+  if (a > b) [a, b] = [b, a];
+  span[0] = Math.max(span[0], a);
+  span[1] = Math.min(span[1], b);
+}
+
+/**
  * The sight line from (x, y, z) along (dx, dy, dz), t in [t0, t1] (world
  * frame, heights as data elevation minus `oz`): whether tile g's surface
  * rises above it by more than tol (given at the line's start, shrinking to
@@ -96,15 +111,11 @@ function blocks(
   t0: number, t1: number, oz: number, tol: number,
 ): { hit: boolean; cells: number } {
   // clip to the tile's box
-  const clip = (p: number, d: number, lo: number, hi: number): boolean => {
-    if (Math.abs(d) < 1e-15) return p >= lo && p <= hi;
-    let a = (lo - p) / d, b = (hi - p) / d;
-    if (a > b) [a, b] = [b, a];
-    t0 = Math.max(t0, a);
-    t1 = Math.min(t1, b);
-    return t0 <= t1;
-  };
-  if (!clip(x, dx, g.x0, g.x1) || !clip(y, dy, g.y0, g.y1)) return { hit: false, cells: 0 };
+  const span: [number, number] = [t0, t1];
+  clipSlab(span, x, dx, g.x0, g.x1);
+  clipSlab(span, y, dy, g.y0, g.y1);
+  [t0, t1] = span;
+  if (t1 < t0) return { hit: false, cells: 0 };
   // the line's height as a data elevation plus tol, which shrinks toward the eye as a pixel does
   const below = (t: number) => z + t * dz + tol * (1 - t) + oz;
   if (g.top <= Math.min(below(t0), below(t1))) return { hit: false, cells: 1 };
@@ -248,18 +259,12 @@ export class SurfaceHeights {
     const dx = eye.x - x, dy = eye.y - y, dz = eye.z - z;
     const hl = Math.hypot(dx, dy);
     if (hl <= skip) return false;
-    let t0 = skip / hl, t1 = 1;
     // clip the line to the box (slabs); above the highest ground nothing blocks it
-    const slab = (p0: number, d: number, lo: number, hi: number) => {
-      if (Math.abs(d) < 1e-12) { if (p0 < lo || p0 > hi) t1 = -1; return; }
-      let a = (lo - p0) / d, b = (hi - p0) / d;
-      if (a > b) [a, b] = [b, a];
-      t0 = Math.max(t0, a);
-      t1 = Math.min(t1, b);
-    };
-    slab(x, dx, bounds[0][0] - o[0], bounds[1][0] - o[0]);
-    slab(y, dy, bounds[0][1] - o[1], bounds[1][1] - o[1]);
-    slab(z, dz, -Infinity, bounds[1][2] - o[2]);
+    const span: [number, number] = [skip / hl, 1];
+    clipSlab(span, x, dx, bounds[0][0] - o[0], bounds[1][0] - o[0]);
+    clipSlab(span, y, dy, bounds[0][1] - o[1], bounds[1][1] - o[1]);
+    clipSlab(span, z, dz, -Infinity, bounds[1][2] - o[2]);
+    const [t0, t1] = span;
     if (t1 <= t0) return false;
     // inside a triangle the gap between surface and line is linear, so past the edges only the start remains
     const h0 = this.heightWorld(x + t0 * dx, y + t0 * dy);
